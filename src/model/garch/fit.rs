@@ -1,0 +1,379 @@
+//! Estimation of a [`GarchSpec`] on one series: starts, Newton runs, standard errors.
+
+use nalgebra::DMatrix;
+
+use super::likelihood::{backcast, GarchObjective};
+use super::{GarchParams, GarchSpec, MAX_PERSISTENCE};
+use crate::model::error::{check_finite, ModelError};
+use crate::model::optimize::{self, Constraints, LinearConstraint, Objective, Options, StopReason};
+
+/// Where the optimiser starts.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub enum Start {
+    /// Robust multi-start: Python `arch`'s 16-point grid of (alpha, persistence) plus
+    /// low-persistence points, ranked by log-likelihood; Newton runs from the best few and the
+    /// best optimum wins. About 4x the cost of a warm start.
+    #[default]
+    Cold,
+    /// A single Newton run from these parameters (data units), e.g. the previous window's.
+    Warm(GarchParams),
+    /// Both: the warm run and the cold multi-start, keeping the better optimum. Never worse
+    /// than [`Start::Cold`].
+    WarmAndCold(GarchParams),
+}
+
+/// Options of [`fit`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitOptions {
+    /// Starting strategy.
+    pub start: Start,
+    /// Newton iteration limit per run.
+    pub max_iterations: usize,
+    /// Compute standard errors (costs one extra likelihood pass with scores).
+    pub std_errors: bool,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            start: Start::Cold,
+            max_iterations: 200,
+            std_errors: true,
+        }
+    }
+}
+
+/// How the estimation ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FitStatus {
+    /// Newton decrement below tolerance with the constraint multipliers of the right sign.
+    Converged,
+    /// The line search could not improve further, with the decrement already below 1e-8
+    /// log-likelihood units: converged to the resolution of floating point.
+    ConvergedAtResolution,
+    /// The line search stalled with a larger decrement: the estimate is usable with care.
+    Stalled,
+    /// The iteration limit was hit.
+    MaxIterations,
+}
+
+impl FitStatus {
+    /// Whether the estimate can be trusted as an optimum.
+    pub fn is_converged(self) -> bool {
+        matches!(
+            self,
+            FitStatus::Converged | FitStatus::ConvergedAtResolution
+        )
+    }
+
+    /// Stable name for reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            FitStatus::Converged => "converged",
+            FitStatus::ConvergedAtResolution => "converged_at_resolution",
+            FitStatus::Stalled => "stalled",
+            FitStatus::MaxIterations => "max_iterations",
+        }
+    }
+
+    pub(crate) fn from_outcome(reason: StopReason, decrement: f64) -> Self {
+        match reason {
+            StopReason::Converged => FitStatus::Converged,
+            StopReason::Stalled if decrement < 1e-8 => FitStatus::ConvergedAtResolution,
+            StopReason::Stalled | StopReason::NonFiniteStart => FitStatus::Stalled,
+            StopReason::MaxIterations => FitStatus::MaxIterations,
+        }
+    }
+}
+
+/// A fitted GARCH model.
+#[derive(Debug, Clone)]
+pub struct GarchFit {
+    /// What was fitted.
+    pub spec: GarchSpec,
+    /// Estimates, data units.
+    pub params: GarchParams,
+    /// Gaussian log-likelihood at the estimates, data units.
+    pub loglik: f64,
+    /// Robust (Bollerslev-Wooldridge sandwich) standard errors, same layout as `params`;
+    /// `None` if the Hessian is singular or they were not requested.
+    pub std_err_robust: Option<GarchParams>,
+    /// Classic standard errors (inverse Hessian).
+    pub std_err_classic: Option<GarchParams>,
+    /// Newton iterations of the winning run.
+    pub iterations: usize,
+    /// Newton runs made (starting points tried).
+    pub runs: usize,
+    /// Why the winning run stopped.
+    pub status: FitStatus,
+    /// Number of observations in the likelihood.
+    pub n_obs: usize,
+    /// The backcast (pre-sample `eps^2` and `h`), data units.
+    pub backcast: f64,
+    pub(crate) internal: Standardised,
+}
+
+/// The estimation problem in standardised units, kept for the DCC two-step standard errors.
+#[derive(Debug, Clone)]
+pub(crate) struct Standardised {
+    /// Standardised series `(base - centre) / scale`.
+    pub x: Vec<f64>,
+    /// Backcast of `x`.
+    pub backcast: f64,
+    /// Estimates in standardised units.
+    pub theta: Vec<f64>,
+    /// Hessian of the negative log-likelihood at `theta` (row-major).
+    pub hessian: Vec<f64>,
+    /// Per-observation scores of the log-likelihood (T x k, row-major).
+    pub scores: Vec<f64>,
+}
+
+impl GarchFit {
+    /// Whether a parameter sits on a constraint (alpha or beta ~ 0, or persistence ~ 1).
+    pub fn at_boundary(&self) -> bool {
+        let p = &self.params;
+        p.alpha.iter().chain(&p.beta).any(|v| *v <= 1e-6) || p.persistence() >= 1.0 - 1e-6
+    }
+
+    /// Conditional variances over the estimation sample plus the one-step-ahead forecast,
+    /// data units (length `n_obs + 1`).
+    pub fn conditional_variance(&self, y: &[f64]) -> Result<Vec<f64>, ModelError> {
+        Ok(self.params.filter(&self.spec, y, self.backcast)?.variance)
+    }
+}
+
+/// Smallest sample a fit accepts.
+pub fn min_samples(spec: &GarchSpec) -> usize {
+    (5 * spec.n_params()).max(20)
+}
+
+/// Fits `spec` to the series `y` (its original units).
+pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, ModelError> {
+    check_finite(y)?;
+    if spec.q == 0 && spec.p > 0 {
+        return Err(ModelError::InvalidInput(
+            "a GARCH with beta terms needs at least one alpha (q >= 1)".into(),
+        ));
+    }
+    let base = spec.mean.innovations_base(y);
+    let needed = min_samples(spec);
+    if base.len() < needed {
+        return Err(ModelError::TooFewSamples {
+            what: "GARCH fit",
+            needed,
+            got: base.len(),
+        });
+    }
+    let has_mu = spec.mean.has_mu();
+    let n = base.len() as f64;
+    let centre = if has_mu {
+        base.iter().sum::<f64>() / n
+    } else {
+        0.0
+    };
+    let scale = (base
+        .iter()
+        .map(|v| (v - centre) * (v - centre))
+        .sum::<f64>()
+        / n)
+        .sqrt();
+    let max_abs = base.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    if !(scale > 1e-12 * max_abs) || !(scale > 1e-280) {
+        return Err(ModelError::ConstantSeries {
+            series: 0,
+            std: scale,
+        });
+    }
+    let x: Vec<f64> = base.iter().map(|v| (v - centre) / scale).collect();
+    let bc = backcast(&x);
+    let cons = constraints(spec);
+    let mut obj = GarchObjective {
+        x: &x,
+        backcast: bc,
+        has_mu,
+        q: spec.q,
+        p: spec.p,
+        scores: None,
+    };
+    let opt = Options {
+        max_iterations: opts.max_iterations,
+        ..Options::default()
+    };
+
+    let to_std = |w: &GarchParams| {
+        let mut t = w.to_theta(has_mu);
+        let m0 = has_mu as usize;
+        if has_mu {
+            t[0] = (t[0] - centre) / scale;
+        }
+        t[m0] /= scale * scale;
+        t
+    };
+    let mut starts: Vec<Vec<f64>> = Vec::new();
+    match &opts.start {
+        Start::Cold => starts.extend(cold_starts(&mut obj, spec)),
+        Start::Warm(w) => starts.push(to_std(w)),
+        Start::WarmAndCold(w) => {
+            starts.push(to_std(w));
+            starts.extend(cold_starts(&mut obj, spec));
+        }
+    }
+    let mut best: Option<optimize::Outcome> = None;
+    for s in &starts {
+        let out = optimize::minimize(&mut obj, &cons, s, opt);
+        if out.value.is_finite() && best.as_ref().is_none_or(|b| out.value < b.value) {
+            best = Some(out);
+        }
+    }
+    let best = best.ok_or(ModelError::InvalidInput(
+        "no starting point gave a finite likelihood".into(),
+    ))?;
+    let theta = best.x.clone();
+    let k = spec.n_params();
+    let mut grad = vec![0.0; k];
+    let mut hess = vec![0.0; k * k];
+    obj.scores = Some(Vec::new());
+    let nll = obj.value_grad_hess(&theta, &mut grad, &mut hess);
+    let scores = obj.scores.take().unwrap_or_default();
+
+    // data units: mu = centre + s mu_s, omega = s^2 omega_s, loglik shifts by -T ln s
+    let jac: Vec<f64> = (0..k)
+        .map(|i| {
+            if has_mu && i == 0 {
+                scale
+            } else if i == has_mu as usize {
+                scale * scale
+            } else {
+                1.0
+            }
+        })
+        .collect();
+    let mut theta_data: Vec<f64> = theta.iter().zip(&jac).map(|(t, j)| t * j).collect();
+    if has_mu {
+        theta_data[0] += centre;
+    }
+    let (se_robust, se_classic) = if opts.std_errors {
+        match std_errors(&hess, &scores, k) {
+            Some((r, c)) => {
+                let r: Vec<f64> = r.iter().zip(&jac).map(|(v, j)| v * j).collect();
+                let c: Vec<f64> = c.iter().zip(&jac).map(|(v, j)| v * j).collect();
+                (
+                    Some(GarchParams::from_theta(&r, spec)),
+                    Some(GarchParams::from_theta(&c, spec)),
+                )
+            }
+            None => (None, None),
+        }
+    } else {
+        (None, None)
+    };
+    Ok(GarchFit {
+        spec: *spec,
+        params: GarchParams::from_theta(&theta_data, spec),
+        loglik: -nll - n * scale.ln(),
+        std_err_robust: se_robust,
+        std_err_classic: se_classic,
+        iterations: best.iterations,
+        runs: starts.len(),
+        status: FitStatus::from_outcome(best.reason, best.decrement),
+        n_obs: base.len(),
+        backcast: bc * scale * scale,
+        internal: Standardised {
+            x,
+            backcast: bc,
+            theta,
+            hessian: hess,
+            scores,
+        },
+    })
+}
+
+/// Feasible region in standardised units (the data have unit variance there).
+pub(crate) fn constraints(spec: &GarchSpec) -> Constraints {
+    let k = spec.n_params();
+    let m0 = spec.mean.has_mu() as usize;
+    let mut lower = vec![0.0; k];
+    let mut upper = vec![f64::INFINITY; k];
+    if m0 == 1 {
+        lower[0] = f64::NEG_INFINITY;
+    }
+    lower[m0] = 1e-8;
+    upper[m0] = 10.0;
+    let mut coeffs = vec![1.0; k];
+    coeffs[..=m0].iter_mut().for_each(|c| *c = 0.0);
+    Constraints {
+        lower,
+        upper,
+        linear: vec![LinearConstraint {
+            coeffs,
+            upper: MAX_PERSISTENCE,
+        }],
+    }
+}
+
+/// Standardised starting vectors, best first: `arch`'s grid (alpha in {0.01, 0.05, 0.1,
+/// 0.2} x persistence in {0.5, 0.7, 0.9, 0.98}) plus low-persistence and near-integrated
+/// points, ranked by likelihood; the best three and the best low-persistence one are kept
+/// (the likelihood can have a second mode with beta ~ 0).
+fn cold_starts(obj: &mut GarchObjective, spec: &GarchSpec) -> Vec<Vec<f64>> {
+    let mut grid: Vec<(f64, f64)> = Vec::new();
+    for &a in &[0.01, 0.05, 0.1, 0.2] {
+        for &pers in &[0.5, 0.7, 0.9, 0.98] {
+            grid.push((a, pers));
+        }
+    }
+    grid.extend_from_slice(&[(0.1, 0.1), (0.3, 0.3), (0.05, 0.05), (0.02, 0.995)]);
+    let m0 = spec.mean.has_mu() as usize;
+    let mut scored: Vec<(f64, bool, Vec<f64>)> = grid
+        .iter()
+        .map(|&(a, pers)| {
+            let mut t = vec![0.0; spec.n_params()];
+            t[m0] = 1.0 - pers; // unit variance target
+            for i in 0..spec.q {
+                t[m0 + 1 + i] = a / spec.q as f64;
+            }
+            for j in 0..spec.p {
+                t[m0 + 1 + spec.q + j] = (pers - a) / spec.p as f64;
+            }
+            (obj.value(&t), pers <= 0.3, t)
+        })
+        .collect();
+    scored.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut chosen: Vec<Vec<f64>> = scored.iter().take(3).map(|s| s.2.clone()).collect();
+    if let Some(low) = scored.iter().find(|s| s.1) {
+        if !chosen.contains(&low.2) {
+            chosen.push(low.2.clone());
+        }
+    }
+    chosen
+}
+
+/// Robust and classic standard errors from the Hessian of the negative log-likelihood and
+/// the per-observation scores: `A^-1 B A^-1` and `A^-1`.
+pub(crate) fn std_errors(hess: &[f64], scores: &[f64], k: usize) -> Option<(Vec<f64>, Vec<f64>)> {
+    let (robust, classic) = sandwich(hess, scores, k)?;
+    let se = |m: &DMatrix<f64>| {
+        (0..k)
+            .map(|i| m[(i, i)].max(0.0).sqrt())
+            .collect::<Vec<f64>>()
+    };
+    Some((se(&robust), se(&classic)))
+}
+
+/// Sandwich and inverse-Hessian covariance matrices.
+pub(crate) fn sandwich(
+    hess: &[f64],
+    scores: &[f64],
+    k: usize,
+) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+    let a = DMatrix::from_row_slice(k, k, hess);
+    let a_inv = a.clone().cholesky()?.inverse();
+    let t = scores.len() / k;
+    let s = DMatrix::from_row_slice(t, k, scores);
+    let b = s.transpose() * &s;
+    let robust = &a_inv * b * &a_inv;
+    if robust.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    Some((robust, a_inv))
+}

@@ -1,0 +1,73 @@
+//! Shared loaders for the integration tests: the reference case in `../shared/reference/`.
+#![allow(dead_code)]
+
+use std::path::PathBuf;
+
+use serde_json::Value;
+
+/// `../shared` beside the repository (CI keeps a copy there too).
+pub fn shared_dir() -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared");
+    assert!(
+        dir.is_dir(),
+        "the shared reference data are expected at {}",
+        dir.display()
+    );
+    dir
+}
+
+pub fn read_json(name: &str) -> Value {
+    let path = shared_dir().join("reference").join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap()
+}
+
+pub fn reference() -> Value {
+    read_json("paper_like_seed1.reference.json")
+}
+
+/// Calibrated rates (deg/s) of the paper-like case, one Vec per gyro, from the CSV's volts
+/// and the truth's null and scale factor.
+pub fn paper_rates() -> Vec<Vec<f64>> {
+    let truth = read_json("paper_like_seed1.truth.json");
+    let gyros = truth["gyros"].as_array().unwrap();
+    let path = shared_dir().join("reference/paper_like_seed1.csv");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let mut out = vec![Vec::new(); gyros.len()];
+    let cols: Vec<usize> = (1..=gyros.len())
+        .map(|g| {
+            header
+                .iter()
+                .position(|h| *h == format!("gyro{g}_v"))
+                .unwrap()
+        })
+        .collect();
+    for line in lines {
+        let fields: Vec<&str> = line.split(',').collect();
+        for (g, &c) in cols.iter().enumerate() {
+            let v: f64 = fields[c].parse().unwrap();
+            let null = gyros[g]["null_v"].as_f64().unwrap();
+            let sf = gyros[g]["scale_factor_v_per_dps"].as_f64().unwrap();
+            out[g].push((v - null) / sf);
+        }
+    }
+    out
+}
+
+pub fn f64s(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}
+
+pub fn matrix(v: &Value) -> Vec<Vec<f64>> {
+    v.as_array().unwrap().iter().map(f64s).collect()
+}
+
+pub fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(1e-300)
+}
