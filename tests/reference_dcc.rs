@@ -17,9 +17,7 @@ fn filter(y: &[f64], p: &[f64]) -> (Vec<f64>, Vec<f64>) {
     let mean = y.iter().sum::<f64>() / y.len() as f64;
     let demeaned: Vec<f64> = y.iter().map(|v| v - mean).collect();
     let params = GarchParams::garch11(p[0], p[1], p[2], p[3]);
-    let f = params
-        .filter(&GarchSpec::default(), y, backcast(&demeaned))
-        .unwrap();
+    let f = params.filter(&GarchSpec::default(), y, backcast(&demeaned)).unwrap();
     let z = f.standardized();
     (f.variance, z)
 }
@@ -29,11 +27,7 @@ fn panel(cols: &[Vec<f64>]) -> DMatrix<f64> {
 }
 
 /// Reference z for rows [start, start + 360) from per-gyro parameters.
-fn reference_z(
-    rates: &[Vec<f64>],
-    start: usize,
-    params: &[Vec<f64>],
-) -> (DMatrix<f64>, Vec<Vec<f64>>) {
+fn reference_z(rates: &[Vec<f64>], start: usize, params: &[Vec<f64>]) -> (DMatrix<f64>, Vec<Vec<f64>>) {
     let mut zs = Vec::new();
     let mut hs = Vec::new();
     for (g, p) in params.iter().enumerate() {
@@ -45,12 +39,7 @@ fn reference_z(
 }
 
 fn first_window_params(refj: &serde_json::Value) -> Vec<Vec<f64>> {
-    refj["garch_first_window"]["gyros"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|g| f64s(&g["exact_mle"]["params"]))
-        .collect()
+    refj["garch_first_window"]["gyros"].as_array().unwrap().iter().map(|g| f64s(&g["exact_mle"]["params"])).collect()
 }
 
 #[test]
@@ -65,28 +54,13 @@ fn first_window_dcc_matches_for_every_qbar_convention() {
         ("zz_over_T", QbarEstimator::SecondMoment),
     ] {
         let r = &conv[name];
-        let spec = DccSpec {
-            qbar: est,
-            ..DccSpec::default()
-        };
+        let spec = DccSpec { qbar: est, ..DccSpec::default() };
         let fit = dcc::fit(&z, &spec, &DccFitOptions::default()).unwrap();
         let (a, b) = (r["a"].as_f64().unwrap(), r["b"].as_f64().unwrap());
         let ll = r["corr_loglik"].as_f64().unwrap();
-        assert!(
-            (fit.params.a - a).abs() < 1e-6,
-            "{name}: a {} vs {a}",
-            fit.params.a
-        );
-        assert!(
-            (fit.params.b - b).abs() < 1e-6,
-            "{name}: b {} vs {b}",
-            fit.params.b
-        );
-        assert!(
-            fit.loglik >= ll - 1e-8,
-            "{name}: loglik {} vs {ll}",
-            fit.loglik
-        );
+        assert!((fit.params.a - a).abs() < 1e-6, "{name}: a {} vs {a}", fit.params.a);
+        assert!((fit.params.b - b).abs() < 1e-6, "{name}: b {} vs {b}", fit.params.b);
+        assert!(fit.loglik >= ll - 1e-8, "{name}: loglik {} vs {ll}", fit.loglik);
         assert!((fit.loglik_full - r["corr_loglik_full"].as_f64().unwrap()).abs() < 1e-6);
         assert!(fit.status.is_converged() && fit.b_identified);
         eprintln!(
@@ -106,11 +80,7 @@ fn every_rolling_window_dcc_reaches_the_reference_likelihood() {
         let (z, _) = reference_z(&rates, k - 360, &matrix(&w["garch_mu_omega_alpha_beta"]));
         let fit = dcc::fit(&z, &DccSpec::default(), &DccFitOptions::default()).unwrap();
         let ll = w["dcc_corr_loglik"].as_f64().unwrap();
-        assert!(
-            fit.loglik >= ll - 1e-7,
-            "window k={k}: loglik {} < reference {ll}",
-            fit.loglik
-        );
+        assert!(fit.loglik >= ll - 1e-7, "window k={k}: loglik {} < reference {ll}", fit.loglik);
         let (a, b) = (w["dcc_a"].as_f64().unwrap(), w["dcc_b"].as_f64().unwrap());
         if a >= 0.005 && (0.05..=0.99).contains(&b) && (fit.loglik - ll).abs() < 1e-6 {
             assert!(
@@ -135,28 +105,17 @@ fn filter_and_forecast_reproduce_the_reference_covariances() {
     let refj = reference();
     let (z, hs) = reference_z(&rates, 0, &first_window_params(&refj));
     let r = &refj["dcc_first_window"]["primary"];
-    let params = dcc::DccParams {
-        a: r["a"].as_f64().unwrap(),
-        b: r["b"].as_f64().unwrap(),
-    };
+    let params = dcc::DccParams { a: r["a"].as_f64().unwrap(), b: r["b"].as_f64().unwrap() };
     let qbar = dcc::estimate_qbar(&z, QbarEstimator::CovDdof1);
     let filtered = params.filter(&z, &qbar, Default::default()).unwrap();
     assert_eq!(filtered.len(), 361);
-    for (key, t) in [
-        ("H_T_last_in_sample", 359usize),
-        ("H_T+1_one_step_ahead", 360),
-    ] {
+    for (key, t) in [("H_T_last_in_sample", 359usize), ("H_T+1_one_step_ahead", 360)] {
         let h_ref = matrix(&refj["minvar_weights"][key]["H"]);
         let h: Vec<f64> = hs.iter().map(|v| v[t]).collect();
         let cov = filtered.covariance(t, &h);
         for i in 0..6 {
             for j in 0..6 {
-                assert!(
-                    rel(cov[(i, j)], h_ref[i][j]) < 1e-6,
-                    "{key} [{i},{j}]: {} vs {}",
-                    cov[(i, j)],
-                    h_ref[i][j]
-                );
+                assert!(rel(cov[(i, j)], h_ref[i][j]) < 1e-6, "{key} [{i},{j}]: {} vs {}", cov[(i, j)], h_ref[i][j]);
             }
         }
     }
@@ -170,12 +129,7 @@ fn engle_sheppard_on_reference_and_own_residuals() {
     // our own stage 1
     let own: Vec<Vec<f64>> = (0..6)
         .map(|g| {
-            let fit = garch::fit(
-                &rates[g][..360],
-                &GarchSpec::default(),
-                &FitOptions::default(),
-            )
-            .unwrap();
+            let fit = garch::fit(&rates[g][..360], &GarchSpec::default(), &FitOptions::default()).unwrap();
             let p = &fit.params;
             filter(&rates[g][..360], &[p.mu, p.omega, p.alpha[0], p.beta[0]]).1
         })
@@ -186,20 +140,12 @@ fn engle_sheppard_on_reference_and_own_residuals() {
         let l: usize = lags.parse().unwrap();
         let es = engle_sheppard(&z, l).unwrap();
         let stat = r["statistic"].as_f64().unwrap();
-        assert!(
-            rel(es.statistic, stat) < 1e-9,
-            "lags {l}: {} vs {stat}",
-            es.statistic
-        );
+        assert!(rel(es.statistic, stat) < 1e-9, "lags {l}: {} vs {stat}", es.statistic);
         assert!(rel(es.p_value, r["pvalue"].as_f64().unwrap()) < 1e-9);
         assert_eq!(es.df, r["df"].as_u64().unwrap() as usize);
         assert_eq!(es.n_rows, r["n_regression_rows"].as_u64().unwrap() as usize);
         assert!(rel(es.sigma2, r["sigma2"].as_f64().unwrap()) < 1e-9);
         let es_own = engle_sheppard(&own, l).unwrap();
-        assert!(
-            rel(es_own.statistic, stat) < 1e-3,
-            "own z, lags {l}: {} vs {stat}",
-            es_own.statistic
-        );
+        assert!(rel(es_own.statistic, stat) < 1e-3, "own z, lags {l}: {} vs {stat}", es_own.statistic);
     }
 }

@@ -72,32 +72,18 @@ pub struct AllanFigures {
 }
 
 /// Overlapping Allan deviation of `rate` sampled at `rate_hz` on the grid `grid`.
-pub fn allan_deviation(
-    rate: &[f64],
-    rate_hz: f64,
-    grid: &TauGrid,
-) -> Result<AllanCurve, ModelError> {
+pub fn allan_deviation(rate: &[f64], rate_hz: f64, grid: &TauGrid) -> Result<AllanCurve, ModelError> {
     check_finite(rate)?;
     if !(rate_hz > 0.0) {
-        return Err(ModelError::InvalidInput(format!(
-            "sample rate must be positive, got {rate_hz}"
-        )));
+        return Err(ModelError::InvalidInput(format!("sample rate must be positive, got {rate_hz}")));
     }
     if rate.len() < 3 {
-        return Err(ModelError::TooFewSamples {
-            what: "Allan deviation",
-            needed: 3,
-            got: rate.len(),
-        });
+        return Err(ModelError::TooFewSamples { what: "Allan deviation", needed: 3, got: rate.len() });
     }
     let phase = integrate(rate, rate_hz);
     let n = rate.len();
     let ms = cluster_sizes(n, rate_hz, grid);
-    let mut curve = AllanCurve {
-        tau: Vec::new(),
-        adev: Vec::new(),
-        n_terms: Vec::new(),
-    };
+    let mut curve = AllanCurve { tau: Vec::new(), adev: Vec::new(), n_terms: Vec::new() };
     for m in ms {
         if let Some((dev, terms)) = adev_at(&phase, m, rate_hz) {
             curve.tau.push(m as f64 / rate_hz);
@@ -110,17 +96,9 @@ pub fn allan_deviation(
 
 /// Reads ARW, bias instability and rate random walk off `curve` (`rate` is needed for the
 /// ARW taus when the grid lacks them).
-pub fn allan_figures(
-    rate: &[f64],
-    rate_hz: f64,
-    curve: &AllanCurve,
-) -> Result<AllanFigures, ModelError> {
+pub fn allan_figures(rate: &[f64], rate_hz: f64, curve: &AllanCurve) -> Result<AllanFigures, ModelError> {
     if curve.adev.is_empty() {
-        return Err(ModelError::TooFewSamples {
-            what: "Allan figures",
-            needed: 3,
-            got: rate.len(),
-        });
+        return Err(ModelError::TooFewSamples { what: "Allan figures", needed: 3, got: rate.len() });
     }
     let phase = integrate(rate, rate_hz);
     let mut arw_terms = Vec::new();
@@ -138,18 +116,11 @@ pub fn allan_figures(
         }
     }
     let arw = (arw_terms.len() == 3).then(|| 60.0 * (arw_terms.iter().sum::<f64>() / 3.0).exp());
-    let (imin, min) = curve
-        .adev
-        .iter()
-        .copied()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(&b.1))
-        .expect("curve is not empty");
-    let tail: Vec<f64> = (imin + 1..curve.tau.len())
-        .map(|i| curve.adev[i].ln() - 0.5 * (curve.tau[i] / 3.0).ln())
-        .collect();
-    let rrw = (!tail.is_empty())
-        .then(|| (tail.iter().sum::<f64>() / tail.len() as f64).exp() * 3600.0 * 60.0);
+    let (imin, min) =
+        curve.adev.iter().copied().enumerate().min_by(|a, b| a.1.total_cmp(&b.1)).expect("curve is not empty");
+    let tail: Vec<f64> =
+        (imin + 1..curve.tau.len()).map(|i| curve.adev[i].ln() - 0.5 * (curve.tau[i] / 3.0).ln()).collect();
+    let rrw = (!tail.is_empty()).then(|| (tail.iter().sum::<f64>() / tail.len() as f64).exp() * 3600.0 * 60.0);
     Ok(AllanFigures {
         arw_deg_sqrt_h: arw,
         bias_instability_deg_h: min * 3600.0 / BIAS_INSTABILITY_FACTOR,
@@ -198,19 +169,11 @@ fn cluster_sizes(n: usize, rate_hz: f64, grid: &TauGrid) -> Vec<usize> {
         TauGrid::LogSpaced { per_decade } => {
             let decades = (n_phase as f64).log10();
             let count = ((*per_decade as f64) * decades).floor().max(1.0) as usize;
-            (0..count)
-                .map(|i| {
-                    10f64
-                        .powf(decades * i as f64 / (count.max(2) - 1) as f64)
-                        .floor() as usize
-                })
-                .collect()
+            (0..count).map(|i| 10f64.powf(decades * i as f64 / (count.max(2) - 1) as f64).floor() as usize).collect()
         }
-        TauGrid::Explicit(taus) => taus
-            .iter()
-            .filter(|t| **t > 0.0)
-            .map(|t| (t * rate_hz + 1e-9).floor() as usize)
-            .collect(),
+        TauGrid::Explicit(taus) => {
+            taus.iter().filter(|t| **t > 0.0).map(|t| (t * rate_hz + 1e-9).floor() as usize).collect()
+        }
     };
     ms.retain(|&m| m >= 1 && m < n_phase);
     ms.sort_unstable();
@@ -228,9 +191,7 @@ mod tests {
         let mut s: u64 = 12345;
         let y: Vec<f64> = (0..200_000)
             .map(|_| {
-                s = s
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
                 ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 12f64.sqrt()
             })
             .collect();
@@ -245,17 +206,9 @@ mod tests {
 
     #[test]
     fn grids_are_whole_clusters_within_the_record() {
-        assert_eq!(
-            cluster_sizes(3240, 1.0, &TauGrid::Octave),
-            vec![1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048]
-        );
-        assert_eq!(
-            cluster_sizes(100, 10.0, &TauGrid::Explicit(vec![0.1, 0.25, 1.0, 1.0])),
-            vec![1, 2, 10]
-        );
+        assert_eq!(cluster_sizes(3240, 1.0, &TauGrid::Octave), vec![1, 2, 4, 8, 16, 32, 64, 128, 256, 512, 1024, 2048]);
+        assert_eq!(cluster_sizes(100, 10.0, &TauGrid::Explicit(vec![0.1, 0.25, 1.0, 1.0])), vec![1, 2, 10]);
         let log = cluster_sizes(10_000, 1.0, &TauGrid::LogSpaced { per_decade: 5 });
-        assert!(
-            log.windows(2).all(|w| w[0] < w[1]) && log[0] == 1 && *log.last().unwrap() <= 10_000
-        );
+        assert!(log.windows(2).all(|w| w[0] < w[1]) && log[0] == 1 && *log.last().unwrap() <= 10_000);
     }
 }

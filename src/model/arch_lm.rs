@@ -30,17 +30,11 @@ pub struct ArchLm {
 pub fn arch_lm(resid: &[f64], lags: usize) -> Result<ArchLm, ModelError> {
     check_finite(resid)?;
     if lags == 0 {
-        return Err(ModelError::InvalidInput(
-            "ARCH-LM needs at least one lag".into(),
-        ));
+        return Err(ModelError::InvalidInput("ARCH-LM needs at least one lag".into()));
     }
     let needed = 2 * lags + 3;
     if resid.len() < needed {
-        return Err(ModelError::TooFewSamples {
-            what: "ARCH-LM test",
-            needed,
-            got: resid.len(),
-        });
+        return Err(ModelError::TooFewSamples { what: "ARCH-LM test", needed, got: resid.len() });
     }
     let e2: Vec<f64> = resid.iter().map(|e| e * e).collect();
     let k = lags + 1;
@@ -55,12 +49,7 @@ pub fn arch_lm(resid: &[f64], lags: usize) -> Result<ArchLm, ModelError> {
     });
     let reg = match reg {
         Some(r) if r.sst > 0.0 => r,
-        _ => {
-            return Err(ModelError::ConstantSeries {
-                series: 0,
-                std: 0.0,
-            })
-        }
+        _ => return Err(ModelError::ConstantSeries { series: 0, std: 0.0 }),
     };
     let r2 = reg.r2();
     let nobs = reg.n;

@@ -39,27 +39,18 @@ pub fn engle_sheppard(z: &DMatrix<f64>, lags: usize) -> Result<EngleSheppard, Mo
     let (t_len, n) = z.shape();
     check_finite(z.as_slice())?;
     if n < 2 {
-        return Err(ModelError::InvalidInput(
-            "the Engle-Sheppard test needs at least two series".into(),
-        ));
+        return Err(ModelError::InvalidInput("the Engle-Sheppard test needs at least two series".into()));
     }
     if lags == 0 {
-        return Err(ModelError::InvalidInput(
-            "the Engle-Sheppard test needs at least one lag".into(),
-        ));
+        return Err(ModelError::InvalidInput("the Engle-Sheppard test needs at least one lag".into()));
     }
     let needed = lags + 10;
     if t_len < needed {
-        return Err(ModelError::TooFewSamples {
-            what: "Engle-Sheppard test",
-            needed,
-            got: t_len,
-        });
+        return Err(ModelError::TooFewSamples { what: "Engle-Sheppard test", needed, got: t_len });
     }
     let rbar = linalg::correlation(z)?;
-    let inv_sqrt = linalg::sym_inv_sqrt(&rbar).ok_or(ModelError::NotPositiveDefinite(
-        "the sample correlation matrix",
-    ))?;
+    let inv_sqrt =
+        linalg::sym_inv_sqrt(&rbar).ok_or(ModelError::NotPositiveDefinite("the sample correlation matrix"))?;
     let w = z * inv_sqrt; // rows w_t' = z_t' Rbar^{-1/2} (symmetric)
     let mut products: Vec<Vec<f64>> = Vec::with_capacity(n * (n - 1) / 2);
     for i in 0..n {
@@ -79,9 +70,7 @@ pub fn engle_sheppard(z: &DMatrix<f64>, lags: usize) -> Result<EngleSheppard, Mo
             }
         }
     })
-    .ok_or(ModelError::NotPositiveDefinite(
-        "the Engle-Sheppard regression's X'X",
-    ))?;
+    .ok_or(ModelError::NotPositiveDefinite("the Engle-Sheppard regression's X'X"))?;
     let sigma2 = reg.ssr / reg.n as f64;
     let b = nalgebra::DVector::from_column_slice(&reg.beta);
     let statistic = (b.transpose() * &reg.xtx * &b)[(0, 0)] / sigma2;

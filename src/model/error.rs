@@ -27,9 +27,7 @@ pub enum ModelError {
         got: usize,
     },
     /// The series (or one column of a panel) does not vary, so there is no variance to model.
-    #[error(
-        "series {series} is constant (std {std:e}); a stuck sensor cannot be modelled, exclude it"
-    )]
+    #[error("series {series} is constant (std {std:e}); a stuck sensor cannot be modelled, exclude it")]
     ConstantSeries {
         /// Column index (0 for a single series).
         series: usize,
@@ -47,10 +45,7 @@ pub enum ModelError {
 /// Checks that every value is finite.
 pub(crate) fn check_finite(values: &[f64]) -> Result<(), ModelError> {
     match values.iter().position(|v| !v.is_finite()) {
-        Some(index) => Err(ModelError::NonFinite {
-            index,
-            value: values[index],
-        }),
+        Some(index) => Err(ModelError::NonFinite { index, value: values[index] }),
         None => Ok(()),
     }
 }

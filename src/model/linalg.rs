@@ -72,15 +72,11 @@ pub(crate) fn inverse_from_cholesky(l: &[f64], n: usize, out: &mut [f64], col: &
 /// raw second moment `Z'Z / T` when `centre` is false.
 pub(crate) fn covariance(z: &DMatrix<f64>, centre: bool, ddof: usize) -> DMatrix<f64> {
     let (t, n) = z.shape();
-    let means: Vec<f64> = (0..n)
-        .map(|j| if centre { z.column(j).mean() } else { 0.0 })
-        .collect();
+    let means: Vec<f64> = (0..n).map(|j| if centre { z.column(j).mean() } else { 0.0 }).collect();
     let mut c = DMatrix::zeros(n, n);
     for i in 0..n {
         for j in 0..=i {
-            let s: f64 = (0..t)
-                .map(|r| (z[(r, i)] - means[i]) * (z[(r, j)] - means[j]))
-                .sum();
+            let s: f64 = (0..t).map(|r| (z[(r, i)] - means[i]) * (z[(r, j)] - means[j])).sum();
             c[(i, j)] = s / (t - ddof) as f64;
             c[(j, i)] = c[(i, j)];
         }
@@ -94,15 +90,10 @@ pub(crate) fn correlation(z: &DMatrix<f64>) -> Result<DMatrix<f64>, ModelError> 
     let n = c.nrows();
     for i in 0..n {
         if !(c[(i, i)] > 0.0) {
-            return Err(ModelError::ConstantSeries {
-                series: i,
-                std: 0.0,
-            });
+            return Err(ModelError::ConstantSeries { series: i, std: 0.0 });
         }
     }
-    Ok(DMatrix::from_fn(n, n, |i, j| {
-        c[(i, j)] / (c[(i, i)] * c[(j, j)]).sqrt()
-    }))
+    Ok(DMatrix::from_fn(n, n, |i, j| c[(i, j)] / (c[(i, i)] * c[(j, j)]).sqrt()))
 }
 
 /// Symmetric inverse square root `V diag(1/sqrt(l)) V'`; `None` unless positive definite.

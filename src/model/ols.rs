@@ -61,11 +61,5 @@ where
         ssr += (y - fitted) * (y - fitted);
         sst += (y - ymean) * (y - ymean);
     });
-    Some(Ols {
-        beta: beta.iter().copied().collect(),
-        xtx,
-        ssr,
-        sst,
-        n,
-    })
+    Some(Ols { beta: beta.iter().copied().collect(), xtx, ssr, sst, n })
 }

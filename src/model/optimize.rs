@@ -55,10 +55,7 @@ pub struct Options {
 
 impl Default for Options {
     fn default() -> Self {
-        Options {
-            max_iterations: 200,
-            decrement_tol: 1e-12,
-        }
+        Options { max_iterations: 200, decrement_tol: 1e-12 }
     }
 }
 
@@ -103,11 +100,7 @@ struct Rows {
 
 impl Rows {
     fn new(cons: &Constraints, n: usize) -> Rows {
-        let mut rows = Rows {
-            a: Vec::new(),
-            c: Vec::new(),
-            bound_of: Vec::new(),
-        };
+        let mut rows = Rows { a: Vec::new(), c: Vec::new(), bound_of: Vec::new() };
         for i in 0..n {
             if cons.lower[i].is_finite() {
                 let mut a = vec![0.0; n];
@@ -156,13 +149,7 @@ pub fn make_feasible(x: &mut [f64], cons: &Constraints) {
         let v = dot(&lc.coeffs, x);
         if v > lc.upper {
             // shrink the positive-coefficient part proportionally
-            let pos: f64 = lc
-                .coeffs
-                .iter()
-                .zip(x.iter())
-                .filter(|(c, _)| **c > 0.0)
-                .map(|(c, xi)| c * xi)
-                .sum();
+            let pos: f64 = lc.coeffs.iter().zip(x.iter()).filter(|(c, _)| **c > 0.0).map(|(c, xi)| c * xi).sum();
             if pos > 0.0 {
                 let excess = v - lc.upper;
                 let f = ((pos - excess) / pos).max(0.0);
@@ -177,12 +164,7 @@ pub fn make_feasible(x: &mut [f64], cons: &Constraints) {
 }
 
 /// Minimises `obj` from the feasible point `x0` (made feasible first if it is not).
-pub fn minimize<O: Objective>(
-    obj: &mut O,
-    cons: &Constraints,
-    x0: &[f64],
-    opts: Options,
-) -> Outcome {
+pub fn minimize<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options) -> Outcome {
     let n = obj.dim();
     let rows = Rows::new(cons, n);
     let mut x = x0.to_vec();
@@ -191,13 +173,7 @@ pub fn minimize<O: Objective>(
     let mut h = vec![0.0; n * n];
     let mut f = obj.value_grad_hess(&x, &mut g, &mut h);
     if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
-        return Outcome {
-            x,
-            value: f,
-            iterations: 0,
-            reason: StopReason::NonFiniteStart,
-            decrement: f64::NAN,
-        };
+        return Outcome { x, value: f, iterations: 0, reason: StopReason::NonFiniteStart, decrement: f64::NAN };
     }
     let mut reason = StopReason::MaxIterations;
     let mut iterations = 0;
@@ -205,9 +181,7 @@ pub fn minimize<O: Objective>(
     let mut last_decrement = f64::NAN;
     while iterations < opts.max_iterations {
         iterations += 1;
-        let mut working: Vec<usize> = (0..rows.a.len())
-            .filter(|&k| rows.is_active(k, &x))
-            .collect();
+        let mut working: Vec<usize> = (0..rows.a.len()).filter(|&k| rows.is_active(k, &x)).collect();
         let hm = positive_definite_shift(&h, n);
         // Solve the equality-constrained Newton step, releasing wrong-signed multipliers.
         let d = loop {
@@ -219,11 +193,8 @@ pub fn minimize<O: Objective>(
                     continue;
                 }
             };
-            let worst = lambda
-                .iter()
-                .enumerate()
-                .filter(|(_, l)| **l < -1e-12)
-                .min_by(|a, b| a.1.partial_cmp(b.1).unwrap());
+            let worst =
+                lambda.iter().enumerate().filter(|(_, l)| **l < -1e-12).min_by(|a, b| a.1.partial_cmp(b.1).unwrap());
             match worst {
                 Some((i, _)) => {
                     working.remove(i);
@@ -290,24 +261,14 @@ pub fn minimize<O: Objective>(
         f = f_new;
     }
     // the final Hessian/gradient belong to x already
-    Outcome {
-        x,
-        value: f,
-        iterations,
-        reason,
-        decrement: last_decrement,
-    }
+    Outcome { x, value: f, iterations, reason, decrement: last_decrement }
 }
 
 /// Places `x` exactly on constraint `k`.
 fn snap(x: &mut [f64], rows: &Rows, k: usize) {
     match rows.bound_of[k] {
         Some(i) => {
-            x[i] = if rows.a[k][i] < 0.0 {
-                -rows.c[k]
-            } else {
-                rows.c[k]
-            };
+            x[i] = if rows.a[k][i] < 0.0 { -rows.c[k] } else { rows.c[k] };
         }
         None => {
             let a = &rows.a[k];
@@ -329,10 +290,7 @@ fn positive_definite_shift(h: &[f64], n: usize) -> DMatrix<f64> {
     if base.iter().any(|v| !v.is_finite()) {
         return DMatrix::identity(n, n);
     }
-    let scale = (0..n)
-        .map(|i| base[(i, i)].abs())
-        .fold(0.0, f64::max)
-        .max(1e-12);
+    let scale = (0..n).map(|i| base[(i, i)].abs()).fold(0.0, f64::max).max(1e-12);
     if let Some(ch) = base.clone().cholesky() {
         let l = ch.l();
         let min_pivot = (0..n).map(|i| l[(i, i)]).fold(f64::INFINITY, f64::min);
@@ -341,23 +299,13 @@ fn positive_definite_shift(h: &[f64], n: usize) -> DMatrix<f64> {
         }
     }
     let eig = base.symmetric_eigen();
-    let top = eig
-        .eigenvalues
-        .iter()
-        .fold(0.0f64, |m, l| m.max(l.abs()))
-        .max(1e-12);
+    let top = eig.eigenvalues.iter().fold(0.0f64, |m, l| m.max(l.abs())).max(1e-12);
     let floored = eig.eigenvalues.map(|l| l.abs().max(1e-8 * top));
     &eig.eigenvectors * DMatrix::from_diagonal(&floored) * eig.eigenvectors.transpose()
 }
 
 /// Newton step on the working set: solves `[H A'; A 0] [d; lambda] = [-g; 0]`.
-fn kkt_step(
-    h: &DMatrix<f64>,
-    g: &[f64],
-    rows: &Rows,
-    working: &[usize],
-    n: usize,
-) -> Option<(Vec<f64>, Vec<f64>)> {
+fn kkt_step(h: &DMatrix<f64>, g: &[f64], rows: &Rows, working: &[usize], n: usize) -> Option<(Vec<f64>, Vec<f64>)> {
     let m = working.len();
     let mut k = DMatrix::zeros(n + m, n + m);
     k.view_mut((0, 0), (n, n)).copy_from(h);
@@ -375,10 +323,7 @@ fn kkt_step(
     if sol.iter().any(|v| !v.is_finite()) {
         return None;
     }
-    Some((
-        sol.rows(0, n).iter().copied().collect(),
-        sol.rows(n, m).iter().copied().collect(),
-    ))
+    Some((sol.rows(0, n).iter().copied().collect(), sol.rows(n, m).iter().copied().collect()))
 }
 
 #[cfg(test)]
@@ -417,15 +362,8 @@ mod tests {
 
     #[test]
     fn unconstrained_minimum_is_found() {
-        let mut q = Quad {
-            p: vec![2.0, 0.5, 0.5, 1.0],
-            q: vec![-1.0, -1.0],
-        };
-        let cons = Constraints {
-            lower: vec![-10.0; 2],
-            upper: vec![10.0; 2],
-            linear: vec![],
-        };
+        let mut q = Quad { p: vec![2.0, 0.5, 0.5, 1.0], q: vec![-1.0, -1.0] };
+        let cons = Constraints { lower: vec![-10.0; 2], upper: vec![10.0; 2], linear: vec![] };
         let out = minimize(&mut q, &cons, &[0.0, 0.0], Options::default());
         // P x = -q  =>  x = (1/7)(1, 6)*... solve exactly
         let det = 2.0 * 1.0 - 0.25;
@@ -437,57 +375,30 @@ mod tests {
     #[test]
     fn optimum_on_a_bound_and_on_a_linear_constraint() {
         // minimise (x-2)^2 + (y-2)^2 s.t. x, y >= 0, x + y <= 1  ->  (0.5, 0.5)
-        let mut q = Quad {
-            p: vec![2.0, 0.0, 0.0, 2.0],
-            q: vec![-4.0, -4.0],
-        };
+        let mut q = Quad { p: vec![2.0, 0.0, 0.0, 2.0], q: vec![-4.0, -4.0] };
         let cons = Constraints {
             lower: vec![0.0; 2],
             upper: vec![f64::INFINITY; 2],
-            linear: vec![LinearConstraint {
-                coeffs: vec![1.0, 1.0],
-                upper: 1.0,
-            }],
+            linear: vec![LinearConstraint { coeffs: vec![1.0, 1.0], upper: 1.0 }],
         };
         let out = minimize(&mut q, &cons, &[0.1, 0.0], Options::default());
-        assert!(
-            (out.x[0] - 0.5).abs() < 1e-12 && (out.x[1] - 0.5).abs() < 1e-12,
-            "{:?}",
-            out
-        );
+        assert!((out.x[0] - 0.5).abs() < 1e-12 && (out.x[1] - 0.5).abs() < 1e-12, "{:?}", out);
         // minimise (x+1)^2 + (y-0.5)^2  ->  (0, 0.5): x on its lower bound
-        let mut q = Quad {
-            p: vec![2.0, 0.0, 0.0, 2.0],
-            q: vec![2.0, -1.0],
-        };
+        let mut q = Quad { p: vec![2.0, 0.0, 0.0, 2.0], q: vec![2.0, -1.0] };
         let out = minimize(&mut q, &cons, &[0.5, 0.4], Options::default());
         assert_eq!(out.x[0], 0.0);
         assert!((out.x[1] - 0.5).abs() < 1e-12);
         // starting on a bound that must be released: from (0, 0) to (0.3, 0.2)
-        let mut q = Quad {
-            p: vec![2.0, 0.0, 0.0, 2.0],
-            q: vec![-0.6, -0.4],
-        };
+        let mut q = Quad { p: vec![2.0, 0.0, 0.0, 2.0], q: vec![-0.6, -0.4] };
         let out = minimize(&mut q, &cons, &[0.0, 0.0], Options::default());
-        assert!(
-            (out.x[0] - 0.3).abs() < 1e-12 && (out.x[1] - 0.2).abs() < 1e-12,
-            "{:?}",
-            out
-        );
+        assert!((out.x[0] - 0.3).abs() < 1e-12 && (out.x[1] - 0.2).abs() < 1e-12, "{:?}", out);
     }
 
     #[test]
     fn indefinite_hessian_still_descends() {
         // saddle: x^2 - y^2 on the box [-1, 1]^2 -> minimum at y = +-1, x = 0
-        let mut q = Quad {
-            p: vec![2.0, 0.0, 0.0, -2.0],
-            q: vec![0.0, 0.0],
-        };
-        let cons = Constraints {
-            lower: vec![-1.0; 2],
-            upper: vec![1.0; 2],
-            linear: vec![],
-        };
+        let mut q = Quad { p: vec![2.0, 0.0, 0.0, -2.0], q: vec![0.0, 0.0] };
+        let cons = Constraints { lower: vec![-1.0; 2], upper: vec![1.0; 2], linear: vec![] };
         let out = minimize(&mut q, &cons, &[0.5, 0.1], Options::default());
         assert!((out.value + 1.0).abs() < 1e-12, "{:?}", out);
     }
@@ -497,10 +408,7 @@ mod tests {
         let cons = Constraints {
             lower: vec![0.0; 2],
             upper: vec![1.0; 2],
-            linear: vec![LinearConstraint {
-                coeffs: vec![1.0, 1.0],
-                upper: 0.9,
-            }],
+            linear: vec![LinearConstraint { coeffs: vec![1.0, 1.0], upper: 0.9 }],
         };
         let mut x = [0.8, 0.4];
         make_feasible(&mut x, &cons);

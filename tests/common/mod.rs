@@ -8,11 +8,7 @@ use serde_json::Value;
 /// `../shared` beside the repository (CI keeps a copy there too).
 pub fn shared_dir() -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared");
-    assert!(
-        dir.is_dir(),
-        "the shared reference data are expected at {}",
-        dir.display()
-    );
+    assert!(dir.is_dir(), "the shared reference data are expected at {}", dir.display());
     dir
 }
 
@@ -36,14 +32,8 @@ pub fn paper_rates() -> Vec<Vec<f64>> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let mut out = vec![Vec::new(); gyros.len()];
-    let cols: Vec<usize> = (1..=gyros.len())
-        .map(|g| {
-            header
-                .iter()
-                .position(|h| *h == format!("gyro{g}_v"))
-                .unwrap()
-        })
-        .collect();
+    let cols: Vec<usize> =
+        (1..=gyros.len()).map(|g| header.iter().position(|h| *h == format!("gyro{g}_v")).unwrap()).collect();
     for line in lines {
         let fields: Vec<&str> = line.split(',').collect();
         for (g, &c) in cols.iter().enumerate() {
@@ -57,11 +47,7 @@ pub fn paper_rates() -> Vec<Vec<f64>> {
 }
 
 pub fn f64s(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
+    v.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()
 }
 
 pub fn matrix(v: &Value) -> Vec<Vec<f64>> {

@@ -61,11 +61,7 @@ impl ActiveSetSolver {
         if !(max_diag > 0.0) {
             // all-zero covariance: every combination has zero variance
             w.iter_mut().for_each(|v| *v = 1.0 / n as f64);
-            return Ok(Solution {
-                variance: 0.0,
-                iterations: 0,
-                regularized: true,
-            });
+            return Ok(Solution { variance: 0.0, iterations: 0, regularized: true });
         }
         w.iter_mut().for_each(|v| *v = 1.0 / n as f64);
         self.free.iter_mut().for_each(|f| *f = true);
@@ -123,11 +119,7 @@ impl ActiveSetSolver {
         for v in w.iter_mut() {
             *v /= sum;
         }
-        Ok(Solution {
-            variance: fused_variance(h, w),
-            iterations,
-            regularized,
-        })
+        Ok(Solution { variance: fused_variance(h, w), iterations, regularized })
     }
 
     /// Writes the equality-constrained optimum on the free set into `target` (zeros
@@ -149,11 +141,7 @@ impl ActiveSetSolver {
                 break;
             }
             regularized = true;
-            loading = if loading == 0.0 {
-                1e-13 * max_diag
-            } else {
-                loading * 100.0
-            };
+            loading = if loading == 0.0 { 1e-13 * max_diag } else { loading * 100.0 };
         }
         // H_S^-1 1 by two triangular solves
         let l = &self.chol[..m * m];

@@ -15,7 +15,7 @@ mod active_set;
 mod clarabel_qp;
 
 pub use active_set::{ActiveSetSolver, Solution};
-pub use clarabel_qp::solve_clarabel;
+pub use clarabel_qp::{solve_clarabel, BoundedSolution};
 
 use thiserror::Error;
 

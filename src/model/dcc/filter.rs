@@ -25,12 +25,7 @@ impl DccRecursion {
             DccStartup::Qbar => qbar_r.clone(),
             DccStartup::ZeroPadded => qbar_r.iter().map(|v| (1.0 - params.a) * v).collect(),
         };
-        DccRecursion {
-            params,
-            n,
-            qbar: qbar_r,
-            q,
-        }
+        DccRecursion { params, n, qbar: qbar_r, q }
     }
 
     /// Number of series.
@@ -106,13 +101,7 @@ impl DccFiltered {
     pub fn correlation(&self, t: usize) -> DMatrix<f64> {
         let n = self.n;
         let q = &self.q[t * n * n..(t + 1) * n * n];
-        DMatrix::from_fn(n, n, |i, j| {
-            if i == j {
-                1.0
-            } else {
-                q[i * n + j] / (q[i * n + i] * q[j * n + j]).sqrt()
-            }
-        })
+        DMatrix::from_fn(n, n, |i, j| if i == j { 1.0 } else { q[i * n + j] / (q[i * n + i] * q[j * n + j]).sqrt() })
     }
 
     /// `H_t = D_t R_t D_t` for step `t` given the conditional variances `h` at that step.

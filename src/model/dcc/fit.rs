@@ -33,10 +33,7 @@ pub struct DccFitOptions {
 
 impl Default for DccFitOptions {
     fn default() -> Self {
-        DccFitOptions {
-            start: DccStart::Cold,
-            max_iterations: 100,
-        }
+        DccFitOptions { start: DccStart::Cold, max_iterations: 100 }
     }
 }
 
@@ -94,17 +91,11 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
     let (t_len, n) = z.shape();
     check_finite(z.as_slice())?;
     if n < 2 {
-        return Err(ModelError::InvalidInput(
-            "DCC needs at least two series".into(),
-        ));
+        return Err(ModelError::InvalidInput("DCC needs at least two series".into()));
     }
     let needed = 20.max(2 * n);
     if t_len < needed {
-        return Err(ModelError::TooFewSamples {
-            what: "DCC fit",
-            needed,
-            got: t_len,
-        });
+        return Err(ModelError::TooFewSamples { what: "DCC fit", needed, got: t_len });
     }
     for j in 0..n {
         let col = z.column(j);
@@ -116,9 +107,7 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
     }
     let qbar = estimate_qbar(z, spec.qbar);
     if qbar.clone().cholesky().is_none() {
-        return Err(ModelError::NotPositiveDefinite(
-            "Qbar (two series are perfectly correlated)",
-        ));
+        return Err(ModelError::NotPositiveDefinite("Qbar (two series are perfectly correlated)"));
     }
     let zr = row_major(z);
     let qbar_r = row_major(&qbar);
@@ -126,15 +115,9 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
     let cons = Constraints {
         lower: vec![0.0, 0.0],
         upper: vec![1.0, 1.0],
-        linear: vec![LinearConstraint {
-            coeffs: vec![1.0, 1.0],
-            upper: MAX_PERSISTENCE,
-        }],
+        linear: vec![LinearConstraint { coeffs: vec![1.0, 1.0], upper: MAX_PERSISTENCE }],
     };
-    let opt = Options {
-        max_iterations: opts.max_iterations,
-        ..Options::default()
-    };
+    let opt = Options { max_iterations: opts.max_iterations, ..Options::default() };
     let mut starts: Vec<[f64; 2]> = Vec::new();
     match opts.start {
         DccStart::Cold => starts.extend(cold_starts(&mut obj)),
@@ -151,9 +134,7 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
             best = Some(out);
         }
     }
-    let best = best.ok_or(ModelError::NotPositiveDefinite(
-        "Q_t at every starting point",
-    ))?;
+    let best = best.ok_or(ModelError::NotPositiveDefinite("Q_t at every starting point"))?;
     let mut grad = [0.0; 2];
     let mut hess = [0.0; 4];
     obj.scores = Some(Vec::new());
@@ -164,10 +145,7 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
     let loglik_full = loglik - 0.5 * (t_len as f64 * n as f64 * ln_2pi + obj.zz);
     Ok(DccFit {
         spec: *spec,
-        params: DccParams {
-            a: best.x[0],
-            b: best.x[1],
-        },
+        params: DccParams { a: best.x[0], b: best.x[1] },
         qbar,
         loglik,
         loglik_full,

@@ -34,14 +34,7 @@ pub(crate) struct DccObjective<'a> {
 impl<'a> DccObjective<'a> {
     pub fn new(z: &'a [f64], n: usize, qbar: &'a [f64], startup: DccStartup) -> Self {
         let zz = z.iter().map(|v| v * v).sum();
-        DccObjective {
-            z,
-            n,
-            qbar,
-            startup,
-            scores: None,
-            zz,
-        }
+        DccObjective { z, n, qbar, startup, scores: None, zz }
     }
 
     fn t_len(&self) -> usize {
@@ -194,8 +187,8 @@ impl Objective for DccObjective<'_> {
                 }
                 for i in 0..n {
                     let qii = q[i * n + i];
-                    dd[k][i] = (dv[k][i] * x[i] + v[i] * dx[k][i]) / qii
-                        - (v[i] * x[i] - 1.0) * dqk[i * n + i] / (qii * qii);
+                    dd[k][i] =
+                        (dv[k][i] * x[i] + v[i] * dx[k][i]) / qii - (v[i] * x[i] - 1.0) * dqk[i * n + i] / (qii * qii);
                 }
             }
             let cross = |ka: usize, kb: usize| -> f64 {
@@ -288,11 +281,7 @@ mod tests {
                 tp[k] += eps;
                 tm[k] -= eps;
                 let fd = (obj.value(&tp) - obj.value(&tm)) / (2.0 * eps);
-                assert!(
-                    (fd - g[k]).abs() < 1e-5 * (1.0 + g[k].abs()),
-                    "grad {k}: {fd} vs {}",
-                    g[k]
-                );
+                assert!((fd - g[k]).abs() < 1e-5 * (1.0 + g[k].abs()), "grad {k}: {fd} vs {}", g[k]);
                 let (mut gp, mut gm, mut hh) = ([0.0; 2], [0.0; 2], [0.0; 4]);
                 obj.value_grad_hess(&tp, &mut gp, &mut hh);
                 obj.value_grad_hess(&tm, &mut gm, &mut hh);

@@ -48,16 +48,11 @@ pub struct DccStdErrors {
 pub fn two_step_std_errors(garch: &[GarchFit], dcc: &DccFit) -> Result<DccStdErrors, ModelError> {
     let n = garch.len();
     if n < 2 || dcc.qbar.nrows() != n {
-        return Err(ModelError::InvalidInput(format!(
-            "{n} GARCH fits for a DCC of {} series",
-            dcc.qbar.nrows()
-        )));
+        return Err(ModelError::InvalidInput(format!("{n} GARCH fits for a DCC of {} series", dcc.qbar.nrows())));
     }
     let t_len = garch[0].internal.x.len();
     if garch.iter().any(|g| g.internal.x.len() != t_len) || dcc.scores.len() != 2 * t_len {
-        return Err(ModelError::InvalidInput(
-            "GARCH and DCC fits cover different samples".into(),
-        ));
+        return Err(ModelError::InvalidInput("GARCH and DCC fits cover different samples".into()));
     }
     let ks: Vec<usize> = garch.iter().map(|g| g.internal.theta.len()).collect();
     let k1: usize = ks.iter().sum();
@@ -77,10 +72,7 @@ pub fn two_step_std_errors(garch: &[GarchFit], dcc: &DccFit) -> Result<DccStdErr
         };
         let h = obj.variances(theta);
         let mu = if g.spec.mean.has_mu() { theta[0] } else { 0.0 };
-        s.x.iter()
-            .zip(&h)
-            .map(|(x, h)| (x - mu) / h.sqrt())
-            .collect()
+        s.x.iter().zip(&h).map(|(x, h)| (x - mu) / h.sqrt()).collect()
     };
     let base_z: Vec<Vec<f64>> = (0..n).map(|i| z_of(i, &garch[i].internal.theta)).collect();
     let dcc_grad = |cols: &[Vec<f64>]| -> [f64; 2] {
@@ -142,16 +134,9 @@ pub fn two_step_std_errors(garch: &[GarchFit], dcc: &DccFit) -> Result<DccStdErr
         scores[(t, k1 + 1)] = dcc.scores[2 * t + 1];
     }
     let b = scores.transpose() * &scores;
-    let a_inv = a
-        .try_inverse()
-        .ok_or(ModelError::NotPositiveDefinite("the two-step Jacobian"))?;
+    let a_inv = a.try_inverse().ok_or(ModelError::NotPositiveDefinite("the two-step Jacobian"))?;
     let v = &a_inv * &b * a_inv.transpose();
-    let cov = [
-        v[(k1, k1)],
-        v[(k1, k1 + 1)],
-        v[(k1 + 1, k1)],
-        v[(k1 + 1, k1 + 1)],
-    ];
+    let cov = [v[(k1, k1)], v[(k1, k1 + 1)], v[(k1 + 1, k1)], v[(k1 + 1, k1 + 1)]];
 
     let a22 = DMatrix::from_row_slice(2, 2, &dcc.hessian);
     let b22 = b.view((k1, k1), (2, 2)).into_owned();
@@ -162,11 +147,5 @@ pub fn two_step_std_errors(garch: &[GarchFit], dcc: &DccFit) -> Result<DccStdErr
         }
         None => (f64::NAN, f64::NAN),
     };
-    Ok(DccStdErrors {
-        a: cov[0].max(0.0).sqrt(),
-        b: cov[3].max(0.0).sqrt(),
-        cov,
-        a_stage2_only: sa,
-        b_stage2_only: sb,
-    })
+    Ok(DccStdErrors { a: cov[0].max(0.0).sqrt(), b: cov[3].max(0.0).sqrt(), cov, a_stage2_only: sa, b_stage2_only: sb })
 }

@@ -18,11 +18,7 @@ pub struct GarchFiltered {
 impl GarchFiltered {
     /// Standardised residuals `eps_t / sqrt(h_t)`.
     pub fn standardized(&self) -> Vec<f64> {
-        self.residuals
-            .iter()
-            .zip(&self.variance)
-            .map(|(e, h)| e / h.sqrt())
-            .collect()
+        self.residuals.iter().zip(&self.variance).map(|(e, h)| e / h.sqrt()).collect()
     }
 
     /// The one-step-ahead variance forecast `h_{T+1|T}`.
@@ -34,12 +30,7 @@ impl GarchFiltered {
 impl GarchParams {
     /// Filters `y` (data units) with these parameters, starting from `backcast` (the
     /// estimation window's, so that a window's model can run on into later samples).
-    pub fn filter(
-        &self,
-        spec: &GarchSpec,
-        y: &[f64],
-        backcast: f64,
-    ) -> Result<GarchFiltered, ModelError> {
+    pub fn filter(&self, spec: &GarchSpec, y: &[f64], backcast: f64) -> Result<GarchFiltered, ModelError> {
         check_finite(y)?;
         if self.alpha.len() != spec.q || self.beta.len() != spec.p {
             return Err(ModelError::InvalidInput(format!(
@@ -51,19 +42,9 @@ impl GarchParams {
             )));
         }
         let base = spec.mean.innovations_base(y);
-        let obj = GarchObjective {
-            x: &base,
-            backcast,
-            has_mu: spec.mean.has_mu(),
-            q: spec.q,
-            p: spec.p,
-            scores: None,
-        };
+        let obj = GarchObjective { x: &base, backcast, has_mu: spec.mean.has_mu(), q: spec.q, p: spec.p, scores: None };
         let variance = obj.variances(&self.to_theta(spec.mean.has_mu()));
-        Ok(GarchFiltered {
-            residuals: spec.mean.residuals(y, self.mu),
-            variance,
-        })
+        Ok(GarchFiltered { residuals: spec.mean.residuals(y, self.mu), variance })
     }
 
     /// Variance forecasts `h_{T+1..T+steps | T}` after a filtered span (`E[eps^2] = h` for

@@ -35,11 +35,7 @@ pub struct FitOptions {
 
 impl Default for FitOptions {
     fn default() -> Self {
-        FitOptions {
-            start: Start::Cold,
-            max_iterations: 200,
-            std_errors: true,
-        }
+        FitOptions { start: Start::Cold, max_iterations: 200, std_errors: true }
     }
 }
 
@@ -60,10 +56,7 @@ pub enum FitStatus {
 impl FitStatus {
     /// Whether the estimate can be trusted as an optimum.
     pub fn is_converged(self) -> bool {
-        matches!(
-            self,
-            FitStatus::Converged | FitStatus::ConvergedAtResolution
-        )
+        matches!(self, FitStatus::Converged | FitStatus::ConvergedAtResolution)
     }
 
     /// Stable name for reports.
@@ -151,54 +144,26 @@ pub fn min_samples(spec: &GarchSpec) -> usize {
 pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, ModelError> {
     check_finite(y)?;
     if spec.q == 0 && spec.p > 0 {
-        return Err(ModelError::InvalidInput(
-            "a GARCH with beta terms needs at least one alpha (q >= 1)".into(),
-        ));
+        return Err(ModelError::InvalidInput("a GARCH with beta terms needs at least one alpha (q >= 1)".into()));
     }
     let base = spec.mean.innovations_base(y);
     let needed = min_samples(spec);
     if base.len() < needed {
-        return Err(ModelError::TooFewSamples {
-            what: "GARCH fit",
-            needed,
-            got: base.len(),
-        });
+        return Err(ModelError::TooFewSamples { what: "GARCH fit", needed, got: base.len() });
     }
     let has_mu = spec.mean.has_mu();
     let n = base.len() as f64;
-    let centre = if has_mu {
-        base.iter().sum::<f64>() / n
-    } else {
-        0.0
-    };
-    let scale = (base
-        .iter()
-        .map(|v| (v - centre) * (v - centre))
-        .sum::<f64>()
-        / n)
-        .sqrt();
+    let centre = if has_mu { base.iter().sum::<f64>() / n } else { 0.0 };
+    let scale = (base.iter().map(|v| (v - centre) * (v - centre)).sum::<f64>() / n).sqrt();
     let max_abs = base.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     if !(scale > 1e-12 * max_abs) || !(scale > 1e-280) {
-        return Err(ModelError::ConstantSeries {
-            series: 0,
-            std: scale,
-        });
+        return Err(ModelError::ConstantSeries { series: 0, std: scale });
     }
     let x: Vec<f64> = base.iter().map(|v| (v - centre) / scale).collect();
     let bc = backcast(&x);
     let cons = constraints(spec);
-    let mut obj = GarchObjective {
-        x: &x,
-        backcast: bc,
-        has_mu,
-        q: spec.q,
-        p: spec.p,
-        scores: None,
-    };
-    let opt = Options {
-        max_iterations: opts.max_iterations,
-        ..Options::default()
-    };
+    let mut obj = GarchObjective { x: &x, backcast: bc, has_mu, q: spec.q, p: spec.p, scores: None };
+    let opt = Options { max_iterations: opts.max_iterations, ..Options::default() };
 
     let to_std = |w: &GarchParams| {
         let mut t = w.to_theta(has_mu);
@@ -225,9 +190,7 @@ pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, M
             best = Some(out);
         }
     }
-    let best = best.ok_or(ModelError::InvalidInput(
-        "no starting point gave a finite likelihood".into(),
-    ))?;
+    let best = best.ok_or(ModelError::InvalidInput("no starting point gave a finite likelihood".into()))?;
     let theta = best.x.clone();
     let k = spec.n_params();
     let mut grad = vec![0.0; k];
@@ -257,10 +220,7 @@ pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, M
             Some((r, c)) => {
                 let r: Vec<f64> = r.iter().zip(&jac).map(|(v, j)| v * j).collect();
                 let c: Vec<f64> = c.iter().zip(&jac).map(|(v, j)| v * j).collect();
-                (
-                    Some(GarchParams::from_theta(&r, spec)),
-                    Some(GarchParams::from_theta(&c, spec)),
-                )
+                (Some(GarchParams::from_theta(&r, spec)), Some(GarchParams::from_theta(&c, spec)))
             }
             None => (None, None),
         }
@@ -278,13 +238,7 @@ pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, M
         status: FitStatus::from_outcome(best.reason, best.decrement),
         n_obs: base.len(),
         backcast: bc * scale * scale,
-        internal: Standardised {
-            x,
-            backcast: bc,
-            theta,
-            hessian: hess,
-            scores,
-        },
+        internal: Standardised { x, backcast: bc, theta, hessian: hess, scores },
     })
 }
 
@@ -301,14 +255,7 @@ pub(crate) fn constraints(spec: &GarchSpec) -> Constraints {
     upper[m0] = 10.0;
     let mut coeffs = vec![1.0; k];
     coeffs[..=m0].iter_mut().for_each(|c| *c = 0.0);
-    Constraints {
-        lower,
-        upper,
-        linear: vec![LinearConstraint {
-            coeffs,
-            upper: MAX_PERSISTENCE,
-        }],
-    }
+    Constraints { lower, upper, linear: vec![LinearConstraint { coeffs, upper: MAX_PERSISTENCE }] }
 }
 
 /// Standardised starting vectors, best first: `arch`'s grid (alpha in {0.01, 0.05, 0.1,
@@ -352,20 +299,12 @@ fn cold_starts(obj: &mut GarchObjective, spec: &GarchSpec) -> Vec<Vec<f64>> {
 /// the per-observation scores: `A^-1 B A^-1` and `A^-1`.
 pub(crate) fn std_errors(hess: &[f64], scores: &[f64], k: usize) -> Option<(Vec<f64>, Vec<f64>)> {
     let (robust, classic) = sandwich(hess, scores, k)?;
-    let se = |m: &DMatrix<f64>| {
-        (0..k)
-            .map(|i| m[(i, i)].max(0.0).sqrt())
-            .collect::<Vec<f64>>()
-    };
+    let se = |m: &DMatrix<f64>| (0..k).map(|i| m[(i, i)].max(0.0).sqrt()).collect::<Vec<f64>>();
     Some((se(&robust), se(&classic)))
 }
 
 /// Sandwich and inverse-Hessian covariance matrices.
-pub(crate) fn sandwich(
-    hess: &[f64],
-    scores: &[f64],
-    k: usize,
-) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
+pub(crate) fn sandwich(hess: &[f64], scores: &[f64], k: usize) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
     let a = DMatrix::from_row_slice(k, k, hess);
     let a_inv = a.clone().cholesky()?.inverse();
     let t = scores.len() / k;

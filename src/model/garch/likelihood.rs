@@ -56,12 +56,7 @@ impl<'a> GarchObjective<'a> {
     fn split<'t>(&self, theta: &'t [f64]) -> (f64, f64, &'t [f64], &'t [f64]) {
         let m0 = self.m0();
         let mu = if self.has_mu { theta[0] } else { 0.0 };
-        (
-            mu,
-            theta[m0],
-            &theta[m0 + 1..m0 + 1 + self.q],
-            &theta[m0 + 1 + self.q..],
-        )
+        (mu, theta[m0], &theta[m0 + 1..m0 + 1 + self.q], &theta[m0 + 1 + self.q..])
     }
 
     /// Conditional variances h_0..h_T (T+1 values: the last is the one-step-ahead forecast).
@@ -73,11 +68,7 @@ impl<'a> GarchObjective<'a> {
             let mut ht = omega;
             for (i, a) in alpha.iter().enumerate() {
                 let lag = i + 1;
-                ht += a * if t >= lag {
-                    sq(self.x[t - lag] - mu)
-                } else {
-                    self.backcast
-                };
+                ht += a * if t >= lag { sq(self.x[t - lag] - mu) } else { self.backcast };
             }
             for (j, b) in beta.iter().enumerate() {
                 let lag = j + 1;
@@ -256,21 +247,12 @@ mod tests {
 
     fn series() -> Vec<f64> {
         // a deterministic, heteroskedastic-looking sequence
-        (0..200)
-            .map(|i| ((i as f64 * 0.7).sin() * (1.0 + 0.5 * (i as f64 * 0.05).cos())) + 0.1)
-            .collect()
+        (0..200).map(|i| ((i as f64 * 0.7).sin() * (1.0 + 0.5 * (i as f64 * 0.05).cos())) + 0.1).collect()
     }
 
     fn check_derivatives(has_mu: bool, q: usize, p: usize, theta: &[f64]) {
         let x = series();
-        let mut obj = GarchObjective {
-            x: &x,
-            backcast: backcast(&x),
-            has_mu,
-            q,
-            p,
-            scores: None,
-        };
+        let mut obj = GarchObjective { x: &x, backcast: backcast(&x), has_mu, q, p, scores: None };
         let k = obj.dim();
         let mut g = vec![0.0; k];
         let mut h = vec![0.0; k * k];
@@ -283,11 +265,7 @@ mod tests {
             tp[a] += eps;
             tm[a] -= eps;
             let fd = (obj.value(&tp) - obj.value(&tm)) / (2.0 * eps);
-            assert!(
-                (fd - g[a]).abs() < 1e-5 * (1.0 + g[a].abs()),
-                "grad {a}: {fd} vs {}",
-                g[a]
-            );
+            assert!((fd - g[a]).abs() < 1e-5 * (1.0 + g[a].abs()), "grad {a}: {fd} vs {}", g[a]);
             let mut gp = vec![0.0; k];
             let mut gm = vec![0.0; k];
             let mut hh = vec![0.0; k * k];
@@ -316,22 +294,11 @@ mod tests {
     #[test]
     fn general_and_fast_paths_agree() {
         let x = series();
-        let mut obj = GarchObjective {
-            x: &x,
-            backcast: backcast(&x),
-            has_mu: true,
-            q: 1,
-            p: 1,
-            scores: None,
-        };
+        let mut obj = GarchObjective { x: &x, backcast: backcast(&x), has_mu: true, q: 1, p: 1, scores: None };
         let theta = [0.03, 0.2, 0.12, 0.75];
         let fast = obj.value(&theta);
         let h = obj.variances(&theta);
-        let slow: f64 = x
-            .iter()
-            .zip(&h)
-            .map(|(xt, ht)| 0.5 * (LN_2PI + ht.ln() + sq(xt - 0.03) / ht))
-            .sum();
+        let slow: f64 = x.iter().zip(&h).map(|(xt, ht)| 0.5 * (LN_2PI + ht.ln() + sq(xt - 0.03) / ht)).sum();
         assert!((fast - slow).abs() < 1e-10 * fast.abs());
     }
 }

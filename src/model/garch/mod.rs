@@ -40,11 +40,7 @@ pub struct GarchSpec {
 
 impl Default for GarchSpec {
     fn default() -> Self {
-        GarchSpec {
-            mean: MeanModel::Constant,
-            q: 1,
-            p: 1,
-        }
+        GarchSpec { mean: MeanModel::Constant, q: 1, p: 1 }
     }
 }
 
@@ -77,12 +73,7 @@ pub struct GarchParams {
 impl GarchParams {
     /// GARCH(1,1) parameters.
     pub fn garch11(mu: f64, omega: f64, alpha: f64, beta: f64) -> Self {
-        GarchParams {
-            mu,
-            omega,
-            alpha: vec![alpha],
-            beta: vec![beta],
-        }
+        GarchParams { mu, omega, alpha: vec![alpha], beta: vec![beta] }
     }
 
     /// `sum alpha + sum beta`.
