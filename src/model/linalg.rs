@@ -84,15 +84,31 @@ pub(crate) fn covariance(z: &DMatrix<f64>, centre: bool, ddof: usize) -> DMatrix
     c
 }
 
-/// Sample correlation matrix of the columns of `z` (numpy's `corrcoef`).
-pub(crate) fn correlation(z: &DMatrix<f64>) -> Result<DMatrix<f64>, ModelError> {
-    let c = covariance(z, true, 1);
-    let n = c.nrows();
-    for i in 0..n {
-        if !(c[(i, i)] > 0.0) {
-            return Err(ModelError::ConstantSeries { series: i, std: 0.0 });
+/// The first column of `z` that does not vary (a stuck sensor): its standard deviation is
+/// at rounding level relative to its mean and to the spread of the other columns.
+pub(crate) fn check_no_constant_column(z: &DMatrix<f64>) -> Result<(), ModelError> {
+    let (t, n) = z.shape();
+    let stats: Vec<(f64, f64)> = (0..n)
+        .map(|j| {
+            let col = z.column(j);
+            let m = col.mean();
+            (m, (col.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / t as f64).sqrt())
+        })
+        .collect();
+    let sd_max = stats.iter().fold(0.0f64, |a, s| a.max(s.1));
+    for (j, (m, sd)) in stats.into_iter().enumerate() {
+        if !(sd > 1e-12 * (m.abs() + sd_max)) || !(sd > 1e-280) {
+            return Err(ModelError::ConstantSeries { series: j, std: sd });
         }
     }
+    Ok(())
+}
+
+/// Sample correlation matrix of the columns of `z` (numpy's `corrcoef`).
+pub(crate) fn correlation(z: &DMatrix<f64>) -> Result<DMatrix<f64>, ModelError> {
+    check_no_constant_column(z)?;
+    let c = covariance(z, true, 1);
+    let n = c.nrows();
     Ok(DMatrix::from_fn(n, n, |i, j| c[(i, j)] / (c[(i, i)] * c[(j, j)]).sqrt()))
 }
 

@@ -1,6 +1,8 @@
 //! Shared loaders for the integration tests: the reference case in `../shared/reference/`.
 #![allow(dead_code)]
 
+pub mod simulate;
+
 use std::path::PathBuf;
 
 use serde_json::Value;

@@ -97,14 +97,7 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
     if t_len < needed {
         return Err(ModelError::TooFewSamples { what: "DCC fit", needed, got: t_len });
     }
-    for j in 0..n {
-        let col = z.column(j);
-        let m = col.mean();
-        let sd = (col.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / t_len as f64).sqrt();
-        if !(sd > 1e-12) {
-            return Err(ModelError::ConstantSeries { series: j, std: sd });
-        }
-    }
+    linalg::check_no_constant_column(z)?;
     let qbar = estimate_qbar(z, spec.qbar);
     if qbar.clone().cholesky().is_none() {
         return Err(ModelError::NotPositiveDefinite("Qbar (two series are perfectly correlated)"));
