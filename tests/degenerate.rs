@@ -21,14 +21,20 @@ fn sample(seed: u64, t: usize) -> Vec<f64> {
 #[test]
 fn constant_series_is_a_typed_error_everywhere() {
     let y = vec![2.5; 400];
-    assert!(matches!(garch::fit(&y, &GarchSpec::default(), &FitOptions::default()), Err(ModelError::ConstantSeries { .. })));
+    assert!(matches!(
+        garch::fit(&y, &GarchSpec::default(), &FitOptions::default()),
+        Err(ModelError::ConstantSeries { .. })
+    ));
     assert!(matches!(arch_lm(&y, 1), Err(ModelError::ConstantSeries { .. })));
     // the Allan deviation of a constant is zero, not an error
     let c = allan_deviation(&y, 1.0, &TauGrid::Octave).unwrap();
     assert!(c.adev.iter().all(|d| *d == 0.0));
     // rounding noise on a constant is still a constant
     let y: Vec<f64> = (0..400).map(|i| 2.5 + if i % 2 == 0 { 1e-15 } else { 0.0 }).collect();
-    assert!(matches!(garch::fit(&y, &GarchSpec::default(), &FitOptions::default()), Err(ModelError::ConstantSeries { .. })));
+    assert!(matches!(
+        garch::fit(&y, &GarchSpec::default(), &FitOptions::default()),
+        Err(ModelError::ConstantSeries { .. })
+    ));
 }
 
 #[test]
@@ -57,11 +63,17 @@ fn stuck_gyro_is_refused_by_dcc_and_reported_by_column() {
     for r in 0..t {
         z[(r, 1)] = 0.7; // stuck
     }
-    assert!(matches!(dcc::fit(&z, &DccSpec::default(), &DccFitOptions::default()), Err(ModelError::ConstantSeries { series: 1, .. })));
+    assert!(matches!(
+        dcc::fit(&z, &DccSpec::default(), &DccFitOptions::default()),
+        Err(ModelError::ConstantSeries { series: 1, .. })
+    ));
     assert!(matches!(engle_sheppard(&z, 1), Err(ModelError::ConstantSeries { series: 1, .. })));
     // two identical gyros: Qbar is singular
     let z = DMatrix::from_fn(t, 2, |r, _| cols[0][r] * 30.0);
-    assert!(matches!(dcc::fit(&z, &DccSpec::default(), &DccFitOptions::default()), Err(ModelError::NotPositiveDefinite(_))));
+    assert!(matches!(
+        dcc::fit(&z, &DccSpec::default(), &DccFitOptions::default()),
+        Err(ModelError::NotPositiveDefinite(_))
+    ));
 }
 
 #[test]
@@ -74,7 +86,8 @@ fn near_integrated_garch_fits_without_panic() {
     assert!(fit.params.persistence() <= garch::MAX_PERSISTENCE + 1e-15);
     // warm start exactly on the stationarity boundary
     let warm = GarchParams::garch11(0.0, 1e-7, 0.5, 0.5);
-    let fit2 = garch::fit(&y, &GarchSpec::default(), &FitOptions { start: Start::Warm(warm), ..FitOptions::default() }).unwrap();
+    let fit2 = garch::fit(&y, &GarchSpec::default(), &FitOptions { start: Start::Warm(warm), ..FitOptions::default() })
+        .unwrap();
     assert!(fit2.loglik.is_finite() && fit2.params.persistence() <= garch::MAX_PERSISTENCE + 1e-15);
 }
 
@@ -82,22 +95,32 @@ fn near_integrated_garch_fits_without_panic() {
 fn non_finite_and_short_input_are_typed_errors() {
     let mut y = sample(4, 300);
     y[17] = f64::NAN;
-    assert!(matches!(garch::fit(&y, &GarchSpec::default(), &FitOptions::default()), Err(ModelError::NonFinite { index: 17, .. })));
+    assert!(matches!(
+        garch::fit(&y, &GarchSpec::default(), &FitOptions::default()),
+        Err(ModelError::NonFinite { index: 17, .. })
+    ));
     assert!(matches!(arch_lm(&y, 1), Err(ModelError::NonFinite { index: 17, .. })));
     assert!(matches!(allan_deviation(&y, 1.0, &TauGrid::Octave), Err(ModelError::NonFinite { index: 17, .. })));
     y[17] = f64::INFINITY;
     assert!(matches!(garch::fit(&y, &GarchSpec::default(), &FitOptions::default()), Err(ModelError::NonFinite { .. })));
     let short = sample(5, 10);
-    assert!(matches!(garch::fit(&short, &GarchSpec::default(), &FitOptions::default()), Err(ModelError::TooFewSamples { .. })));
+    assert!(matches!(
+        garch::fit(&short, &GarchSpec::default(), &FitOptions::default()),
+        Err(ModelError::TooFewSamples { .. })
+    ));
     assert!(matches!(arch_lm(&short[..3], 1), Err(ModelError::TooFewSamples { .. })));
     let z = DMatrix::from_fn(5, 2, |r, c| (r + c) as f64);
-    assert!(matches!(dcc::fit(&z, &DccSpec::default(), &DccFitOptions::default()), Err(ModelError::TooFewSamples { .. })));
+    assert!(matches!(
+        dcc::fit(&z, &DccSpec::default(), &DccFitOptions::default()),
+        Err(ModelError::TooFewSamples { .. })
+    ));
 }
 
 #[test]
 fn an_iteration_limit_is_a_status_not_a_failure() {
     let y = sample(6, 500);
-    let fit = garch::fit(&y, &GarchSpec::default(), &FitOptions { max_iterations: 1, ..FitOptions::default() }).unwrap();
+    let fit =
+        garch::fit(&y, &GarchSpec::default(), &FitOptions { max_iterations: 1, ..FitOptions::default() }).unwrap();
     assert!(!fit.status.is_converged());
     assert_eq!(fit.status.name(), "max_iterations");
 }

@@ -81,8 +81,13 @@ fn dcc_estimates_centre_on_the_truth_and_two_step_std_errors_match_the_spread() 
     for seed in 0..seeds {
         let mut rng = simulate::rng(5000 + seed);
         let ys = simulate::dcc(&mut rng, t, a, b, &qbar, &margins);
-        let fits: Vec<_> = ys.iter().map(|y| garch::fit(y, &GarchSpec::default(), &FitOptions::default()).unwrap()).collect();
-        let zs: Vec<Vec<f64>> = fits.iter().zip(&ys).map(|(f, y)| f.params.filter(&f.spec, y, f.backcast).unwrap().standardized()).collect();
+        let fits: Vec<_> =
+            ys.iter().map(|y| garch::fit(y, &GarchSpec::default(), &FitOptions::default()).unwrap()).collect();
+        let zs: Vec<Vec<f64>> = fits
+            .iter()
+            .zip(&ys)
+            .map(|(f, y)| f.params.filter(&f.spec, y, f.backcast).unwrap().standardized())
+            .collect();
         let z = DMatrix::from_fn(t, 3, |r, c| zs[c][r]);
         let fit = dcc::fit(&z, &DccSpec::default(), &DccFitOptions::default()).unwrap();
         let se = dcc::two_step_std_errors(&fits, &fit).unwrap();

@@ -55,19 +55,6 @@ pub(crate) fn backward_solve(l: &[f64], n: usize, b: &mut [f64]) {
     }
 }
 
-/// `A^{-1}` (row-major, full) from the Cholesky factor of A.
-pub(crate) fn inverse_from_cholesky(l: &[f64], n: usize, out: &mut [f64], col: &mut [f64]) {
-    for j in 0..n {
-        col.iter_mut().for_each(|v| *v = 0.0);
-        col[j] = 1.0;
-        forward_solve(l, n, col);
-        backward_solve(l, n, col);
-        for i in 0..n {
-            out[i * n + j] = col[i];
-        }
-    }
-}
-
 /// Sample covariance of the columns of `z` with the given divisor offset (`ddof`), or the
 /// raw second moment `Z'Z / T` when `centre` is false.
 pub(crate) fn covariance(z: &DMatrix<f64>, centre: bool, ddof: usize) -> DMatrix<f64> {

@@ -73,6 +73,9 @@ pub enum StopReason {
     MaxIterations,
     /// The objective was not finite at the starting point.
     NonFiniteStart,
+    /// Stopped early because this start cannot beat the optimum another start found
+    /// (see [`multi_start`]).
+    Abandoned,
 }
 
 /// Result of [`minimize`].
@@ -88,6 +91,8 @@ pub struct Outcome {
     pub reason: StopReason,
     /// The last Newton decrement `-g'd` (how much a further step was expected to gain).
     pub decrement: f64,
+    /// The Hessian at `x` (row-major), as the objective returned it.
+    pub hessian: Vec<f64>,
 }
 
 /// Constraint rows `a . x <= c` gathered from bounds and linear constraints.
@@ -163,8 +168,37 @@ pub fn make_feasible(x: &mut [f64], cons: &Constraints) {
     }
 }
 
+/// Runs [`minimize`] from every start and keeps the best optimum. A run is abandoned as
+/// soon as it cannot beat the best so far: when even a generous extrapolation of its local
+/// model, `f - 2 (-g'd)`, stays above the best value (near a minimum the gain still to come
+/// is about half the decrement), or when it has come within 1e-2 of the best point, whose
+/// basin it is evidently in. Returns the best outcome and the number of runs made.
+pub fn multi_start<O: Objective>(
+    obj: &mut O,
+    cons: &Constraints,
+    starts: &[Vec<f64>],
+    opts: Options,
+) -> Option<(Outcome, usize)> {
+    let mut best: Option<Outcome> = None;
+    for s in starts {
+        let out = run(obj, cons, s, opts, best.as_ref());
+        // an abandoned run was heading for the best one's optimum or a worse one
+        if out.value.is_finite()
+            && out.reason != StopReason::Abandoned
+            && best.as_ref().is_none_or(|b| out.value < b.value)
+        {
+            best = Some(out);
+        }
+    }
+    best.map(|b| (b, starts.len()))
+}
+
 /// Minimises `obj` from the feasible point `x0` (made feasible first if it is not).
 pub fn minimize<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options) -> Outcome {
+    run(obj, cons, x0, opts, None)
+}
+
+fn run<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options, rival: Option<&Outcome>) -> Outcome {
     let n = obj.dim();
     let rows = Rows::new(cons, n);
     let mut x = x0.to_vec();
@@ -173,7 +207,14 @@ pub fn minimize<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts:
     let mut h = vec![0.0; n * n];
     let mut f = obj.value_grad_hess(&x, &mut g, &mut h);
     if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
-        return Outcome { x, value: f, iterations: 0, reason: StopReason::NonFiniteStart, decrement: f64::NAN };
+        return Outcome {
+            x,
+            value: f,
+            iterations: 0,
+            reason: StopReason::NonFiniteStart,
+            decrement: f64::NAN,
+            hessian: h,
+        };
     }
     let mut reason = StopReason::MaxIterations;
     let mut iterations = 0;
@@ -207,6 +248,14 @@ pub fn minimize<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts:
         if !(decrement > opts.decrement_tol) {
             reason = StopReason::Converged;
             break;
+        }
+        if let Some(r) = rival {
+            let hopeless = f - 2.0 * decrement - 1e-9 > r.value;
+            let same_basin = x.iter().zip(&r.x).all(|(a, b)| (a - b).abs() <= 1e-2 * (1.0 + b.abs()));
+            if iterations > 1 && (hopeless || same_basin) {
+                reason = StopReason::Abandoned;
+                break;
+            }
         }
         // Longest feasible step along d, capped at the full Newton step.
         let mut alpha_max = 1.0;
@@ -261,7 +310,7 @@ pub fn minimize<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts:
         f = f_new;
     }
     // the final Hessian/gradient belong to x already
-    Outcome { x, value: f, iterations, reason, decrement: last_decrement }
+    Outcome { x, value: f, iterations, reason, decrement: last_decrement, hessian: h }
 }
 
 /// Places `x` exactly on constraint `k`.

@@ -27,7 +27,14 @@ pub fn garch11(rng: &mut ChaCha8Rng, t: usize, mu: f64, omega: f64, alpha: f64, 
 }
 
 /// n-variate DCC(1,1) with GARCH(1,1) margins: returns one Vec per series.
-pub fn dcc(rng: &mut ChaCha8Rng, t: usize, a: f64, b: f64, qbar: &[f64], garch: &[(f64, f64, f64, f64)]) -> Vec<Vec<f64>> {
+pub fn dcc(
+    rng: &mut ChaCha8Rng,
+    t: usize,
+    a: f64,
+    b: f64,
+    qbar: &[f64],
+    garch: &[(f64, f64, f64, f64)],
+) -> Vec<Vec<f64>> {
     let n = garch.len();
     let mut q = qbar.to_vec();
     let mut h: Vec<f64> = garch.iter().map(|g| g.1 / (1.0 - g.2 - g.3)).collect();

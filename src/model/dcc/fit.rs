@@ -29,11 +29,14 @@ pub struct DccFitOptions {
     pub start: DccStart,
     /// Newton iteration limit per run.
     pub max_iterations: usize,
+    /// Keep the per-step scores that [`super::two_step_std_errors`] needs (one more
+    /// likelihood pass with derivatives).
+    pub std_errors: bool,
 }
 
 impl Default for DccFitOptions {
     fn default() -> Self {
-        DccFitOptions { start: DccStart::Cold, max_iterations: 100 }
+        DccFitOptions { start: DccStart::Cold, max_iterations: 100, std_errors: true }
     }
 }
 
@@ -61,7 +64,7 @@ pub struct DccFit {
     pub b_identified: bool,
     /// Hessian of the negative correlation log-likelihood at the estimate (2 x 2 row-major).
     pub(crate) hessian: [f64; 4],
-    /// Per-step scores (T x 2, row-major).
+    /// Per-step scores (T x 2, row-major); empty unless fitted with `std_errors`.
     pub(crate) scores: Vec<f64>,
 }
 
@@ -104,7 +107,7 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
     }
     let zr = row_major(z);
     let qbar_r = row_major(&qbar);
-    let mut obj = DccObjective::new(&zr, n, &qbar_r, spec.startup);
+    let mut obj = DccObjective::new(&zr, n, &qbar_r, spec.startup)?;
     let cons = Constraints {
         lower: vec![0.0, 0.0],
         upper: vec![1.0, 1.0],
@@ -120,19 +123,18 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
             starts.extend(cold_starts(&mut obj));
         }
     }
-    let mut best: Option<optimize::Outcome> = None;
-    for s in &starts {
-        let out = optimize::minimize(&mut obj, &cons, s, opt);
-        if out.value.is_finite() && best.as_ref().is_none_or(|b| out.value < b.value) {
-            best = Some(out);
-        }
-    }
-    let best = best.ok_or(ModelError::NotPositiveDefinite("Q_t at every starting point"))?;
-    let mut grad = [0.0; 2];
-    let mut hess = [0.0; 4];
-    obj.scores = Some(Vec::new());
-    let nll = obj.value_grad_hess(&best.x, &mut grad, &mut hess);
-    let scores = obj.scores.take().unwrap_or_default();
+    let starts: Vec<Vec<f64>> = starts.iter().map(|s| s.to_vec()).collect();
+    let best = optimize::multi_start(&mut obj, &cons, &starts, opt);
+    let (best, runs) = best.ok_or(ModelError::NotPositiveDefinite("Q_t at every starting point"))?;
+    let (nll, hess, scores) = if opts.std_errors {
+        let (mut grad, mut hess) = ([0.0; 2], [0.0; 4]);
+        obj.scores = Some(Vec::new());
+        let nll = obj.value_grad_hess(&best.x, &mut grad, &mut hess);
+        (nll, hess, obj.scores.take().unwrap_or_default())
+    } else {
+        let h = &best.hessian;
+        (best.value, [h[0], h[1], h[2], h[3]], Vec::new())
+    };
     let loglik = -nll;
     let ln_2pi = (2.0 * std::f64::consts::PI).ln();
     let loglik_full = loglik - 0.5 * (t_len as f64 * n as f64 * ln_2pi + obj.zz);
@@ -144,7 +146,7 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
         loglik_full,
         status: FitStatus::from_outcome(best.reason, best.decrement),
         iterations: best.iterations,
-        runs: starts.len(),
+        runs,
         b_identified: best.x[0] > 1e-6,
         hessian: hess,
         scores,
@@ -155,8 +157,8 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
 fn cold_starts(obj: &mut DccObjective) -> Vec<[f64; 2]> {
     let mut low: Option<(f64, [f64; 2])> = None;
     let mut high: Option<(f64, [f64; 2])> = None;
-    for &a in &[0.005, 0.02, 0.05, 0.1] {
-        for &b in &[0.0, 0.3, 0.6, 0.8, 0.9, 0.95, 0.98] {
+    for &a in &[0.01, 0.04, 0.1] {
+        for &b in &[0.0, 0.5, 0.8, 0.93, 0.98] {
             if a + b >= 0.999 {
                 continue;
             }

@@ -51,6 +51,9 @@ pub fn two_step_std_errors(garch: &[GarchFit], dcc: &DccFit) -> Result<DccStdErr
         return Err(ModelError::InvalidInput(format!("{n} GARCH fits for a DCC of {} series", dcc.qbar.nrows())));
     }
     let t_len = garch[0].internal.x.len();
+    if dcc.scores.is_empty() {
+        return Err(ModelError::InvalidInput("the DCC fit kept no scores: fit it with `std_errors: true`".into()));
+    }
     if garch.iter().any(|g| g.internal.x.len() != t_len) || dcc.scores.len() != 2 * t_len {
         return Err(ModelError::InvalidInput("GARCH and DCC fits cover different samples".into()));
     }
@@ -79,7 +82,7 @@ pub fn two_step_std_errors(garch: &[GarchFit], dcc: &DccFit) -> Result<DccStdErr
         let z = DMatrix::from_fn(t_len, n, |t, j| cols[j][t]);
         let qbar = estimate_qbar(&z, dcc.spec.qbar);
         let (zr, qr) = (row_major(&z), row_major(&qbar));
-        let mut obj = DccObjective::new(&zr, n, &qr, dcc.spec.startup);
+        let Ok(mut obj) = DccObjective::new(&zr, n, &qr, dcc.spec.startup) else { return [f64::NAN; 2] };
         let (mut g, mut h) = ([0.0; 2], [0.0; 4]);
         obj.value_grad_hess(&phi, &mut g, &mut h);
         g

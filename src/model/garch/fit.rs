@@ -73,7 +73,7 @@ impl FitStatus {
         match reason {
             StopReason::Converged => FitStatus::Converged,
             StopReason::Stalled if decrement < 1e-8 => FitStatus::ConvergedAtResolution,
-            StopReason::Stalled | StopReason::NonFiniteStart => FitStatus::Stalled,
+            StopReason::Stalled | StopReason::NonFiniteStart | StopReason::Abandoned => FitStatus::Stalled,
             StopReason::MaxIterations => FitStatus::MaxIterations,
         }
     }
@@ -183,14 +183,8 @@ pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, M
             starts.extend(cold_starts(&mut obj, spec));
         }
     }
-    let mut best: Option<optimize::Outcome> = None;
-    for s in &starts {
-        let out = optimize::minimize(&mut obj, &cons, s, opt);
-        if out.value.is_finite() && best.as_ref().is_none_or(|b| out.value < b.value) {
-            best = Some(out);
-        }
-    }
-    let best = best.ok_or(ModelError::InvalidInput("no starting point gave a finite likelihood".into()))?;
+    let best = optimize::multi_start(&mut obj, &cons, &starts, opt);
+    let (best, runs) = best.ok_or(ModelError::InvalidInput("no starting point gave a finite likelihood".into()))?;
     let theta = best.x.clone();
     let k = spec.n_params();
     let mut grad = vec![0.0; k];
@@ -234,7 +228,7 @@ pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, M
         std_err_robust: se_robust,
         std_err_classic: se_classic,
         iterations: best.iterations,
-        runs: starts.len(),
+        runs,
         status: FitStatus::from_outcome(best.reason, best.decrement),
         n_obs: base.len(),
         backcast: bc * scale * scale,

@@ -85,6 +85,42 @@ fn sq(v: f64) -> f64 {
     v * v
 }
 
+/// `sum ln h_t` with one logarithm per eight terms: the logarithm dominated the cost of the
+/// likelihood. Eight variances within the optimiser's bounds (1e-8 <= h <= ~1e4 on
+/// standardised data) multiply to well inside the range of f64; products that leave
+/// [1e-150, 1e150] are flushed early all the same.
+#[derive(Default)]
+pub(crate) struct LogSum {
+    product: f64,
+    count: u32,
+    sum: f64,
+}
+
+impl LogSum {
+    #[inline]
+    pub fn add(&mut self, v: f64) {
+        if self.count == 0 {
+            self.product = v;
+        } else {
+            self.product *= v;
+        }
+        self.count += 1;
+        if self.count == 8 || !(self.product > 1e-150 && self.product < 1e150) {
+            self.sum += self.product.ln();
+            self.count = 0;
+        }
+    }
+
+    #[inline]
+    pub fn total(&self) -> f64 {
+        if self.count > 0 {
+            self.sum + self.product.ln()
+        } else {
+            self.sum
+        }
+    }
+}
+
 impl Objective for GarchObjective<'_> {
     fn dim(&self) -> usize {
         self.m0() + 1 + self.q + self.p
@@ -96,16 +132,18 @@ impl Objective for GarchObjective<'_> {
             // the hot path, without the lag loops
             let (a, b) = (alpha[0], beta[0]);
             let mut h = omega + (a + b) * self.backcast;
-            let mut ll = 0.0;
+            let mut quad = 0.0;
+            let mut logs = LogSum::default();
             for &xt in self.x {
                 let r2 = sq(xt - mu);
                 if !(h > 0.0) {
                     return f64::INFINITY;
                 }
-                ll += h.ln() + r2 / h;
+                logs.add(h);
+                quad += r2 / h;
                 h = omega + a * r2 + b * h;
             }
-            return 0.5 * (ll + self.x.len() as f64 * LN_2PI);
+            return 0.5 * (logs.total() + quad + self.x.len() as f64 * LN_2PI);
         }
         let h = self.variances(theta);
         let mut ll = 0.0;
@@ -119,6 +157,125 @@ impl Objective for GarchObjective<'_> {
     }
 
     fn value_grad_hess(&mut self, theta: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
+        if self.p == 1 && self.q == 1 {
+            return if self.has_mu { self.vgh11::<4>(theta, grad, hess) } else { self.vgh11::<3>(theta, grad, hess) };
+        }
+        self.vgh_general(theta, grad, hess)
+    }
+}
+
+impl GarchObjective<'_> {
+    /// GARCH(1,1) value, gradient and Hessian with the lag loops unrolled and fixed-size
+    /// state (`K = 4` with a mean, 3 without): the hot path of every rolling window.
+    fn vgh11<const K: usize>(&mut self, theta: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
+        let m0 = K - 3;
+        let has_mu = m0 == 1;
+        let mu = if has_mu { theta[0] } else { 0.0 };
+        let (omega, alpha, beta) = (theta[m0], theta[m0 + 1], theta[m0 + 2]);
+        let (ia, ib) = (m0 + 1, m0 + 2);
+        let bc = self.backcast;
+        let mut scores = self.scores.take();
+        if let Some(sc) = scores.as_mut() {
+            sc.clear();
+            sc.resize(self.x.len() * K, 0.0);
+        }
+        let mut g = [0.0; K];
+        let mut hs = [[0.0; K]; K];
+        let mut d = [0.0; K];
+        let mut sm = [[0.0; K]; K];
+        let mut h = 0.0;
+        let mut e_prev = 0.0;
+        let mut nll = 0.0;
+        let mut logs = LogSum::default();
+        for (t, &xt) in self.x.iter().enumerate() {
+            let mut dn = [0.0; K];
+            let mut sn = [[0.0; K]; K];
+            let hn;
+            if t == 0 {
+                hn = omega + (alpha + beta) * bc;
+                dn[m0] = 1.0;
+                dn[ia] = bc;
+                dn[ib] = bc;
+            } else {
+                let e2 = e_prev * e_prev;
+                hn = omega + alpha * e2 + beta * h;
+                for a in 0..K {
+                    dn[a] = beta * d[a];
+                }
+                dn[m0] += 1.0;
+                dn[ia] += e2;
+                dn[ib] += h;
+                for a in 0..K {
+                    for b in a..K {
+                        sn[a][b] = beta * sm[a][b];
+                    }
+                }
+                for a in 0..K {
+                    if a <= ib {
+                        sn[a][ib] += d[a];
+                    }
+                }
+                sn[ib][ib] += d[ib];
+                if has_mu {
+                    dn[0] += -2.0 * alpha * e_prev;
+                    sn[0][0] += 2.0 * alpha;
+                    sn[0][ia] += -2.0 * e_prev;
+                }
+            }
+            h = hn;
+            d = dn;
+            sm = sn;
+            if !(h > 0.0) {
+                self.scores = scores;
+                return f64::INFINITY;
+            }
+            let r = xt - mu;
+            let r2 = r * r;
+            let inv_h = 1.0 / h;
+            logs.add(h);
+            nll += 0.5 * (LN_2PI + r2 * inv_h);
+            let a1 = (1.0 - r2 * inv_h) * inv_h;
+            let a2 = 2.0 * r2 * inv_h * inv_h * inv_h - inv_h * inv_h;
+            let mut gt = [0.0; K];
+            for a in 0..K {
+                gt[a] = 0.5 * a1 * d[a];
+            }
+            if has_mu {
+                gt[0] -= r * inv_h;
+            }
+            for a in 0..K {
+                g[a] += gt[a];
+            }
+            if let Some(sc) = scores.as_mut() {
+                for a in 0..K {
+                    sc[t * K + a] = -gt[a];
+                }
+            }
+            for a in 0..K {
+                for b in a..K {
+                    hs[a][b] += 0.5 * (a1 * sm[a][b] + a2 * d[a] * d[b]);
+                }
+            }
+            if has_mu {
+                hs[0][0] += inv_h + 2.0 * r * inv_h * inv_h * d[0];
+                for b in 1..K {
+                    hs[0][b] += r * inv_h * inv_h * d[b];
+                }
+            }
+            e_prev = r;
+        }
+        for a in 0..K {
+            grad[a] = g[a];
+            for b in 0..K {
+                hess[a * K + b] = if b >= a { hs[a][b] } else { hs[b][a] };
+            }
+        }
+        self.scores = scores;
+        nll + 0.5 * logs.total()
+    }
+
+    /// Any orders: ring buffers of the last `p` variances and their derivatives.
+    fn vgh_general(&mut self, theta: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
         let k = self.dim();
         let (mu, omega, alpha, beta) = self.split(theta);
         let (p, q, has_mu, bc) = (self.p, self.q, self.has_mu, self.backcast);
@@ -289,6 +446,24 @@ mod tests {
         check_derivatives(true, 2, 1, &[0.05, 0.1, 0.05, 0.08, 0.7]);
         check_derivatives(true, 1, 2, &[-0.02, 0.1, 0.1, 0.5, 0.2]);
         check_derivatives(true, 2, 2, &[0.0, 0.1, 0.05, 0.05, 0.4, 0.3]);
+    }
+
+    #[test]
+    fn unrolled_garch11_derivatives_equal_the_general_ones() {
+        let x = series();
+        for (has_mu, theta) in [(true, vec![0.05, 0.1, 0.1, 0.8]), (false, vec![0.1, 0.15, 0.7])] {
+            let mut obj = GarchObjective { x: &x, backcast: backcast(&x), has_mu, q: 1, p: 1, scores: Some(vec![]) };
+            let k = theta.len();
+            let (mut g1, mut h1, mut g2, mut h2) = (vec![0.0; k], vec![0.0; k * k], vec![0.0; k], vec![0.0; k * k]);
+            let f1 = obj.value_grad_hess(&theta, &mut g1, &mut h1);
+            let s1 = obj.scores.clone().unwrap();
+            let f2 = obj.vgh_general(&theta, &mut g2, &mut h2);
+            let s2 = obj.scores.clone().unwrap();
+            assert!((f1 - f2).abs() < 1e-12 * f1.abs());
+            for (a, b) in g1.iter().zip(&g2).chain(h1.iter().zip(&h2)).chain(s1.iter().zip(&s2)) {
+                assert!((a - b).abs() < 1e-10 * (1.0 + b.abs()), "{a} vs {b}");
+            }
+        }
     }
 
     #[test]
