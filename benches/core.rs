@@ -26,7 +26,7 @@ fn array(t: usize, seed: u64) -> Vec<Vec<f64>> {
     let n = 6;
     let mut h = vec![1e-3f64; n];
     let mut hc = 3e-4f64;
-    let mut out = vec![Vec::with_capacity(t); n];
+    let mut out: Vec<Vec<f64>> = (0..n).map(|_| Vec::with_capacity(t)).collect();
     for _ in 0..t {
         let c = hc.sqrt() * g(&mut rng);
         hc = 3e-5 + 0.1 * c * c + 0.8 * hc;

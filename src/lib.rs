@@ -8,5 +8,9 @@
 //!
 //! See `METHOD.md` in the project's shared documents for the equations.
 
+// Numerical code: `!(x > 0.0)` is the NaN-safe test we mean, and index loops over small
+// matrices read like the formulas they implement.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 pub mod fusion;
 pub mod model;

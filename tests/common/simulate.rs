@@ -38,7 +38,7 @@ pub fn dcc(
     let n = garch.len();
     let mut q = qbar.to_vec();
     let mut h: Vec<f64> = garch.iter().map(|g| g.1 / (1.0 - g.2 - g.3)).collect();
-    let mut out = vec![Vec::with_capacity(t); n];
+    let mut out: Vec<Vec<f64>> = (0..n).map(|_| Vec::with_capacity(t)).collect();
     let burn = 500;
     let mut r = vec![0.0; n * n];
     for k in 0..t + burn {
