@@ -13,4 +13,6 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod fusion;
+pub mod io;
 pub mod model;
+pub mod series;

@@ -1,0 +1,184 @@
+//! Which table columns are which gyro: the default naming convention, or an explicit map.
+//!
+//! Default (used when no pipeline maps the columns): a `timestamp` column, then per gyro
+//! `<gyro>_v` (volts) or `<gyro>_rate` (deg/s), and optionally `<gyro>_temp_c` (deg C).
+//! The same convention holds for Parquet and CSV, in reading and in writing.
+
+use serde::{Deserialize, Serialize};
+
+use crate::series::{GyroInfo, Layout, Quantity};
+
+/// Unit of a gyro column as stored in a file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum ChannelUnit {
+    /// Volts (needs calibration).
+    #[serde(rename = "V")]
+    Volt,
+    /// Degrees per second.
+    #[serde(rename = "deg/s")]
+    DegPerSec,
+    /// Radians per second (converted to deg/s on reading).
+    #[serde(rename = "rad/s")]
+    RadPerSec,
+}
+
+impl ChannelUnit {
+    /// What the values become after reading.
+    pub fn quantity(self) -> Quantity {
+        match self {
+            ChannelUnit::Volt => Quantity::Voltage,
+            ChannelUnit::DegPerSec | ChannelUnit::RadPerSec => Quantity::Rate,
+        }
+    }
+
+    /// Factor to the quantity's unit (rad/s -> deg/s).
+    pub fn factor(self) -> f64 {
+        match self {
+            ChannelUnit::RadPerSec => 180.0 / std::f64::consts::PI,
+            _ => 1.0,
+        }
+    }
+}
+
+/// One gyro's columns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GyroColumns {
+    /// Gyro name used everywhere downstream.
+    pub name: String,
+    /// Column with its output.
+    pub column: String,
+    /// Unit of that column.
+    pub unit: ChannelUnit,
+    /// Optional temperature column (deg C).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub temperature: Option<String>,
+}
+
+/// The mapping from a table's columns to gyros.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ColumnMap {
+    /// Timestamp column.
+    #[serde(default = "default_timestamp")]
+    pub timestamp: String,
+    /// Gyros in order.
+    pub gyros: Vec<GyroColumns>,
+}
+
+fn default_timestamp() -> String {
+    "timestamp".into()
+}
+
+impl ColumnMap {
+    /// Applies the default naming convention to a table's column names.
+    pub fn detect(columns: &[String]) -> Result<ColumnMap, String> {
+        let has = |c: &str| columns.iter().any(|x| x == c);
+        if !has("timestamp") {
+            return Err(format!("no 'timestamp' column (columns: {})", columns.join(", ")));
+        }
+        let mut gyros: Vec<GyroColumns> = Vec::new();
+        for c in columns {
+            let (name, unit) = if let Some(n) = c.strip_suffix("_v") {
+                (n, ChannelUnit::Volt)
+            } else if let Some(n) = c.strip_suffix("_rate") {
+                (n, ChannelUnit::DegPerSec)
+            } else {
+                continue;
+            };
+            if name.is_empty() {
+                continue;
+            }
+            if let Some(prev) = gyros.iter().find(|g| g.name == name) {
+                return Err(format!(
+                    "gyro '{name}' has both '{}' and '{c}'; map the one to use in a pipeline's [input.columns]",
+                    prev.column
+                ));
+            }
+            let temp = format!("{name}_temp_c");
+            gyros.push(GyroColumns {
+                name: name.to_string(),
+                column: c.clone(),
+                unit,
+                temperature: has(&temp).then_some(temp),
+            });
+        }
+        if gyros.is_empty() {
+            return Err(format!(
+                "no gyro columns: expected '<gyro>_v' (volts) or '<gyro>_rate' (deg/s) next to 'timestamp' (columns: {})",
+                columns.join(", ")
+            ));
+        }
+        Ok(ColumnMap { timestamp: "timestamp".into(), gyros })
+    }
+
+    /// Checks that every mapped column exists; returns the first missing one.
+    pub fn missing<'a>(&'a self, columns: &[String]) -> Option<&'a str> {
+        let has = |c: &str| columns.iter().any(|x| x == c);
+        std::iter::once(self.timestamp.as_str())
+            .chain(self.gyros.iter().flat_map(|g| std::iter::once(g.column.as_str()).chain(g.temperature.as_deref())))
+            .find(|c| !has(c))
+    }
+
+    /// The layout the mapped columns give.
+    pub fn layout(&self) -> Layout {
+        Layout {
+            gyros: self
+                .gyros
+                .iter()
+                .map(|g| GyroInfo {
+                    name: g.name.clone(),
+                    quantity: g.unit.quantity(),
+                    has_temperature: g.temperature.is_some(),
+                })
+                .collect(),
+        }
+    }
+
+    /// The default column names for writing `layout`.
+    pub fn for_layout(layout: &Layout) -> ColumnMap {
+        ColumnMap {
+            timestamp: "timestamp".into(),
+            gyros: layout
+                .gyros
+                .iter()
+                .map(|g| GyroColumns {
+                    name: g.name.clone(),
+                    column: match g.quantity {
+                        Quantity::Voltage => format!("{}_v", g.name),
+                        Quantity::Rate => format!("{}_rate", g.name),
+                    },
+                    unit: match g.quantity {
+                        Quantity::Voltage => ChannelUnit::Volt,
+                        Quantity::Rate => ChannelUnit::DegPerSec,
+                    },
+                    temperature: g.has_temperature.then(|| format!("{}_temp_c", g.name)),
+                })
+                .collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cols(v: &[&str]) -> Vec<String> {
+        v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn detects_the_default_convention() {
+        let m = ColumnMap::detect(&cols(&["timestamp", "gyro1_v", "gyro2_v", "gyro1_temp_c", "other"])).unwrap();
+        assert_eq!(m.gyros.len(), 2);
+        assert_eq!(m.gyros[0].temperature.as_deref(), Some("gyro1_temp_c"));
+        assert_eq!(m.gyros[1].temperature, None);
+        let m = ColumnMap::detect(&cols(&["timestamp", "a_rate"])).unwrap();
+        assert_eq!(m.gyros[0].unit, ChannelUnit::DegPerSec);
+        assert!(ColumnMap::detect(&cols(&["time", "a_rate"])).unwrap_err().contains("timestamp"));
+        assert!(ColumnMap::detect(&cols(&["timestamp", "x"])).unwrap_err().contains("no gyro columns"));
+        assert!(ColumnMap::detect(&cols(&["timestamp", "g_v", "g_rate"])).unwrap_err().contains("both"));
+        let l = m.layout();
+        assert_eq!(ColumnMap::for_layout(&l).gyros[0].column, "a_rate");
+    }
+}

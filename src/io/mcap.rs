@@ -1,0 +1,459 @@
+//! MCAP recordings: ROS 2 `sensor_msgs/msg/Imu` on one topic per gyro, or our
+//! `gyrofuse_msgs/msg/GyroArray` (all gyros of a sample in one message) in CDR or JSON.
+//!
+//! The container is read by the `mcap` crate's streaming reader (memory grows with the
+//! largest chunk, not the file). Which channels are gyros is decided from the messages of
+//! the first two seconds of log time (or 20,000 messages): a topic that first appears later
+//! is reported and ignored unless listed in [`McapOptions::topics`].
+
+use std::collections::{BTreeMap, HashMap};
+use std::fs::File;
+use std::io::{BufReader, BufWriter};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use mcap::records::MessageHeader;
+use mcap::{Channel, Message};
+use serde::{Deserialize, Serialize};
+
+use super::align::Aligner;
+use super::error::{IoError, IoErrorKind, IoResult};
+use super::ros2::{self, Axis, GyroArray, GyroArrayJson, Imu, Time};
+use super::source::{Format, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
+use super::writer::RecordingWriter;
+use crate::series::{Batch, GyroInfo, Layout, Quantity};
+
+/// A message as the container holds it (for inspection and conformance checks).
+#[derive(Debug, Clone, PartialEq)]
+pub struct RawMessage {
+    /// Topic of its channel.
+    pub topic: String,
+    /// Log time, ns.
+    pub log_time: u64,
+    /// Payload.
+    pub data: Vec<u8>,
+}
+
+fn corrupt(path: &Path, e: impl std::fmt::Display) -> IoError {
+    IoError::new(path, IoErrorKind::Corrupt { format: "MCAP", detail: e.to_string() })
+}
+
+/// Streams the messages of an MCAP file in file order.
+pub struct McapMessages {
+    path: PathBuf,
+    inner: mcap::io::MessageReader<BufReader<File>>,
+}
+
+impl McapMessages {
+    /// Opens `path` for streaming.
+    pub fn open(path: &Path) -> IoResult<Self> {
+        let file = File::open(path).map_err(|e| IoError::new(path, e))?;
+        Ok(McapMessages { path: path.to_path_buf(), inner: mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file)) })
+    }
+}
+
+impl Iterator for McapMessages {
+    type Item = IoResult<Message<'static>>;
+    fn next(&mut self) -> Option<Self::Item> {
+        self.inner.next().map(|r| r.map_err(|e| corrupt(&self.path, e)))
+    }
+}
+
+/// Every message of a file, in file order.
+pub fn raw_messages(path: &Path) -> IoResult<Vec<RawMessage>> {
+    McapMessages::open(path)?
+        .map(|m| m.map(|m| RawMessage { topic: m.channel.topic.clone(), log_time: m.log_time, data: m.data.into_owned() }))
+        .collect()
+}
+
+/// How the gyros are carried.
+#[derive(Debug)]
+enum Kind {
+    /// GyroArray messages on these channel ids.
+    Array { channels: Vec<u16>, json: bool, names: Vec<String>, quantity: Quantity, temps: bool },
+    /// One Imu topic per gyro.
+    Imu { index: HashMap<u16, usize>, axis: Axis, aligner: Box<Aligner> },
+}
+
+/// What to do with one message.
+enum Step {
+    /// Decode a GyroArray (JSON or not).
+    Array(bool),
+    /// Feed gyro `k`'s Imu rate about `axis` to the aligner.
+    Imu(usize, Axis),
+}
+
+/// Streaming reader of a gyro MCAP recording.
+pub struct McapReader {
+    path: PathBuf,
+    layout: Layout,
+    info: SourceInfo,
+    kind: Kind,
+    stream: McapMessages,
+    /// Messages read during discovery, replayed first.
+    buffered: std::collections::VecDeque<Message<'static>>,
+    seen: u64,
+    done: bool,
+    topics: Vec<String>,
+}
+
+fn schema_name<'a>(c: &'a Channel<'_>) -> &'a str {
+    c.schema.as_ref().map_or("", |s| s.name.as_str())
+}
+
+fn describe_channels(channels: &BTreeMap<u16, Arc<Channel<'static>>>) -> String {
+    if channels.is_empty() {
+        return "the file has no messages".into();
+    }
+    let list: Vec<String> = channels
+        .values()
+        .map(|c| format!("{} (schema '{}', encoding '{}')", c.topic, schema_name(c), c.message_encoding))
+        .collect();
+    format!(
+        "expected sensor_msgs/msg/Imu (cdr) topics or {} (cdr or json); found {}",
+        ros2::GYRO_ARRAY,
+        list.join(", ")
+    )
+}
+
+/// Gyro name of an Imu topic: its first path component (`/gyro3/imu` -> `gyro3`).
+fn gyro_name(topic: &str) -> String {
+    topic.trim_start_matches('/').split('/').next().filter(|s| !s.is_empty()).unwrap_or(topic).to_string()
+}
+
+impl McapReader {
+    /// Opens `path`, discovering its gyro channels.
+    pub fn open(path: &Path, opts: &McapOptions) -> IoResult<Self> {
+        let mut stream = McapMessages::open(path)?;
+        let mut buffered = std::collections::VecDeque::new();
+        let mut channels: BTreeMap<u16, Arc<Channel<'static>>> = BTreeMap::new();
+        let mut first_time: Option<u64> = None;
+        while buffered.len() < 20_000 {
+            let Some(m) = stream.next() else { break };
+            let m = m?;
+            channels.entry(m.channel.id).or_insert_with(|| m.channel.clone());
+            let is_gyro = matches!(schema_name(&m.channel), ros2::IMU | ros2::GYRO_ARRAY);
+            if is_gyro {
+                let t0 = *first_time.get_or_insert(m.log_time);
+                if m.log_time > t0 + 2_000_000_000 {
+                    buffered.push_back(m);
+                    break;
+                }
+            }
+            buffered.push_back(m);
+        }
+        let array: Vec<&Arc<Channel>> = channels.values().filter(|c| schema_name(c) == ros2::GYRO_ARRAY).collect();
+        let imu: Vec<&Arc<Channel>> = channels
+            .values()
+            .filter(|c| schema_name(c) == ros2::IMU && c.message_encoding == "cdr")
+            .filter(|c| opts.topics.is_empty() || opts.topics.contains(&c.topic))
+            .collect();
+        let mut info = SourceInfo::default();
+        let (layout, kind, topics) = if !array.is_empty() {
+            let json = array[0].message_encoding == "json";
+            if array.iter().any(|c| (c.message_encoding == "json") != json || !matches!(c.message_encoding.as_str(), "json" | "cdr")) {
+                return Err(IoError::new(path, IoErrorKind::Invalid("GyroArray channels with mixed or unknown encodings".into())));
+            }
+            let first = buffered
+                .iter()
+                .find(|m| array.iter().any(|c| c.id == m.channel.id))
+                .ok_or_else(|| IoError::new(path, IoErrorKind::NoGyroData("GyroArray channel without messages".into())))?;
+            let msg = decode_array(&first.data, json)
+                .map_err(|e| IoError::new(path, IoErrorKind::BadValue { location: "first GyroArray message".into(), detail: e }))?;
+            let quantity = if !msg.voltage.is_empty() { Quantity::Voltage } else { Quantity::Rate };
+            let names = if msg.names.is_empty() {
+                (1..=msg.voltage.len().max(msg.rate.len())).map(|i| format!("gyro{i}")).collect()
+            } else {
+                msg.names.clone()
+            };
+            if names.is_empty() {
+                return Err(IoError::new(path, IoErrorKind::NoGyroData("the first GyroArray message holds no gyros".into())));
+            }
+            let temps = !msg.temperature.is_empty();
+            let layout = Layout {
+                gyros: names.iter().map(|n| GyroInfo { name: n.clone(), quantity, has_temperature: temps }).collect(),
+            };
+            let topics = array.iter().map(|c| c.topic.clone()).collect();
+            (layout, Kind::Array { channels: array.iter().map(|c| c.id).collect(), json, names, quantity, temps }, topics)
+        } else if !imu.is_empty() {
+            let mut sel: Vec<&Arc<Channel>> = imu.clone();
+            if opts.topics.is_empty() {
+                sel.sort_by(|a, b| a.topic.cmp(&b.topic));
+            } else {
+                for t in &opts.topics {
+                    if !sel.iter().any(|c| &c.topic == t) {
+                        let found: Vec<String> = channels.values().map(|c| c.topic.clone()).collect();
+                        return Err(IoError::new(
+                            path,
+                            IoErrorKind::Missing { what: "topic", name: t.clone(), found: found.join(", ") },
+                        ));
+                    }
+                }
+                sel.sort_by_key(|c| opts.topics.iter().position(|t| t == &c.topic));
+            }
+            let index: HashMap<u16, usize> = sel.iter().enumerate().map(|(k, c)| (c.id, k)).collect();
+            let layout = Layout {
+                gyros: sel
+                    .iter()
+                    .map(|c| GyroInfo { name: gyro_name(&c.topic), quantity: Quantity::Rate, has_temperature: false })
+                    .collect(),
+            };
+            let mut names: Vec<&str> = layout.gyros.iter().map(|g| g.name.as_str()).collect();
+            names.sort_unstable();
+            names.dedup();
+            if names.len() != layout.gyros.len() {
+                return Err(IoError::new(
+                    path,
+                    IoErrorKind::Invalid("several Imu topics give the same gyro name; list the topics in the pipeline".into()),
+                ));
+            }
+            let aligner = Aligner::new(sel.len(), opts.align_tolerance_ns.max(0), 1_000_000_000);
+            let topics = sel.iter().map(|c| c.topic.clone()).collect();
+            (layout, Kind::Imu { index, axis: opts.axis, aligner: Box::new(aligner) }, topics)
+        } else {
+            return Err(IoError::new(path, IoErrorKind::NoGyroData(describe_channels(&channels))));
+        };
+        for c in channels.values() {
+            if !matches!(schema_name(c), ros2::IMU | ros2::GYRO_ARRAY) {
+                info.notes.push(format!("ignored topic {} (schema '{}')", c.topic, schema_name(c)));
+            }
+        }
+        Ok(McapReader { path: path.to_path_buf(), layout, info, kind, stream, buffered, seen: 0, done: false, topics })
+    }
+
+    /// Topics the gyros come from.
+    pub fn topics(&self) -> &[String] {
+        &self.topics
+    }
+
+    fn next_message(&mut self) -> IoResult<Option<Message<'static>>> {
+        if let Some(m) = self.buffered.pop_front() {
+            return Ok(Some(m));
+        }
+        self.stream.next().transpose()
+    }
+
+    fn bad(&self, m: &Message, detail: String) -> IoError {
+        IoError::new(&self.path, IoErrorKind::BadValue { location: format!("message {} on {}", self.seen, m.channel.topic), detail })
+    }
+
+    fn summarise_alignment(&mut self) {
+        if let Kind::Imu { aligner, .. } = &self.kind {
+            let s = &aligner.stats;
+            for (k, g) in self.layout.gyros.iter().enumerate() {
+                if s.missing[k] > 0 || s.late[k] > 0 {
+                    self.info.notes.push(format!(
+                        "{}: {} of {} rows had no message within the alignment tolerance, {} late messages dropped",
+                        g.name, s.missing[k], s.rows, s.late[k]
+                    ));
+                }
+            }
+        }
+    }
+}
+
+fn decode_array(data: &[u8], json: bool) -> Result<GyroArray, String> {
+    if json {
+        serde_json::from_slice::<GyroArrayJson>(data).map(GyroArray::from).map_err(|e| format!("JSON decoding failed: {e}"))
+    } else {
+        ros2::from_cdr::<GyroArray>(data)
+    }
+}
+
+impl RecordingReader for McapReader {
+    fn path(&self) -> &Path {
+        &self.path
+    }
+    fn format(&self) -> Format {
+        Format::Mcap
+    }
+    fn layout(&self) -> &Layout {
+        &self.layout
+    }
+    fn info(&self) -> &SourceInfo {
+        &self.info
+    }
+    fn next_batch(&mut self) -> IoResult<Option<Batch>> {
+        if self.done {
+            return Ok(None);
+        }
+        let n = self.layout.gyros.len();
+        let mut out = Batch::with_gyros(n);
+        while out.len() < BATCH_ROWS {
+            let Some(m) = self.next_message()? else {
+                if let Kind::Imu { aligner, .. } = &mut self.kind {
+                    aligner.finish(&mut out);
+                }
+                self.summarise_alignment();
+                self.done = true;
+                break;
+            };
+            self.seen += 1;
+            let id = m.channel.id;
+            let step = match &self.kind {
+                Kind::Array { channels, json, .. } => channels.contains(&id).then_some(Step::Array(*json)),
+                Kind::Imu { index, axis, .. } => index.get(&id).map(|&k| Step::Imu(k, *axis)),
+            };
+            match step {
+                None => continue,
+                Some(Step::Array(json)) => {
+                    let msg = decode_array(&m.data, json).map_err(|e| self.bad(&m, e))?;
+                    let Kind::Array { names, quantity, temps, .. } = &self.kind else { unreachable!() };
+                    let vals = match quantity {
+                        Quantity::Voltage => &msg.voltage,
+                        Quantity::Rate => &msg.rate,
+                    };
+                    if vals.len() != n || (!msg.names.is_empty() && &msg.names != names) {
+                        let detail =
+                            format!("holds {} gyros {:?}, the recording started with {:?}", vals.len(), msg.names, names);
+                        return Err(self.bad(&m, detail));
+                    }
+                    if *temps && msg.temperature.len() != n {
+                        return Err(self.bad(&m, format!("holds {} temperatures for {n} gyros", msg.temperature.len())));
+                    }
+                    out.timestamps.push(msg.stamp.to_ns());
+                    for k in 0..n {
+                        out.values[k].push(vals[k]);
+                        if *temps {
+                            out.temperatures[k].push(msg.temperature[k]);
+                        }
+                    }
+                }
+                Some(Step::Imu(k, axis)) => {
+                    let imu: Imu = ros2::from_cdr(&m.data).map_err(|e| self.bad(&m, e))?;
+                    let rate = axis.of(&imu.angular_velocity).to_degrees();
+                    if let Kind::Imu { aligner, .. } = &mut self.kind {
+                        aligner.push(k, imu.header.stamp.to_ns(), rate, &mut out);
+                    }
+                }
+            }
+        }
+        Ok(if out.is_empty() { None } else { Some(out) })
+    }
+}
+
+/// How an MCAP recording carries the gyros when we write one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum McapLayout {
+    /// One GyroArray message per sample, CDR (ROS 2 tools can play it back).
+    #[default]
+    ArrayCdr,
+    /// One GyroArray message per sample, JSON (readable in Foxglove without ROS).
+    ArrayJson,
+    /// One `sensor_msgs/msg/Imu` topic per gyro (`/<gyro>/imu`, z axis, rad/s); rates only.
+    Imu,
+}
+
+/// Writer of MCAP recordings.
+pub struct McapRecordingWriter {
+    path: PathBuf,
+    writer: Option<mcap::Writer<BufWriter<File>>>,
+    layout: Layout,
+    mode: McapLayout,
+    channels: Vec<u16>,
+    sequence: u32,
+}
+
+/// Topic of the GyroArray channel we write.
+pub const ARRAY_TOPIC: &str = "/gyrofuse/gyro_array";
+
+impl McapRecordingWriter {
+    /// Creates `path` for `layout` in `mode`; `metadata` becomes a metadata record.
+    pub fn create(path: &Path, layout: &Layout, metadata: &[(String, String)], mode: McapLayout) -> IoResult<Self> {
+        if mode == McapLayout::Imu && layout.gyros.iter().any(|g| g.quantity == Quantity::Voltage) {
+            return Err(IoError::new(
+                path,
+                IoErrorKind::Invalid("Imu messages carry rates: calibrate the voltages first or write GyroArray messages".into()),
+            ));
+        }
+        let file = File::create(path).map_err(|e| IoError::new(path, e))?;
+        let mut w = mcap::WriteOptions::new()
+            .profile("ros2")
+            .library(concat!("gyrofuse ", env!("CARGO_PKG_VERSION")))
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .create(BufWriter::with_capacity(1 << 20, file))
+            .map_err(|e| corrupt(path, e))?;
+        let no_meta = BTreeMap::new();
+        let mut channels = Vec::new();
+        match mode {
+            McapLayout::ArrayCdr | McapLayout::ArrayJson => {
+                let (enc, schema_enc, schema) = if mode == McapLayout::ArrayCdr {
+                    ("cdr", "ros2msg", ros2::GYRO_ARRAY_SCHEMA)
+                } else {
+                    ("json", "jsonschema", ros2::GYRO_ARRAY_JSON_SCHEMA)
+                };
+                let sid = w.add_schema(ros2::GYRO_ARRAY, schema_enc, schema.as_bytes()).map_err(|e| corrupt(path, e))?;
+                channels.push(w.add_channel(sid, ARRAY_TOPIC, enc, &no_meta).map_err(|e| corrupt(path, e))?);
+            }
+            McapLayout::Imu => {
+                let sid = w.add_schema(ros2::IMU, "ros2msg", ros2::IMU_SCHEMA.as_bytes()).map_err(|e| corrupt(path, e))?;
+                for g in &layout.gyros {
+                    let topic = format!("/{}/imu", g.name);
+                    channels.push(w.add_channel(sid, &topic, "cdr", &no_meta).map_err(|e| corrupt(path, e))?);
+                }
+            }
+        }
+        if !metadata.is_empty() {
+            let md = mcap::records::Metadata { name: "gyrofuse.recording".into(), metadata: metadata.iter().cloned().collect() };
+            w.write_metadata(&md).map_err(|e| corrupt(path, e))?;
+        }
+        Ok(McapRecordingWriter { path: path.to_path_buf(), writer: Some(w), layout: layout.clone(), mode, channels, sequence: 0 })
+    }
+}
+
+impl RecordingWriter for McapRecordingWriter {
+    fn write(&mut self, batch: &Batch) -> IoResult<()> {
+        let w = self.writer.as_mut().expect("not finished");
+        let names = self.layout.names();
+        for i in 0..batch.len() {
+            let t = batch.timestamps[i];
+            let (Some(stamp), Ok(log_time)) = (Time::from_ns(t), u64::try_from(t)) else {
+                return Err(IoError::new(&self.path, IoErrorKind::Invalid(format!("timestamp {t} ns cannot be stored in MCAP"))));
+            };
+            match self.mode {
+                McapLayout::ArrayCdr | McapLayout::ArrayJson => {
+                    let vals: Vec<f64> = batch.values.iter().map(|v| v[i]).collect();
+                    let temps: Vec<f64> = batch.temperatures.iter().filter(|t| !t.is_empty()).map(|t| t[i]).collect();
+                    let voltage_mode = self.layout.gyros[0].quantity == Quantity::Voltage;
+                    let msg = GyroArray {
+                        stamp,
+                        names: names.clone(),
+                        voltage: if voltage_mode { vals.clone() } else { Vec::new() },
+                        rate: if voltage_mode { Vec::new() } else { vals },
+                        temperature: temps,
+                    };
+                    let data = if self.mode == McapLayout::ArrayCdr {
+                        ros2::to_cdr(&msg)
+                    } else {
+                        serde_json::to_vec(&GyroArrayJson::from(&msg)).expect("JSON of plain data")
+                    };
+                    let header = MessageHeader { channel_id: self.channels[0], sequence: self.sequence, log_time, publish_time: log_time };
+                    w.write_to_known_channel(&header, &data).map_err(|e| corrupt(&self.path, e))?;
+                    self.sequence = self.sequence.wrapping_add(1);
+                }
+                McapLayout::Imu => {
+                    for (k, g) in self.layout.gyros.iter().enumerate() {
+                        let imu = Imu::rate_only(stamp, &g.name, Axis::Z, batch.values[k][i].to_radians());
+                        let header =
+                            MessageHeader { channel_id: self.channels[k], sequence: self.sequence, log_time, publish_time: log_time };
+                        w.write_to_known_channel(&header, &ros2::to_cdr(&imu)).map_err(|e| corrupt(&self.path, e))?;
+                    }
+                    self.sequence = self.sequence.wrapping_add(1);
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self) -> IoResult<()> {
+        if let Some(mut w) = self.writer.take() {
+            w.finish().map_err(|e| corrupt(&self.path, e))?;
+            let inner = w.into_inner();
+            let file = inner.into_inner().map_err(|e| IoError::new(&self.path, e.into_error()))?;
+            file.sync_all().map_err(|e| IoError::new(&self.path, e))?;
+        }
+        Ok(())
+    }
+}

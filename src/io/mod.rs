@@ -1,0 +1,23 @@
+//! Recordings on disk: readers and writers of Parquet, MCAP and CSV, nothing statistical.
+//!
+//! - [`source`]: the [`RecordingReader`] interface and [`open`];
+//! - [`writer`]: the [`RecordingWriter`] interface, [`create`] and atomic output paths;
+//! - [`parquet`], [`csv`], [`mcap`]: the formats; [`ros2`]: the ROS 2 messages (CDR, JSON);
+//! - [`columns`]: the column naming convention and explicit maps;
+//! - [`align`]: putting per-topic IMU streams on one time grid;
+//! - [`order`]: timestamp order checks (or sorting on request).
+
+pub mod align;
+pub mod columns;
+pub mod csv;
+pub mod error;
+pub mod mcap;
+pub mod order;
+pub mod parquet;
+pub mod ros2;
+pub mod source;
+pub mod writer;
+
+pub use error::{IoError, IoErrorKind, IoResult};
+pub use source::{open, read_all, Format, McapOptions, ReadOptions, RecordingReader, SourceInfo};
+pub use writer::{create, AtomicPath, RecordingWriter, WriteOptions};

@@ -1,0 +1,146 @@
+//! The reader interface every recording format implements, and `open` to pick one.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use super::columns::ColumnMap;
+use super::error::{IoError, IoErrorKind, IoResult};
+use super::ros2::Axis;
+use crate::series::{Batch, Layout};
+
+/// Recording formats.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Format {
+    /// Apache Parquet, wide layout.
+    Parquet,
+    /// MCAP with ROS 2 Imu topics or our GyroArray message.
+    Mcap,
+    /// Comma-separated values, same columns as Parquet.
+    Csv,
+}
+
+impl Format {
+    /// Format from a file name's extension.
+    pub fn from_path(path: &Path) -> Option<Format> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "parquet" | "pq" => Some(Format::Parquet),
+            "mcap" => Some(Format::Mcap),
+            "csv" => Some(Format::Csv),
+            _ => None,
+        }
+    }
+
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Parquet => "parquet",
+            Format::Mcap => "mcap",
+            Format::Csv => "csv",
+        }
+    }
+}
+
+/// How to read MCAP files.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct McapOptions {
+    /// Imu topics to use as gyros, in order (default: every `sensor_msgs/msg/Imu` topic,
+    /// sorted by name; the gyro is named after the topic's first path component).
+    pub topics: Vec<String>,
+    /// Which angular-velocity component is the gyro's rate.
+    pub axis: Axis,
+    /// Largest difference between header stamps still taken as the same sample, ns.
+    pub align_tolerance_ns: i64,
+}
+
+impl Default for McapOptions {
+    fn default() -> Self {
+        McapOptions { topics: Vec::new(), axis: Axis::Z, align_tolerance_ns: 1_000_000 }
+    }
+}
+
+/// Everything that says how to read a recording.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ReadOptions {
+    /// Explicit column map for Parquet and CSV (default: the naming convention).
+    pub columns: Option<ColumnMap>,
+    /// MCAP options.
+    pub mcap: McapOptions,
+    /// Sort by timestamp and drop duplicates instead of refusing unsorted input. Sorting
+    /// needs the whole recording in memory.
+    pub sort: bool,
+}
+
+/// Facts about a recording learned while opening it.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SourceInfo {
+    /// Key-value metadata of the file (Parquet footer, MCAP metadata records).
+    pub metadata: Vec<(String, String)>,
+    /// Observations worth reporting (alignment problems, skipped channels).
+    pub notes: Vec<String>,
+}
+
+/// A recording opened for streaming.
+pub trait RecordingReader {
+    /// Path of the file.
+    fn path(&self) -> &Path;
+    /// Its format.
+    fn format(&self) -> Format;
+    /// What it holds.
+    fn layout(&self) -> &Layout;
+    /// Metadata and notes so far.
+    fn info(&self) -> &SourceInfo;
+    /// The next block of samples, `None` at the end. Batches are bounded in size, so that
+    /// memory stays flat whatever the file's length.
+    fn next_batch(&mut self) -> IoResult<Option<Batch>>;
+}
+
+/// Rows per batch the readers aim for.
+pub const BATCH_ROWS: usize = 65_536;
+
+/// Opens `path` with the reader its extension names, checking timestamp order on the way.
+pub fn open(path: &Path, opts: &ReadOptions) -> IoResult<Box<dyn RecordingReader>> {
+    let meta = std::fs::metadata(path).map_err(|e| IoError::new(path, e))?;
+    if meta.is_dir() {
+        return Err(IoError::new(path, IoErrorKind::Invalid("is a directory, not a recording".into())));
+    }
+    if meta.len() == 0 {
+        return Err(IoError::new(path, IoErrorKind::Empty));
+    }
+    let format = Format::from_path(path).ok_or_else(|| IoError::new(path, IoErrorKind::UnknownFormat))?;
+    let inner: Box<dyn RecordingReader> = match format {
+        Format::Parquet => Box::new(super::parquet::ParquetReader::open(path, opts.columns.as_ref())?),
+        Format::Csv => Box::new(super::csv::CsvReader::open(path, opts.columns.as_ref())?),
+        Format::Mcap => Box::new(super::mcap::McapReader::open(path, &opts.mcap)?),
+    };
+    if opts.sort {
+        Ok(Box::new(super::order::Sorted::new(inner)?))
+    } else {
+        Ok(Box::new(super::order::Checked::new(inner)))
+    }
+}
+
+/// Reads a whole recording into one batch (for small files and tests).
+pub fn read_all(path: &Path, opts: &ReadOptions) -> IoResult<(Layout, Batch)> {
+    let mut r = open(path, opts)?;
+    let layout = r.layout().clone();
+    let mut all = Batch::with_gyros(layout.gyros.len());
+    while let Some(b) = r.next_batch()? {
+        append(&mut all, &b);
+    }
+    Ok((layout, all))
+}
+
+/// Appends `b` to `all` column by column.
+pub fn append(all: &mut Batch, b: &Batch) {
+    all.timestamps.extend_from_slice(&b.timestamps);
+    for (a, v) in all.values.iter_mut().zip(&b.values) {
+        a.extend_from_slice(v);
+    }
+    for (a, v) in all.temperatures.iter_mut().zip(&b.temperatures) {
+        a.extend_from_slice(v);
+    }
+}
+

@@ -1,0 +1,142 @@
+//! In-memory gyro-array data as it flows from the readers to the estimators.
+//!
+//! - [`Layout`] says what a recording holds: its gyros, in which quantity, with or without
+//!   temperatures.
+//! - [`Batch`] is a block of consecutive samples, column by column, as readers stream it
+//!   (never a whole file).
+//! - [`ModelSeries`] is the evenly sampled, calibrated series at the model rate that the
+//!   estimators take, split into gap-free [`Segment`]s.
+//!
+//! Missing samples are NaN and stay NaN: nothing here fills them.
+
+/// What a gyro channel holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// Raw output voltage (V); needs a calibration to become a rate.
+    Voltage,
+    /// Angular rate in deg/s.
+    Rate,
+}
+
+impl Quantity {
+    /// Unit as written in tables and reports.
+    pub fn unit(self) -> &'static str {
+        match self {
+            Quantity::Voltage => "V",
+            Quantity::Rate => "deg/s",
+        }
+    }
+}
+
+/// One gyro of a recording.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GyroInfo {
+    /// Name (`gyro1`, ...), used for columns, topics and reports.
+    pub name: String,
+    /// What its values are.
+    pub quantity: Quantity,
+    /// Whether a temperature channel comes with it.
+    pub has_temperature: bool,
+}
+
+/// What a recording holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Layout {
+    /// The gyros, in column order.
+    pub gyros: Vec<GyroInfo>,
+}
+
+impl Layout {
+    /// Gyro names in order.
+    pub fn names(&self) -> Vec<String> {
+        self.gyros.iter().map(|g| g.name.clone()).collect()
+    }
+
+    /// Position of a gyro by name.
+    pub fn index_of(&self, name: &str) -> Option<usize> {
+        self.gyros.iter().position(|g| g.name == name)
+    }
+}
+
+/// Consecutive samples of every gyro, column by column.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Batch {
+    /// Sample times, ns since the Unix epoch (start of each sample interval).
+    pub timestamps: Vec<i64>,
+    /// One column per gyro (the layout's quantity); NaN where a sample is missing.
+    pub values: Vec<Vec<f64>>,
+    /// One column per gyro; empty for gyros without temperature.
+    pub temperatures: Vec<Vec<f64>>,
+}
+
+impl Batch {
+    /// An empty batch for `n` gyros.
+    pub fn with_gyros(n: usize) -> Self {
+        Batch { timestamps: Vec::new(), values: vec![Vec::new(); n], temperatures: vec![Vec::new(); n] }
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.timestamps.len()
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.timestamps.is_empty()
+    }
+
+    /// Drops all samples, keeping the allocations.
+    pub fn clear(&mut self) {
+        self.timestamps.clear();
+        self.values.iter_mut().for_each(Vec::clear);
+        self.temperatures.iter_mut().for_each(Vec::clear);
+    }
+}
+
+/// A gap-free run of model-rate samples: `[start, end)` indexes into a [`ModelSeries`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Segment {
+    /// First sample.
+    pub start: usize,
+    /// One past the last sample.
+    pub end: usize,
+}
+
+impl Segment {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.end - self.start
+    }
+
+    /// Whether the segment is empty.
+    pub fn is_empty(&self) -> bool {
+        self.end == self.start
+    }
+}
+
+/// The calibrated, evenly sampled series at the model rate (deg/s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelSeries {
+    /// Gyro names.
+    pub gyros: Vec<String>,
+    /// Model sample rate, Hz.
+    pub rate_hz: f64,
+    /// Start time of each model sample (ns since the epoch).
+    pub timestamps: Vec<i64>,
+    /// One column per gyro, deg/s; NaN where a block had no valid input sample.
+    pub rates: Vec<Vec<f64>>,
+    /// Gap-free runs; no estimation window may cross from one to the next.
+    pub segments: Vec<Segment>,
+}
+
+impl ModelSeries {
+    /// Number of model samples.
+    pub fn len(&self) -> usize {
+        self.timestamps.len()
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.timestamps.is_empty()
+    }
+}
