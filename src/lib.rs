@@ -12,7 +12,10 @@
 // matrices read like the formulas they implement.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+pub mod calibrate;
 pub mod fusion;
 pub mod io;
 pub mod model;
+pub mod resample;
 pub mod series;
+pub mod simulate;

@@ -84,11 +84,15 @@ fn expected_messages(json: &Path) -> Vec<(String, u64, Vec<u8>)> {
     for r in v["records"].as_array().unwrap() {
         match r["type"].as_str().unwrap() {
             "Channel" => {
-                topics.insert(field(r, "id").as_str().unwrap().to_string(), field(r, "topic").as_str().unwrap().to_string());
+                topics.insert(
+                    field(r, "id").as_str().unwrap().to_string(),
+                    field(r, "topic").as_str().unwrap().to_string(),
+                );
             }
             "Message" => {
                 let ch = field(r, "channel_id").as_str().unwrap().to_string();
-                let data = field(r, "data").as_array().unwrap().iter().map(|b| b.as_str().unwrap().parse().unwrap()).collect();
+                let data =
+                    field(r, "data").as_array().unwrap().iter().map(|b| b.as_str().unwrap().parse().unwrap()).collect();
                 out.push((topics[&ch].clone(), field(r, "log_time").as_str().unwrap().parse().unwrap(), data));
             }
             _ => {}
@@ -118,12 +122,18 @@ fn mcap_conformance_corpus_reads_exactly_and_is_refused_cleanly() {
         real += 1;
         assert!(matches!(err.kind, IoErrorKind::NoGyroData(_)), "{}: {err}", f.display());
         let want = expected_messages(&f.with_extension("json"));
-        let got: Vec<(String, u64, Vec<u8>)> =
-            raw_messages(f).unwrap_or_else(|e| panic!("{e}")).into_iter().map(|m| (m.topic, m.log_time, m.data)).collect();
+        let got: Vec<(String, u64, Vec<u8>)> = raw_messages(f)
+            .unwrap_or_else(|e| panic!("{e}"))
+            .into_iter()
+            .map(|m| (m.topic, m.log_time, m.data))
+            .collect();
         assert_eq!(got, want, "{}", f.display());
         checked_messages += want.len();
     }
-    eprintln!("{} conformance files ({real} real MCAP, the rest LFS pointers), {checked_messages} messages checked", files.len());
+    eprintln!(
+        "{} conformance files ({real} real MCAP, the rest LFS pointers), {checked_messages} messages checked",
+        files.len()
+    );
 }
 
 /// Rebuilds every conformance input from its JSON record list (chunked and not), and checks
@@ -139,27 +149,46 @@ fn mcap_records_of_the_conformance_json_round_trip() {
         let s = f.file_stem().unwrap().to_string_lossy().to_string();
         s == "OneMessage" || s == "TenMessages" || s == "OneSchemalessMessage"
     }) {
-        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(f.with_extension("json")).unwrap()).unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(f.with_extension("json")).unwrap()).unwrap();
         let field = |r: &serde_json::Value, name: &str| -> serde_json::Value {
             r["fields"].as_array().unwrap().iter().find(|x| x[0] == name).map(|x| x[1].clone()).unwrap()
         };
-        let bytes = |x: serde_json::Value| -> Vec<u8> { x.as_array().unwrap().iter().map(|b| b.as_str().unwrap().parse().unwrap()).collect() };
+        let bytes = |x: serde_json::Value| -> Vec<u8> {
+            x.as_array().unwrap().iter().map(|b| b.as_str().unwrap().parse().unwrap()).collect()
+        };
         let num = |x: serde_json::Value| -> u64 { x.as_str().unwrap().parse().unwrap() };
         for chunked in [false, true] {
             let out = dir.join(format!("{}-{chunked}.mcap", f.file_stem().unwrap().to_string_lossy()));
-            let mut w = mcap::WriteOptions::new().use_chunks(chunked).create(std::io::BufWriter::new(std::fs::File::create(&out).unwrap())).unwrap();
+            let mut w = mcap::WriteOptions::new()
+                .use_chunks(chunked)
+                .create(std::io::BufWriter::new(std::fs::File::create(&out).unwrap()))
+                .unwrap();
             let mut schemas = BTreeMap::new();
             let mut channels = BTreeMap::new();
             for r in v["records"].as_array().unwrap() {
                 match r["type"].as_str().unwrap() {
                     "Schema" => {
-                        let id = w.add_schema(field(r, "name").as_str().unwrap(), field(r, "encoding").as_str().unwrap(), &bytes(field(r, "data"))).unwrap();
+                        let id = w
+                            .add_schema(
+                                field(r, "name").as_str().unwrap(),
+                                field(r, "encoding").as_str().unwrap(),
+                                &bytes(field(r, "data")),
+                            )
+                            .unwrap();
                         schemas.insert(num(field(r, "id")), id);
                     }
                     "Channel" => {
                         let sid = schemas.get(&num(field(r, "schema_id"))).copied().unwrap_or(0);
                         let meta: BTreeMap<String, String> = serde_json::from_value(field(r, "metadata")).unwrap();
-                        let id = w.add_channel(sid, field(r, "topic").as_str().unwrap(), field(r, "message_encoding").as_str().unwrap(), &meta).unwrap();
+                        let id = w
+                            .add_channel(
+                                sid,
+                                field(r, "topic").as_str().unwrap(),
+                                field(r, "message_encoding").as_str().unwrap(),
+                                &meta,
+                            )
+                            .unwrap();
                         channels.insert(num(field(r, "id")), id);
                     }
                     "Message" => {
@@ -177,7 +206,8 @@ fn mcap_records_of_the_conformance_json_round_trip() {
             w.finish().unwrap();
             drop(w);
             let want = expected_messages(&f.with_extension("json"));
-            let got: Vec<(String, u64, Vec<u8>)> = raw_messages(&out).unwrap().into_iter().map(|m| (m.topic, m.log_time, m.data)).collect();
+            let got: Vec<(String, u64, Vec<u8>)> =
+                raw_messages(&out).unwrap().into_iter().map(|m| (m.topic, m.log_time, m.data)).collect();
             assert_eq!(got, want, "{} (chunked: {chunked})", f.display());
             let err = io::open(&out, &ReadOptions::default()).err().unwrap();
             assert!(matches!(err.kind, IoErrorKind::NoGyroData(_)), "{err}");

@@ -35,7 +35,8 @@ impl CsvReader {
     /// Opens a CSV recording; `columns` overrides the naming convention.
     pub fn open(path: &Path, columns: Option<&ColumnMap>) -> IoResult<Self> {
         let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-        let mut reader = csv::ReaderBuilder::new().has_headers(true).trim(csv::Trim::All).from_reader(BufReader::new(file));
+        let mut reader =
+            csv::ReaderBuilder::new().has_headers(true).trim(csv::Trim::All).from_reader(BufReader::new(file));
         let headers: Vec<String> = reader
             .headers()
             .map_err(|e| IoError::new(path, IoErrorKind::Corrupt { format: "CSV", detail: e.to_string() }))?
@@ -73,7 +74,10 @@ impl CsvReader {
     }
 
     fn bad(&self, line: u64, col: usize, detail: String) -> IoError {
-        IoError::new(&self.path, IoErrorKind::BadValue { location: format!("line {line}, column '{}'", self.headers[col]), detail })
+        IoError::new(
+            &self.path,
+            IoErrorKind::BadValue { location: format!("line {line}, column '{}'", self.headers[col]), detail },
+        )
     }
 }
 
@@ -82,7 +86,8 @@ pub fn parse_timestamp(s: &str) -> Result<i64, String> {
     if let Ok(ns) = s.parse::<i64>() {
         return Ok(ns);
     }
-    let t = DateTime::parse_from_rfc3339(s).map_err(|e| format!("'{s}' is neither RFC 3339 nor integer nanoseconds ({e})"))?;
+    let t = DateTime::parse_from_rfc3339(s)
+        .map_err(|e| format!("'{s}' is neither RFC 3339 nor integer nanoseconds ({e})"))?;
     t.timestamp_nanos_opt().ok_or_else(|| format!("'{s}' is out of the nanosecond range"))
 }
 
@@ -118,9 +123,10 @@ impl RecordingReader for CsvReader {
         let n = self.map.gyros.len();
         let mut b = Batch::with_gyros(n);
         while b.len() < BATCH_ROWS {
-            let more = self.reader.read_record(&mut self.record).map_err(|e| {
-                IoError::new(&self.path, IoErrorKind::Corrupt { format: "CSV", detail: e.to_string() })
-            })?;
+            let more = self
+                .reader
+                .read_record(&mut self.record)
+                .map_err(|e| IoError::new(&self.path, IoErrorKind::Corrupt { format: "CSV", detail: e.to_string() }))?;
             if !more {
                 self.done = true;
                 break;

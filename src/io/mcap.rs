@@ -48,7 +48,10 @@ impl McapMessages {
     /// Opens `path` for streaming.
     pub fn open(path: &Path) -> IoResult<Self> {
         let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-        Ok(McapMessages { path: path.to_path_buf(), inner: mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file)) })
+        Ok(McapMessages {
+            path: path.to_path_buf(),
+            inner: mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file)),
+        })
     }
 }
 
@@ -62,7 +65,9 @@ impl Iterator for McapMessages {
 /// Every message of a file, in file order.
 pub fn raw_messages(path: &Path) -> IoResult<Vec<RawMessage>> {
     McapMessages::open(path)?
-        .map(|m| m.map(|m| RawMessage { topic: m.channel.topic.clone(), log_time: m.log_time, data: m.data.into_owned() }))
+        .map(|m| {
+            m.map(|m| RawMessage { topic: m.channel.topic.clone(), log_time: m.log_time, data: m.data.into_owned() })
+        })
         .collect()
 }
 
@@ -151,15 +156,20 @@ impl McapReader {
         let mut info = SourceInfo::default();
         let (layout, kind, topics) = if !array.is_empty() {
             let json = array[0].message_encoding == "json";
-            if array.iter().any(|c| (c.message_encoding == "json") != json || !matches!(c.message_encoding.as_str(), "json" | "cdr")) {
-                return Err(IoError::new(path, IoErrorKind::Invalid("GyroArray channels with mixed or unknown encodings".into())));
+            if array.iter().any(|c| {
+                (c.message_encoding == "json") != json || !matches!(c.message_encoding.as_str(), "json" | "cdr")
+            }) {
+                return Err(IoError::new(
+                    path,
+                    IoErrorKind::Invalid("GyroArray channels with mixed or unknown encodings".into()),
+                ));
             }
-            let first = buffered
-                .iter()
-                .find(|m| array.iter().any(|c| c.id == m.channel.id))
-                .ok_or_else(|| IoError::new(path, IoErrorKind::NoGyroData("GyroArray channel without messages".into())))?;
-            let msg = decode_array(&first.data, json)
-                .map_err(|e| IoError::new(path, IoErrorKind::BadValue { location: "first GyroArray message".into(), detail: e }))?;
+            let first = buffered.iter().find(|m| array.iter().any(|c| c.id == m.channel.id)).ok_or_else(|| {
+                IoError::new(path, IoErrorKind::NoGyroData("GyroArray channel without messages".into()))
+            })?;
+            let msg = decode_array(&first.data, json).map_err(|e| {
+                IoError::new(path, IoErrorKind::BadValue { location: "first GyroArray message".into(), detail: e })
+            })?;
             let quantity = if !msg.voltage.is_empty() { Quantity::Voltage } else { Quantity::Rate };
             let names = if msg.names.is_empty() {
                 (1..=msg.voltage.len().max(msg.rate.len())).map(|i| format!("gyro{i}")).collect()
@@ -167,14 +177,21 @@ impl McapReader {
                 msg.names.clone()
             };
             if names.is_empty() {
-                return Err(IoError::new(path, IoErrorKind::NoGyroData("the first GyroArray message holds no gyros".into())));
+                return Err(IoError::new(
+                    path,
+                    IoErrorKind::NoGyroData("the first GyroArray message holds no gyros".into()),
+                ));
             }
             let temps = !msg.temperature.is_empty();
             let layout = Layout {
                 gyros: names.iter().map(|n| GyroInfo { name: n.clone(), quantity, has_temperature: temps }).collect(),
             };
             let topics = array.iter().map(|c| c.topic.clone()).collect();
-            (layout, Kind::Array { channels: array.iter().map(|c| c.id).collect(), json, names, quantity, temps }, topics)
+            (
+                layout,
+                Kind::Array { channels: array.iter().map(|c| c.id).collect(), json, names, quantity, temps },
+                topics,
+            )
         } else if !imu.is_empty() {
             let mut sel: Vec<&Arc<Channel>> = imu.clone();
             if opts.topics.is_empty() {
@@ -204,7 +221,9 @@ impl McapReader {
             if names.len() != layout.gyros.len() {
                 return Err(IoError::new(
                     path,
-                    IoErrorKind::Invalid("several Imu topics give the same gyro name; list the topics in the pipeline".into()),
+                    IoErrorKind::Invalid(
+                        "several Imu topics give the same gyro name; list the topics in the pipeline".into(),
+                    ),
                 ));
             }
             let aligner = Aligner::new(sel.len(), opts.align_tolerance_ns.max(0), 1_000_000_000);
@@ -234,7 +253,10 @@ impl McapReader {
     }
 
     fn bad(&self, m: &Message, detail: String) -> IoError {
-        IoError::new(&self.path, IoErrorKind::BadValue { location: format!("message {} on {}", self.seen, m.channel.topic), detail })
+        IoError::new(
+            &self.path,
+            IoErrorKind::BadValue { location: format!("message {} on {}", self.seen, m.channel.topic), detail },
+        )
     }
 
     fn summarise_alignment(&mut self) {
@@ -254,7 +276,9 @@ impl McapReader {
 
 fn decode_array(data: &[u8], json: bool) -> Result<GyroArray, String> {
     if json {
-        serde_json::from_slice::<GyroArrayJson>(data).map(GyroArray::from).map_err(|e| format!("JSON decoding failed: {e}"))
+        serde_json::from_slice::<GyroArrayJson>(data)
+            .map(GyroArray::from)
+            .map_err(|e| format!("JSON decoding failed: {e}"))
     } else {
         ros2::from_cdr::<GyroArray>(data)
     }
@@ -304,8 +328,12 @@ impl RecordingReader for McapReader {
                         Quantity::Rate => &msg.rate,
                     };
                     if vals.len() != n || (!msg.names.is_empty() && &msg.names != names) {
-                        let detail =
-                            format!("holds {} gyros {:?}, the recording started with {:?}", vals.len(), msg.names, names);
+                        let detail = format!(
+                            "holds {} gyros {:?}, the recording started with {:?}",
+                            vals.len(),
+                            msg.names,
+                            names
+                        );
                         return Err(self.bad(&m, detail));
                     }
                     if *temps && msg.temperature.len() != n {
@@ -364,7 +392,9 @@ impl McapRecordingWriter {
         if mode == McapLayout::Imu && layout.gyros.iter().any(|g| g.quantity == Quantity::Voltage) {
             return Err(IoError::new(
                 path,
-                IoErrorKind::Invalid("Imu messages carry rates: calibrate the voltages first or write GyroArray messages".into()),
+                IoErrorKind::Invalid(
+                    "Imu messages carry rates: calibrate the voltages first or write GyroArray messages".into(),
+                ),
             ));
         }
         let file = File::create(path).map_err(|e| IoError::new(path, e))?;
@@ -384,11 +414,13 @@ impl McapRecordingWriter {
                 } else {
                     ("json", "jsonschema", ros2::GYRO_ARRAY_JSON_SCHEMA)
                 };
-                let sid = w.add_schema(ros2::GYRO_ARRAY, schema_enc, schema.as_bytes()).map_err(|e| corrupt(path, e))?;
+                let sid =
+                    w.add_schema(ros2::GYRO_ARRAY, schema_enc, schema.as_bytes()).map_err(|e| corrupt(path, e))?;
                 channels.push(w.add_channel(sid, ARRAY_TOPIC, enc, &no_meta).map_err(|e| corrupt(path, e))?);
             }
             McapLayout::Imu => {
-                let sid = w.add_schema(ros2::IMU, "ros2msg", ros2::IMU_SCHEMA.as_bytes()).map_err(|e| corrupt(path, e))?;
+                let sid =
+                    w.add_schema(ros2::IMU, "ros2msg", ros2::IMU_SCHEMA.as_bytes()).map_err(|e| corrupt(path, e))?;
                 for g in &layout.gyros {
                     let topic = format!("/{}/imu", g.name);
                     channels.push(w.add_channel(sid, &topic, "cdr", &no_meta).map_err(|e| corrupt(path, e))?);
@@ -396,10 +428,20 @@ impl McapRecordingWriter {
             }
         }
         if !metadata.is_empty() {
-            let md = mcap::records::Metadata { name: "gyrofuse.recording".into(), metadata: metadata.iter().cloned().collect() };
+            let md = mcap::records::Metadata {
+                name: "gyrofuse.recording".into(),
+                metadata: metadata.iter().cloned().collect(),
+            };
             w.write_metadata(&md).map_err(|e| corrupt(path, e))?;
         }
-        Ok(McapRecordingWriter { path: path.to_path_buf(), writer: Some(w), layout: layout.clone(), mode, channels, sequence: 0 })
+        Ok(McapRecordingWriter {
+            path: path.to_path_buf(),
+            writer: Some(w),
+            layout: layout.clone(),
+            mode,
+            channels,
+            sequence: 0,
+        })
     }
 }
 
@@ -410,7 +452,10 @@ impl RecordingWriter for McapRecordingWriter {
         for i in 0..batch.len() {
             let t = batch.timestamps[i];
             let (Some(stamp), Ok(log_time)) = (Time::from_ns(t), u64::try_from(t)) else {
-                return Err(IoError::new(&self.path, IoErrorKind::Invalid(format!("timestamp {t} ns cannot be stored in MCAP"))));
+                return Err(IoError::new(
+                    &self.path,
+                    IoErrorKind::Invalid(format!("timestamp {t} ns cannot be stored in MCAP")),
+                ));
             };
             match self.mode {
                 McapLayout::ArrayCdr | McapLayout::ArrayJson => {
@@ -429,15 +474,24 @@ impl RecordingWriter for McapRecordingWriter {
                     } else {
                         serde_json::to_vec(&GyroArrayJson::from(&msg)).expect("JSON of plain data")
                     };
-                    let header = MessageHeader { channel_id: self.channels[0], sequence: self.sequence, log_time, publish_time: log_time };
+                    let header = MessageHeader {
+                        channel_id: self.channels[0],
+                        sequence: self.sequence,
+                        log_time,
+                        publish_time: log_time,
+                    };
                     w.write_to_known_channel(&header, &data).map_err(|e| corrupt(&self.path, e))?;
                     self.sequence = self.sequence.wrapping_add(1);
                 }
                 McapLayout::Imu => {
                     for (k, g) in self.layout.gyros.iter().enumerate() {
                         let imu = Imu::rate_only(stamp, &g.name, Axis::Z, batch.values[k][i].to_radians());
-                        let header =
-                            MessageHeader { channel_id: self.channels[k], sequence: self.sequence, log_time, publish_time: log_time };
+                        let header = MessageHeader {
+                            channel_id: self.channels[k],
+                            sequence: self.sequence,
+                            log_time,
+                            publish_time: log_time,
+                        };
                         w.write_to_known_channel(&header, &ros2::to_cdr(&imu)).map_err(|e| corrupt(&self.path, e))?;
                     }
                     self.sequence = self.sequence.wrapping_add(1);

@@ -118,8 +118,7 @@ impl ParquetReader {
             .unwrap_or_default();
         let rows = builder.metadata().file_metadata().num_rows();
         let mask = ProjectionMask::roots(builder.parquet_schema(), wanted.iter().copied());
-        let reader =
-            builder.with_projection(mask).with_batch_size(BATCH_ROWS).build().map_err(|e| corrupt(path, e))?;
+        let reader = builder.with_projection(mask).with_batch_size(BATCH_ROWS).build().map_err(|e| corrupt(path, e))?;
         let layout = map.layout();
         Ok(ParquetReader {
             path: path.to_path_buf(),
@@ -137,7 +136,10 @@ impl ParquetReader {
     fn convert(&self, rb: &RecordBatch) -> IoResult<Batch> {
         let n = rb.num_rows();
         let ts = timestamps_ns(rb.column(self.ts_col)).map_err(|e| {
-            IoError::new(&self.path, IoErrorKind::BadValue { location: format!("column '{}'", self.map.timestamp), detail: e })
+            IoError::new(
+                &self.path,
+                IoErrorKind::BadValue { location: format!("column '{}'", self.map.timestamp), detail: e },
+            )
         })?;
         let mut batch = Batch { timestamps: ts, values: Vec::new(), temperatures: Vec::new() };
         for (g, &c) in self.map.gyros.iter().zip(&self.gyro_cols) {
@@ -166,12 +168,18 @@ fn timestamps_ns(col: &ArrayRef) -> Result<Vec<i64>, String> {
         vals.iter().map(|v| v.checked_mul(k).ok_or_else(|| format!("timestamp {v} overflows nanoseconds"))).collect()
     };
     match col.data_type() {
-        DataType::Timestamp(TimeUnit::Nanosecond, _) => Ok(col.as_primitive::<TimestampNanosecondType>().values().to_vec()),
-        DataType::Timestamp(TimeUnit::Microsecond, _) => scale(col.as_primitive::<TimestampMicrosecondType>().values(), 1_000),
+        DataType::Timestamp(TimeUnit::Nanosecond, _) => {
+            Ok(col.as_primitive::<TimestampNanosecondType>().values().to_vec())
+        }
+        DataType::Timestamp(TimeUnit::Microsecond, _) => {
+            scale(col.as_primitive::<TimestampMicrosecondType>().values(), 1_000)
+        }
         DataType::Timestamp(TimeUnit::Millisecond, _) => {
             scale(col.as_primitive::<TimestampMillisecondType>().values(), 1_000_000)
         }
-        DataType::Timestamp(TimeUnit::Second, _) => scale(col.as_primitive::<TimestampSecondType>().values(), 1_000_000_000),
+        DataType::Timestamp(TimeUnit::Second, _) => {
+            scale(col.as_primitive::<TimestampSecondType>().values(), 1_000_000_000)
+        }
         DataType::Int64 => Ok(col.as_primitive::<Int64Type>().values().to_vec()),
         other => Err(format!("unsupported timestamp type {other}")),
     }
@@ -232,7 +240,8 @@ impl ParquetRecordingWriter {
     /// `metadata`.
     pub fn create(path: &Path, layout: &Layout, metadata: &[(String, String)]) -> IoResult<Self> {
         let map = ColumnMap::for_layout(layout);
-        let mut fields = vec![Field::new(&map.timestamp, DataType::Timestamp(TimeUnit::Nanosecond, Some("UTC".into())), false)];
+        let mut fields =
+            vec![Field::new(&map.timestamp, DataType::Timestamp(TimeUnit::Nanosecond, Some("UTC".into())), false)];
         for g in &map.gyros {
             fields.push(Field::new(&g.column, DataType::Float64, true));
         }

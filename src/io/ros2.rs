@@ -172,7 +172,13 @@ pub struct GyroArrayJson {
 impl From<GyroArrayJson> for GyroArray {
     fn from(j: GyroArrayJson) -> Self {
         let f = |v: Vec<Option<f64>>| v.into_iter().map(|x| x.unwrap_or(f64::NAN)).collect();
-        GyroArray { stamp: j.stamp, names: j.names, voltage: f(j.voltage), rate: f(j.rate), temperature: f(j.temperature) }
+        GyroArray {
+            stamp: j.stamp,
+            names: j.names,
+            voltage: f(j.voltage),
+            rate: f(j.rate),
+            temperature: f(j.temperature),
+        }
     }
 }
 

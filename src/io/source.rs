@@ -143,4 +143,3 @@ pub fn append(all: &mut Batch, b: &Batch) {
         a.extend_from_slice(v);
     }
 }
-
