@@ -14,8 +14,11 @@
 
 pub mod calibrate;
 pub mod fusion;
+pub mod ingest;
+pub mod inspect;
 pub mod io;
 pub mod model;
+pub mod pipeline;
 pub mod resample;
 pub mod series;
 pub mod simulate;

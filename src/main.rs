@@ -1,18 +1,7 @@
-//! The `gyrofuse` command line. For now it only reports its version; the commands arrive
-//! with the I/O layer.
+//! The `gyrofuse` command line: parses arguments and calls the library (see `src/cli/`).
 
-fn main() {
-    let arg = std::env::args().nth(1);
-    match arg.as_deref() {
-        None | Some("--version") | Some("-V") | Some("version") => {
-            println!("gyrofuse {}", env!("CARGO_PKG_VERSION"));
-        }
-        Some(other) => {
-            eprintln!(
-                "gyrofuse {}: unknown command '{other}' (only --version exists so far)",
-                env!("CARGO_PKG_VERSION")
-            );
-            std::process::exit(2);
-        }
-    }
+mod cli;
+
+fn main() -> std::process::ExitCode {
+    cli::main()
 }

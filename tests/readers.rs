@@ -1,6 +1,8 @@
 //! The readers against the shared reference recording (the same data as Parquet, CSV and
 //! ROS 2 MCAP written by Python tools) and the MCAP and Parquet projects' test corpora.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use std::path::{Path, PathBuf};

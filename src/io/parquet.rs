@@ -114,7 +114,13 @@ impl ParquetReader {
             .metadata()
             .file_metadata()
             .key_value_metadata()
-            .map(|kv| kv.iter().map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect())
+            .map(|kv| {
+                // ARROW:schema is Arrow's own serialised schema, not the user's metadata
+                kv.iter()
+                    .filter(|k| !k.key.starts_with("ARROW:"))
+                    .map(|k| (k.key.clone(), k.value.clone().unwrap_or_default()))
+                    .collect()
+            })
             .unwrap_or_default();
         let rows = builder.metadata().file_metadata().num_rows();
         let mask = ProjectionMask::roots(builder.parquet_schema(), wanted.iter().copied());

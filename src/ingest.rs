@@ -1,0 +1,78 @@
+//! The first three stages in one streaming pass: source -> calibrate -> resample.
+//!
+//! Memory stays at one input batch plus the model-rate series (86,400 samples a day at
+//! 1 Hz), whatever the recording's length.
+
+use std::path::Path;
+
+use thiserror::Error;
+
+use crate::calibrate::{CalibrationError, CalibrationFile, Calibrator};
+use crate::io::{self, IoError, ReadOptions, SourceInfo};
+use crate::resample::{ResampleError, ResampleOptions, ResampleStats, Resampler};
+use crate::series::{Layout, ModelSeries};
+
+/// Why a recording could not be turned into a model series.
+#[derive(Debug, Error)]
+pub enum IngestError {
+    /// Reading failed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// Calibration is missing or wrong.
+    #[error("{path}: {source}")]
+    Calibration {
+        /// The recording.
+        path: String,
+        /// The problem.
+        source: CalibrationError,
+    },
+    /// Resampling settings do not fit the recording.
+    #[error("{path}: {source}")]
+    Resample {
+        /// The recording.
+        path: String,
+        /// The problem.
+        source: ResampleError,
+    },
+}
+
+/// What was read on the way.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ingested {
+    /// The model-rate series.
+    pub series: ModelSeries,
+    /// Layout of the file (before calibration).
+    pub layout: Layout,
+    /// Resampling statistics (gaps, missing samples).
+    pub stats: ResampleStats,
+    /// Reader metadata and notes.
+    pub info: SourceInfo,
+}
+
+/// Reads, calibrates and resamples `path`.
+pub fn ingest(
+    path: &Path,
+    read: &ReadOptions,
+    calibration: Option<&CalibrationFile>,
+    resample: ResampleOptions,
+) -> Result<Ingested, IngestError> {
+    let mut reader = io::open(path, read)?;
+    let layout = reader.layout().clone();
+    let name = || path.display().to_string();
+    let cal =
+        Calibrator::new(&layout, calibration).map_err(|source| IngestError::Calibration { path: name(), source })?;
+    let mut rs =
+        Resampler::new(layout.names(), resample).map_err(|source| IngestError::Resample { path: name(), source })?;
+    while let Some(mut b) = reader.next_batch()? {
+        cal.apply(&mut b);
+        rs.push(&b).map_err(|source| IngestError::Resample { path: name(), source })?;
+    }
+    let (series, stats) = rs.finish();
+    if series.is_empty() {
+        return Err(IngestError::Io(IoError::new(
+            path,
+            io::IoErrorKind::Invalid("no complete sample at the model rate".into()),
+        )));
+    }
+    Ok(Ingested { series, layout, stats, info: reader.info().clone() })
+}

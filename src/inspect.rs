@@ -1,0 +1,203 @@
+//! What a recording holds, in one streaming pass: layout, time span, sample rate, gaps,
+//! missing samples and per-gyro statistics (`gyrofuse inspect`).
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::io::{self, IoResult, ReadOptions};
+use crate::series::Quantity;
+
+/// The facts about one recording.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Inspection {
+    /// File path as given.
+    pub file: String,
+    /// Format name.
+    pub format: &'static str,
+    /// File size, bytes.
+    pub size_bytes: u64,
+    /// Samples (rows).
+    pub rows: u64,
+    /// First timestamp, RFC 3339 (absent when empty).
+    pub start: Option<String>,
+    /// Last timestamp.
+    pub end: Option<String>,
+    /// Last minus first timestamp plus one nominal step, seconds.
+    pub duration_s: f64,
+    /// 1 / nominal step, Hz.
+    pub sample_rate_hz: Option<f64>,
+    /// Steps longer than 1.5 nominal steps (the median step of the first batch).
+    pub gaps: Gaps,
+    /// Per gyro.
+    pub gyros: Vec<GyroStats>,
+    /// File metadata (long values shortened).
+    pub metadata: Vec<(String, String)>,
+    /// Reader notes (ignored topics, alignment).
+    pub notes: Vec<String>,
+}
+
+/// Gap summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Default)]
+pub struct Gaps {
+    /// Number of gaps.
+    pub count: u64,
+    /// Longest, seconds.
+    pub longest_s: f64,
+    /// Start of the longest (RFC 3339).
+    pub longest_at: Option<String>,
+}
+
+/// Statistics of one gyro channel, in its stored unit.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GyroStats {
+    /// Name.
+    pub name: String,
+    /// Unit of the values (V or deg/s).
+    pub unit: &'static str,
+    /// Whether it has a temperature channel.
+    pub has_temperature: bool,
+    /// Mean of the valid samples.
+    pub mean: f64,
+    /// Standard deviation (ddof 1).
+    pub std: f64,
+    /// Minimum.
+    pub min: f64,
+    /// Maximum.
+    pub max: f64,
+    /// NaN / missing samples.
+    pub missing: u64,
+    /// Mean temperature, deg C.
+    pub temperature_mean_c: Option<f64>,
+}
+
+/// Running mean and variance (Welford).
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    n: u64,
+    mean: f64,
+    m2: f64,
+    min: f64,
+    max: f64,
+}
+
+impl Moments {
+    fn add(&mut self, x: f64) {
+        if self.n == 0 {
+            self.min = x;
+            self.max = x;
+        }
+        self.n += 1;
+        let d = x - self.mean;
+        self.mean += d / self.n as f64;
+        self.m2 += d * (x - self.mean);
+        self.min = self.min.min(x);
+        self.max = self.max.max(x);
+    }
+    fn std(&self) -> f64 {
+        if self.n > 1 {
+            (self.m2 / (self.n - 1) as f64).sqrt()
+        } else {
+            f64::NAN
+        }
+    }
+}
+
+/// Reads `path` once and summarises it.
+pub fn inspect(path: &Path, opts: &ReadOptions) -> IoResult<Inspection> {
+    let size_bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    let mut r = io::open(path, opts)?;
+    let layout = r.layout().clone();
+    let n = layout.gyros.len();
+    let mut vals = vec![Moments::default(); n];
+    let mut temps = vec![Moments::default(); n];
+    let mut missing = vec![0u64; n];
+    let (mut first, mut last): (Option<i64>, Option<i64>) = (None, None);
+    // the nominal step is the median step of the first batch; gaps are steps > 1.5 of it
+    let mut nominal: Option<i64> = None;
+    let mut gaps = Gaps::default();
+    let mut rows = 0u64;
+    while let Some(b) = r.next_batch()? {
+        if nominal.is_none() {
+            let mut d: Vec<i64> = b.timestamps.windows(2).map(|w| w[1] - w[0]).collect();
+            d.sort_unstable();
+            nominal = d.get(d.len() / 2).copied().filter(|m| *m > 0);
+        }
+        for (i, &t) in b.timestamps.iter().enumerate() {
+            if let (Some(p), Some(m)) = (last, nominal) {
+                let d = t - p;
+                if d as f64 > 1.5 * m as f64 {
+                    gaps.count += 1;
+                    if d as f64 * 1e-9 > gaps.longest_s {
+                        gaps.longest_s = d as f64 * 1e-9;
+                        gaps.longest_at = Some(io::csv::format_timestamp(p));
+                    }
+                }
+            }
+            first.get_or_insert(t);
+            last = Some(t);
+            for k in 0..n {
+                let v = b.values[k][i];
+                if v.is_finite() {
+                    vals[k].add(v);
+                } else {
+                    missing[k] += 1;
+                }
+                if let Some(tc) = b.temperatures[k].get(i) {
+                    if tc.is_finite() {
+                        temps[k].add(*tc);
+                    }
+                }
+            }
+        }
+        rows += b.len() as u64;
+    }
+    let median = nominal;
+    let info = r.info().clone();
+    Ok(Inspection {
+        file: path.display().to_string(),
+        format: r.format().name(),
+        size_bytes,
+        rows,
+        start: first.map(io::csv::format_timestamp),
+        end: last.map(io::csv::format_timestamp),
+        duration_s: match (first, last, median) {
+            (Some(a), Some(b), m) => (b - a + m.unwrap_or(0)) as f64 * 1e-9,
+            _ => 0.0,
+        },
+        sample_rate_hz: median.filter(|m| *m > 0).map(|m| 1e9 / m as f64),
+        gaps,
+        gyros: layout
+            .gyros
+            .iter()
+            .enumerate()
+            .map(|(k, g)| GyroStats {
+                name: g.name.clone(),
+                unit: match g.quantity {
+                    Quantity::Voltage => "V",
+                    Quantity::Rate => "deg/s",
+                },
+                has_temperature: g.has_temperature,
+                mean: if vals[k].n > 0 { vals[k].mean } else { f64::NAN },
+                std: vals[k].std(),
+                min: vals[k].min,
+                max: vals[k].max,
+                missing: missing[k],
+                temperature_mean_c: (temps[k].n > 0).then_some(temps[k].mean),
+            })
+            .collect(),
+        metadata: info
+            .metadata
+            .iter()
+            .map(|(k, v)| {
+                let v = if v.chars().count() > 200 {
+                    format!("{}... ({} chars)", v.chars().take(120).collect::<String>(), v.len())
+                } else {
+                    v.clone()
+                };
+                (k.clone(), v)
+            })
+            .collect(),
+        notes: info.notes,
+    })
+}
