@@ -38,6 +38,9 @@ fn corrupt(path: &Path, e: impl std::fmt::Display) -> IoError {
     IoError::new(path, IoErrorKind::Corrupt { format: "MCAP", detail: e.to_string() })
 }
 
+/// Largest record or decompressed chunk we accept (writers use chunks of a few MB).
+pub const RECORD_LIMIT: usize = 256 << 20;
+
 /// Streams the messages of an MCAP file in file order.
 pub struct McapMessages {
     path: PathBuf,
@@ -46,19 +49,29 @@ pub struct McapMessages {
 
 impl McapMessages {
     /// Opens `path` for streaming.
+    ///
+    /// No record or decompressed chunk may exceed [`RECORD_LIMIT`], and chunks are checked
+    /// against their CRC before use: a corrupted length field then gives an error instead of
+    /// a huge allocation, and a corrupted chunk an error instead of garbage.
     pub fn open(path: &Path) -> IoResult<Self> {
         let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-        Ok(McapMessages {
-            path: path.to_path_buf(),
-            inner: mcap::io::MessageReader::new(BufReader::with_capacity(1 << 20, file)),
-        })
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_record_length_limit(RECORD_LIMIT)
+            .with_prevalidate_chunk_crcs(true);
+        let inner = mcap::io::MessageReader::new_with_options(BufReader::with_capacity(1 << 20, file), options);
+        Ok(McapMessages { path: path.to_path_buf(), inner })
     }
 }
 
 impl Iterator for McapMessages {
     type Item = IoResult<Message<'static>>;
     fn next(&mut self) -> Option<Self::Item> {
-        self.inner.next().map(|r| r.map_err(|e| corrupt(&self.path, e)))
+        // a panic inside the decoder on hostile input becomes an error about this file
+        let next = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.inner.next()));
+        match next {
+            Ok(r) => r.map(|r| r.map_err(|e| corrupt(&self.path, e))),
+            Err(_) => Some(Err(corrupt(&self.path, "the MCAP decoder failed on this data (corrupt file)"))),
+        }
     }
 }
 

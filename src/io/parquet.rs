@@ -55,7 +55,9 @@ impl ParquetReader {
     /// Opens a recording; `columns` overrides the naming convention.
     pub fn open(path: &Path, columns: Option<&ColumnMap>) -> IoResult<Self> {
         let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-        let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| corrupt(path, e))?;
+        let builder = std::panic::catch_unwind(|| ParquetRecordBatchReaderBuilder::try_new(file))
+            .map_err(|_| corrupt(path, "the Parquet footer could not be decoded (corrupt file)"))?
+            .map_err(|e| corrupt(path, e))?;
         let schema = builder.schema().clone();
         let names: Vec<String> = schema.fields().iter().map(|f| f.name().clone()).collect();
         let map = match columns {
@@ -225,10 +227,13 @@ impl RecordingReader for ParquetReader {
         &self.info
     }
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
-        match self.reader.next() {
-            None => Ok(None),
-            Some(Err(e)) => Err(corrupt(&self.path, e)),
-            Some(Ok(rb)) => self.convert(&rb).map(Some),
+        // a panic inside the decoder on hostile input becomes an error about this file
+        let next = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.reader.next()));
+        match next {
+            Err(_) => Err(corrupt(&self.path, "the Parquet decoder failed on this data (corrupt file)")),
+            Ok(None) => Ok(None),
+            Ok(Some(Err(e))) => Err(corrupt(&self.path, e)),
+            Ok(Some(Ok(rb))) => self.convert(&rb).map(Some),
         }
     }
 }
