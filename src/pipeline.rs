@@ -1,7 +1,8 @@
-//! The pipeline configuration (TOML): how to read the input and at which rate to model it.
+//! The pipeline configuration (TOML): reading, resampling, the model, the rolling window,
+//! the weights and the report.
 //!
-//! Every section and key is optional and has the default of `pipelines/paper.toml`;
-//! unknown keys and bad values are errors that name the key.
+//! Every section and key is optional and has the default of `pipelines/paper.toml` (which
+//! lists them all with comments); unknown keys and bad values are errors that name the key.
 //!
 //! ```toml
 //! [input]
@@ -28,6 +29,9 @@ use thiserror::Error;
 
 use crate::io::columns::ColumnMap;
 use crate::io::{McapOptions, ReadOptions};
+use crate::model::dcc::{DccSpec, DccStartup, QbarEstimator};
+use crate::model::garch::GarchSpec;
+use crate::model::mean::MeanModel;
 use crate::resample::ResampleOptions;
 
 /// A pipeline that cannot be used.
@@ -75,6 +79,111 @@ impl Default for ResampleConfig {
     }
 }
 
+/// The statistical model of each window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelConfig {
+    /// Mean model of every gyro.
+    pub mean: MeanModel,
+    /// GARCH order (number of betas).
+    pub garch_p: usize,
+    /// ARCH order (number of alphas).
+    pub garch_q: usize,
+    /// DCC `Qbar` estimator.
+    pub qbar: QbarEstimator,
+    /// DCC start-up.
+    pub dcc_startup: DccStartup,
+}
+
+impl Default for ModelConfig {
+    fn default() -> Self {
+        ModelConfig {
+            mean: MeanModel::Constant,
+            garch_p: 1,
+            garch_q: 1,
+            qbar: QbarEstimator::CovDdof1,
+            dcc_startup: DccStartup::Qbar,
+        }
+    }
+}
+
+impl ModelConfig {
+    /// The GARCH specification.
+    pub fn garch_spec(&self) -> GarchSpec {
+        GarchSpec { mean: self.mean, p: self.garch_p, q: self.garch_q }
+    }
+
+    /// The DCC specification.
+    pub fn dcc_spec(&self) -> DccSpec {
+        DccSpec { qbar: self.qbar, startup: self.dcc_startup }
+    }
+}
+
+/// The rolling window (METHOD.md section 6).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RollingConfig {
+    /// Estimation window, model samples.
+    pub window: usize,
+    /// Samples between re-estimations.
+    pub step: usize,
+    /// Windows per parallel shard (a fixed setting, so results do not depend on threads).
+    pub shard_windows: usize,
+}
+
+impl Default for RollingConfig {
+    fn default() -> Self {
+        RollingConfig { window: 360, step: 30, shard_windows: 12 }
+    }
+}
+
+/// The weights.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct FusionConfig {
+    /// Largest weight of any one gyro (1: only the sum-to-one and sign constraints).
+    pub max_weight: f64,
+    /// Also apply the weights to the input-rate stream (`fused_input_rate.parquet`).
+    pub input_rate_output: bool,
+}
+
+impl Default for FusionConfig {
+    fn default() -> Self {
+        FusionConfig { max_weight: 1.0, input_rate_output: false }
+    }
+}
+
+/// Whether the true rate is known to be zero (accuracy figures need a known truth).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Truth {
+    /// Static when the simple average's mean is under 1 deg/s and its spread under 1 deg/s.
+    #[default]
+    Auto,
+    /// The recording is static.
+    Static,
+    /// The true rate is unknown: no accuracy figures.
+    Unknown,
+}
+
+/// The report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReportConfig {
+    /// Lags of the ARCH-LM test.
+    pub arch_lm_lags: usize,
+    /// Lags of the Engle-Sheppard test.
+    pub engle_sheppard_lags: usize,
+    /// What is known of the true rate.
+    pub truth: Truth,
+}
+
+impl Default for ReportConfig {
+    fn default() -> Self {
+        ReportConfig { arch_lm_lags: 1, engle_sheppard_lags: 1, truth: Truth::Auto }
+    }
+}
+
 /// The whole pipeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -83,7 +192,18 @@ pub struct Pipeline {
     pub input: InputConfig,
     /// Resampling.
     pub resample: ResampleConfig,
+    /// Model of each window.
+    pub model: ModelConfig,
+    /// Rolling window.
+    pub rolling: RollingConfig,
+    /// Weights.
+    pub fusion: FusionConfig,
+    /// Report.
+    pub report: ReportConfig,
 }
+
+/// The paper's pipeline, the default when none is given.
+pub const PAPER_PIPELINE: &str = include_str!("../pipelines/paper.toml");
 
 impl Pipeline {
     /// Parses pipeline text; `origin` names it in errors and anchors relative paths.
@@ -106,7 +226,36 @@ impl Pipeline {
         Pipeline::parse(&text, path)
     }
 
+    /// The embedded default (`pipelines/paper.toml`).
+    pub fn paper() -> Pipeline {
+        Pipeline::parse(PAPER_PIPELINE, Path::new("<embedded pipelines/paper.toml>"))
+            .expect("the embedded pipeline is valid")
+    }
+
     fn validate(&self) -> Result<(), String> {
+        let m = &self.model;
+        if m.garch_q == 0 || m.garch_q > 4 || m.garch_p > 4 {
+            return Err(format!(
+                "model.garch_q must be 1..=4 and model.garch_p 0..=4, got {} and {}",
+                m.garch_q, m.garch_p
+            ));
+        }
+        let w = &self.rolling;
+        if w.window < 30 {
+            return Err(format!("rolling.window must be at least 30 samples, got {}", w.window));
+        }
+        if w.step == 0 || w.step > w.window {
+            return Err(format!("rolling.step must be in 1..=window ({}), got {}", w.window, w.step));
+        }
+        if w.shard_windows == 0 {
+            return Err("rolling.shard_windows must be at least 1".into());
+        }
+        if !(self.fusion.max_weight > 0.0 && self.fusion.max_weight <= 1.0) {
+            return Err(format!("fusion.max_weight must be in (0, 1], got {}", self.fusion.max_weight));
+        }
+        if self.report.arch_lm_lags == 0 || self.report.engle_sheppard_lags == 0 {
+            return Err("report.arch_lm_lags and report.engle_sheppard_lags must be at least 1".into());
+        }
         let r = &self.resample;
         if !(r.model_rate_hz > 0.0 && r.model_rate_hz.is_finite()) {
             return Err(format!("resample.model_rate_hz must be positive, got {}", r.model_rate_hz));
@@ -167,5 +316,10 @@ mod tests {
         assert_eq!(p.input.calibration.unwrap(), Path::new("dir/c.toml"));
         let back = Pipeline::parse(&Pipeline::default().to_toml(), Path::new("x")).unwrap();
         assert_eq!(back, Pipeline::default());
+        assert_eq!(Pipeline::paper(), Pipeline::default());
+        let e = Pipeline::parse("[rolling]\nstep = 0\n", Path::new("p.toml")).unwrap_err().to_string();
+        assert!(e.contains("rolling.step"), "{e}");
+        let e = Pipeline::parse("[model]\nmean = \"median\"\n", Path::new("p.toml")).unwrap_err().to_string();
+        assert!(e.contains("median") && e.contains("mean"), "{e}");
     }
 }

@@ -1,5 +1,7 @@
 //! Fusion: turning per-step covariance forecasts into weights for the virtual gyro.
 //!
-//! - [`weights`]: the minimum-variance quadratic program (METHOD.md section 5).
+//! - [`weights`]: the minimum-variance quadratic program (METHOD.md section 5);
+//! - [`rolling`]: the rolling-window estimation and the causal fusion (section 6).
 
+pub mod rolling;
 pub mod weights;

@@ -4,7 +4,8 @@
 //! touches this file only.
 
 /// The conditional mean of a gyro's output.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum MeanModel {
     /// `y_t = mu + eps_t` with `mu` estimated (the default; a static gyro's bias).
     #[default]

@@ -62,6 +62,29 @@ impl DccRecursion {
         }
     }
 
+    /// Takes in an observation with missing components (NaN) and moves to `Q_{t+1}`, using
+    /// the expectation `E[z_i z_j] = R_ij` for every pair that involves a missing one.
+    pub fn update_partial(&mut self, z: &[f64]) {
+        if z.iter().all(|v| v.is_finite()) {
+            return self.update(z);
+        }
+        let (a, b) = (self.params.a, self.params.b);
+        let c = 1.0 - a - b;
+        let n = self.n;
+        let q = self.q.clone();
+        for i in 0..n {
+            for j in 0..n {
+                let k = i * n + j;
+                let zz = if z[i].is_finite() && z[j].is_finite() {
+                    z[i] * z[j]
+                } else {
+                    q[k] / (q[i * n + i] * q[j * n + j]).sqrt()
+                };
+                self.q[k] = c * self.qbar[k] + a * zz + b * q[k];
+            }
+        }
+    }
+
     /// Takes in observation `z_t` and moves to `Q_{t+1}`.
     pub fn update(&mut self, z: &[f64]) {
         let (a, b) = (self.params.a, self.params.b);

@@ -29,7 +29,8 @@ pub use std_errors::{two_step_std_errors, DccStdErrors};
 pub const MAX_PERSISTENCE: f64 = 1.0 - 1e-8;
 
 /// How `Qbar` is estimated from the standardised residuals.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum QbarEstimator {
     /// Sample covariance with divisor T - 1 (numpy `cov`, R `cov`; the reference's choice).
     #[default]
@@ -41,7 +42,8 @@ pub enum QbarEstimator {
 }
 
 /// How the recursion starts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum DccStartup {
     /// `Q_1 = Qbar` (METHOD.md, the reference).
     #[default]

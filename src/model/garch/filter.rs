@@ -1,8 +1,10 @@
 //! Running a GARCH model forward with fixed parameters.
 
-use super::likelihood::GarchObjective;
+use std::collections::VecDeque;
+
 use super::{GarchParams, GarchSpec};
 use crate::model::error::{check_finite, ModelError};
+use crate::model::mean::MeanModel;
 
 /// Residuals and conditional variances of a series under fixed parameters.
 #[derive(Debug, Clone, PartialEq)]
@@ -41,10 +43,18 @@ impl GarchParams {
                 spec.p
             )));
         }
-        let base = spec.mean.innovations_base(y);
-        let obj = GarchObjective { x: &base, backcast, has_mu: spec.mean.has_mu(), q: spec.q, p: spec.p, scores: None };
-        let variance = obj.variances(&self.to_theta(spec.mean.has_mu()));
-        Ok(GarchFiltered { residuals: spec.mean.residuals(y, self.mu), variance })
+        let mut rec = GarchRecursion::new(self.clone(), spec.mean, backcast);
+        let mut residuals = Vec::with_capacity(y.len());
+        let mut variance = Vec::with_capacity(y.len() + 1);
+        for &v in y {
+            let h = rec.variance();
+            if let Some(e) = rec.update(Some(v)) {
+                residuals.push(e);
+                variance.push(h);
+            }
+        }
+        variance.push(rec.variance());
+        Ok(GarchFiltered { residuals, variance })
     }
 
     /// Variance forecasts `h_{T+1..T+steps | T}` after a filtered span (`E[eps^2] = h` for
@@ -71,5 +81,74 @@ impl GarchParams {
             eps2.push(h[t]);
         }
         out
+    }
+}
+
+/// The variance recursion as a stream: holds `h` for the next observation and takes the
+/// observations one by one, so that a window's model can run on through later samples.
+/// A missing observation (`None`) advances the recursion with its expectation
+/// (`E[eps^2] = h`), so that one lost sample does not end the model.
+#[derive(Debug, Clone)]
+pub struct GarchRecursion {
+    params: GarchParams,
+    mean: MeanModel,
+    e2: VecDeque<f64>,
+    h: VecDeque<f64>,
+    next: f64,
+    prev_y: Option<f64>,
+}
+
+impl GarchRecursion {
+    /// Starts from the pre-sample value `backcast` for every lagged `eps^2` and `h`.
+    pub fn new(params: GarchParams, mean: MeanModel, backcast: f64) -> Self {
+        let e2: VecDeque<f64> = std::iter::repeat_n(backcast, params.alpha.len()).collect();
+        let h: VecDeque<f64> = std::iter::repeat_n(backcast, params.beta.len()).collect();
+        let mut r = GarchRecursion { params, mean, e2, h, next: 0.0, prev_y: None };
+        r.next = r.step_value();
+        r
+    }
+
+    fn step_value(&self) -> f64 {
+        let p = &self.params;
+        p.omega
+            + p.alpha.iter().zip(&self.e2).map(|(a, e)| a * e).sum::<f64>()
+            + p.beta.iter().zip(&self.h).map(|(b, h)| b * h).sum::<f64>()
+    }
+
+    /// `h` of the next observation (the one-step-ahead variance).
+    pub fn variance(&self) -> f64 {
+        self.next
+    }
+
+    /// Takes observation `y` (or a missing one) and returns its residual, if it has one
+    /// (the random walk's first sample has none, and missing samples have none).
+    pub fn update(&mut self, y: Option<f64>) -> Option<f64> {
+        let e = match (self.mean, y) {
+            (MeanModel::Constant, Some(v)) => Some(v - self.params.mu),
+            (MeanModel::Zero, Some(v)) => Some(v),
+            (MeanModel::RandomWalk, Some(v)) => {
+                let prev = self.prev_y.replace(v);
+                match prev {
+                    Some(p) => Some(v - p),
+                    None => return None,
+                }
+            }
+            (MeanModel::RandomWalk, None) => {
+                self.prev_y = None;
+                None
+            }
+            (_, None) => None,
+        };
+        let h = self.next;
+        if !self.e2.is_empty() {
+            self.e2.pop_back();
+            self.e2.push_front(e.map_or(h, |e| e * e));
+        }
+        if !self.h.is_empty() {
+            self.h.pop_back();
+            self.h.push_front(h);
+        }
+        self.next = self.step_value();
+        e
     }
 }

@@ -19,7 +19,7 @@ mod filter;
 mod fit;
 pub mod likelihood;
 
-pub use filter::GarchFiltered;
+pub use filter::{GarchFiltered, GarchRecursion};
 pub use fit::{fit, FitOptions, FitStatus, GarchFit, Start};
 
 use crate::model::mean::MeanModel;

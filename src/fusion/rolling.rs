@@ -1,0 +1,543 @@
+//! Rolling DCC-GARCH estimation and causal minimum-variance fusion (METHOD.md sections 5-6).
+//!
+//! Within each gap-free segment, window `k` is estimated on model samples `[k - W, k)` and
+//! its parameters filter `h` and `Q` forward over the next `step` samples, whose weights
+//! come from the one-step-ahead `H_{t|t-1}`: nothing after `t - 1` enters the weight of `t`.
+//! Before the first window of a segment there is no model and the output is the simple
+//! average (mode `warmup`).
+//!
+//! Estimation runs in parallel over shards of `shard_windows` consecutive windows (a
+//! setting, not the thread count). Inside a shard each window is warm-started from the
+//! previous one and also cold multi-started (the cold runs stop early once they cannot beat
+//! the warm optimum), so a warm start never settles for a worse optimum. A second,
+//! sequential pass turns the estimates into weights; a window whose fit failed uses the
+//! last good window's model (or, if there is none, the simple average) and is marked
+//! `fallback`. Nothing depends on the number of threads, so the output is byte-identical
+//! for any of them.
+//!
+//! Gyros with missing samples in a window, or with a constant (stuck) output, are left out
+//! of that window's model and get weight 0; a missing sample inside the filtered block is
+//! handled by the recursions' expectations and that gyro is left out of that step's weights.
+
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+
+use crate::fusion::weights::{fused_variance, solve_clarabel, ActiveSetSolver};
+use crate::model::dcc::{self, DccFitOptions, DccParams, DccRecursion, DccSpec, DccStart};
+use crate::model::garch::{self, FitOptions, GarchParams, GarchRecursion, GarchSpec, Start};
+use crate::series::{ModelSeries, Segment};
+
+/// Settings of the rolling estimation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RollingOptions {
+    /// Estimation window, samples.
+    pub window: usize,
+    /// Samples between estimations.
+    pub step: usize,
+    /// Windows per parallel shard.
+    pub shard_windows: usize,
+    /// Per-gyro model.
+    pub garch: GarchSpec,
+    /// Correlation model.
+    pub dcc: DccSpec,
+    /// Largest weight per gyro (1: the fast solver).
+    pub max_weight: f64,
+}
+
+impl Default for RollingOptions {
+    fn default() -> Self {
+        RollingOptions {
+            window: 360,
+            step: 30,
+            shard_windows: 12,
+            garch: GarchSpec::default(),
+            dcc: DccSpec::default(),
+            max_weight: 1.0,
+        }
+    }
+}
+
+/// How an output sample was produced.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// Minimum-variance weights of a fitted window.
+    Dcc,
+    /// Before the first window of a segment: simple average.
+    Warmup,
+    /// The window's fit failed: the last good window's model, or the simple average.
+    Fallback,
+}
+
+impl Mode {
+    /// The name written in the `mode` column.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Dcc => "dcc",
+            Mode::Warmup => "warmup",
+            Mode::Fallback => "fallback",
+        }
+    }
+}
+
+/// One gyro in one window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GyroWindow {
+    /// Estimates (absent when the gyro was left out).
+    pub params: Option<GarchParams>,
+    /// Log-likelihood (NaN when left out).
+    pub loglik: f64,
+    /// Whether the fit converged.
+    pub converged: bool,
+    /// Why the gyro was left out, if it was.
+    pub excluded: Option<String>,
+}
+
+/// What became of a window.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// Fitted; its weights are used.
+    Fitted,
+    /// Failed; the model of window `from` (an earlier index) was carried on.
+    FallbackPrevious {
+        /// Index of the window whose model was used.
+        from: usize,
+    },
+    /// Failed with no earlier model: simple average.
+    FallbackAverage,
+}
+
+/// One estimation window.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WindowRecord {
+    /// Estimation rows `[start, end)` of the model series.
+    pub start: usize,
+    /// End of the estimation rows.
+    pub end: usize,
+    /// Rows whose weights come from this window: `[end, cover_end)`.
+    pub cover_end: usize,
+    /// Per gyro.
+    pub gyros: Vec<GyroWindow>,
+    /// DCC estimates (absent if not fitted).
+    pub dcc: Option<DccParams>,
+    /// DCC correlation log-likelihood.
+    pub dcc_loglik: f64,
+    /// Whether the DCC fit converged.
+    pub dcc_converged: bool,
+    /// Used, or replaced by a fallback.
+    pub outcome: Outcome,
+    /// Why the window failed, if it did.
+    pub failure: Option<String>,
+}
+
+/// The fused output over the whole model series.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Fusion {
+    /// Fused rate per model sample, deg/s.
+    pub rate: Vec<f64>,
+    /// `w'Hw` per sample, (deg/s)^2 (NaN without a model).
+    pub variance: Vec<f64>,
+    /// How each sample was produced.
+    pub mode: Vec<Mode>,
+    /// Weights, one column per gyro.
+    pub weights: Vec<Vec<f64>>,
+    /// Every window in time order.
+    pub windows: Vec<WindowRecord>,
+}
+
+/// A fitted window: what the forward filter needs.
+#[derive(Debug, Clone)]
+struct WindowModel {
+    /// Index of the window it came from.
+    window: usize,
+    /// Estimation start row.
+    start: usize,
+    /// Gyros in the model.
+    included: Vec<usize>,
+    /// GARCH parameters and backcasts of the included gyros.
+    garch: Vec<(GarchParams, f64)>,
+    /// DCC parameters and Qbar (absent with a single gyro).
+    dcc: Option<(DccParams, DMatrix<f64>)>,
+}
+
+/// The windows of one segment: `(estimation start, end, cover end)`.
+fn plan(seg: &Segment, window: usize, step: usize) -> Vec<(usize, usize, usize)> {
+    let mut out = Vec::new();
+    let mut k = seg.start + window;
+    while k < seg.end {
+        out.push((k - window, k, (k + step).min(seg.end)));
+        k += step;
+    }
+    out
+}
+
+/// A window's estimates, ready for [`fuse`].
+#[derive(Debug, Clone)]
+pub struct WindowEstimate {
+    /// What was estimated (outcome still open).
+    pub record: WindowRecord,
+    model: Option<WindowModel>,
+}
+
+impl WindowEstimate {
+    /// A window with given parameters instead of estimates (for replaying another
+    /// implementation's estimates through our filter and weights): backcasts, standardised
+    /// residuals and `Qbar` are computed from the window's data exactly as in a fit.
+    #[allow(clippy::too_many_arguments)]
+    pub fn with_parameters(
+        series: &ModelSeries,
+        opts: &RollingOptions,
+        window: usize,
+        start: usize,
+        end: usize,
+        cover_end: usize,
+        garch: Vec<GarchParams>,
+        dcc: DccParams,
+    ) -> Result<Self, crate::model::ModelError> {
+        let mut pairs = Vec::new();
+        let mut zs = Vec::new();
+        for (g, p) in garch.iter().enumerate() {
+            let y = &series.rates[g][start..end];
+            let mut base = opts.garch.mean.innovations_base(y);
+            if opts.garch.mean.has_mu() {
+                let m = base.iter().sum::<f64>() / base.len() as f64;
+                base.iter_mut().for_each(|v| *v -= m);
+            }
+            let bc = crate::model::garch::likelihood::backcast(&base);
+            zs.push(p.filter(&opts.garch, y, bc)?.standardized());
+            pairs.push((p.clone(), bc));
+        }
+        let z = DMatrix::from_fn(zs[0].len(), zs.len(), |r, k| zs[k][r]);
+        let qbar = dcc::estimate_qbar(&z, opts.dcc.qbar);
+        let record = WindowRecord {
+            start,
+            end,
+            cover_end,
+            gyros: garch
+                .iter()
+                .map(|p| GyroWindow { params: Some(p.clone()), loglik: f64::NAN, converged: true, excluded: None })
+                .collect(),
+            dcc: Some(dcc),
+            dcc_loglik: f64::NAN,
+            dcc_converged: true,
+            outcome: Outcome::Fitted,
+            failure: None,
+        };
+        let model =
+            WindowModel { window, start, included: (0..garch.len()).collect(), garch: pairs, dcc: Some((dcc, qbar)) };
+        Ok(WindowEstimate { record, model: Some(model) })
+    }
+}
+
+/// The windows of every segment, `(estimation start, end, cover end)` in time order.
+pub fn window_plan(series: &ModelSeries, opts: &RollingOptions) -> Vec<(usize, usize, usize)> {
+    series.segments.iter().flat_map(|seg| plan(seg, opts.window, opts.step)).collect()
+}
+
+/// Runs the rolling estimation and fusion over `series`.
+pub fn run_rolling(series: &ModelSeries, opts: &RollingOptions) -> Fusion {
+    fuse(series, opts, estimate_windows(series, opts))
+}
+
+/// Estimates every window, in parallel over shards (see the module docs).
+pub fn estimate_windows(series: &ModelSeries, opts: &RollingOptions) -> Vec<WindowEstimate> {
+    // the plan, and shards that never cross a segment
+    let mut windows: Vec<(usize, usize, usize)> = Vec::new();
+    let mut shards: Vec<std::ops::Range<usize>> = Vec::new();
+    for seg in &series.segments {
+        let p = plan(seg, opts.window, opts.step);
+        let first = windows.len();
+        windows.extend(p);
+        let mut s = first;
+        while s < windows.len() {
+            let e = (s + opts.shard_windows).min(windows.len());
+            shards.push(s..e);
+            s = e;
+        }
+    }
+    shards
+        .par_iter()
+        .flat_map_iter(|range| {
+            let mut prev: Option<WindowModel> = None;
+            let mut out = Vec::with_capacity(range.len());
+            for w in range.clone() {
+                let (s, e, c) = windows[w];
+                let (record, model) = estimate(series, w, s, e, c, prev.as_ref(), opts);
+                if model.is_some() {
+                    prev.clone_from(&model);
+                }
+                out.push(WindowEstimate { record, model });
+            }
+            out
+        })
+        .collect()
+}
+
+/// Turns window estimates (in time order) into weights and the fused series.
+pub fn fuse(series: &ModelSeries, opts: &RollingOptions, estimates: Vec<WindowEstimate>) -> Fusion {
+    let n = series.gyros.len();
+    let rows = series.len();
+    let mut fusion = Fusion {
+        rate: vec![f64::NAN; rows],
+        variance: vec![f64::NAN; rows],
+        mode: vec![Mode::Warmup; rows],
+        weights: vec![vec![0.0; rows]; n],
+        windows: Vec::with_capacity(estimates.len()),
+    };
+    for seg in &series.segments {
+        for t in seg.start..(seg.start + opts.window).min(seg.end) {
+            average_row(series, &mut fusion, t, Mode::Warmup);
+        }
+    }
+    let mut last_good: Option<WindowModel> = None;
+    for WindowEstimate { record: mut rec, model } in estimates {
+        let use_model = match (&model, &last_good) {
+            (Some(m), _) => {
+                rec.outcome = Outcome::Fitted;
+                Some((m.clone(), Mode::Dcc))
+            }
+            // carry the last good model on only within its segment
+            (None, Some(g)) if same_segment(series, g.start, rec.start) => {
+                rec.outcome = Outcome::FallbackPrevious { from: g.window };
+                Some((g.clone(), Mode::Fallback))
+            }
+            _ => {
+                rec.outcome = Outcome::FallbackAverage;
+                None
+            }
+        };
+        match use_model {
+            Some((m, mode)) => filter_block(series, &m, rec.end, rec.cover_end, mode, opts, &mut fusion),
+            None => {
+                for t in rec.end..rec.cover_end {
+                    average_row(series, &mut fusion, t, Mode::Fallback);
+                }
+            }
+        }
+        if model.is_some() {
+            last_good = model;
+        }
+        fusion.windows.push(rec);
+    }
+    fusion
+}
+
+fn same_segment(series: &ModelSeries, a: usize, b: usize) -> bool {
+    series.segments.iter().any(|s| (s.start..s.end).contains(&a) && (s.start..s.end).contains(&b))
+}
+
+/// Simple average of the gyros that have a value at `t`.
+fn average_row(series: &ModelSeries, f: &mut Fusion, t: usize, mode: Mode) {
+    let vals: Vec<(usize, f64)> =
+        series.rates.iter().enumerate().filter_map(|(k, r)| r[t].is_finite().then_some((k, r[t]))).collect();
+    f.mode[t] = mode;
+    f.variance[t] = f64::NAN;
+    for w in f.weights.iter_mut() {
+        w[t] = 0.0;
+    }
+    if vals.is_empty() {
+        f.rate[t] = f64::NAN;
+        return;
+    }
+    let wt = 1.0 / vals.len() as f64;
+    f.rate[t] = vals.iter().map(|v| v.1).sum::<f64>() * wt;
+    for (k, _) in vals {
+        f.weights[k][t] = wt;
+    }
+}
+
+/// Estimates window `w` on rows `[s, e)`.
+fn estimate(
+    series: &ModelSeries,
+    w: usize,
+    s: usize,
+    e: usize,
+    c: usize,
+    prev: Option<&WindowModel>,
+    opts: &RollingOptions,
+) -> (WindowRecord, Option<WindowModel>) {
+    let n = series.gyros.len();
+    let mut rec = WindowRecord {
+        start: s,
+        end: e,
+        cover_end: c,
+        gyros: Vec::with_capacity(n),
+        dcc: None,
+        dcc_loglik: f64::NAN,
+        dcc_converged: false,
+        outcome: Outcome::FallbackAverage,
+        failure: None,
+    };
+    let mut included = Vec::new();
+    let mut garch = Vec::new();
+    let mut zs: Vec<Vec<f64>> = Vec::new();
+    let mut failed: Vec<String> = Vec::new();
+    for g in 0..n {
+        let y = &series.rates[g][s..e];
+        if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+            rec.gyros.push(GyroWindow {
+                params: None,
+                loglik: f64::NAN,
+                converged: false,
+                excluded: Some(format!("missing sample at row {}", s + i)),
+            });
+            continue;
+        }
+        let warm = prev.and_then(|p| p.included.iter().position(|&k| k == g).map(|i| p.garch[i].0.clone()));
+        let start = match warm {
+            Some(p) => Start::WarmAndCold(p),
+            None => Start::Cold,
+        };
+        match garch::fit(y, &opts.garch, &FitOptions { start, std_errors: false, ..FitOptions::default() }) {
+            Ok(fit) => {
+                let converged = fit.status.is_converged();
+                if !converged {
+                    failed.push(format!("{}: GARCH {}", series.gyros[g], fit.status.name()));
+                }
+                let z = fit.params.filter(&fit.spec, y, fit.backcast).map(|f| f.standardized()).unwrap_or_default();
+                rec.gyros.push(GyroWindow {
+                    params: Some(fit.params.clone()),
+                    loglik: fit.loglik,
+                    converged,
+                    excluded: None,
+                });
+                included.push(g);
+                garch.push((fit.params, fit.backcast));
+                zs.push(z);
+            }
+            Err(err) => {
+                let why = match err {
+                    crate::model::ModelError::ConstantSeries { .. } => "constant output (stuck)".to_string(),
+                    other => other.to_string(),
+                };
+                rec.gyros.push(GyroWindow { params: None, loglik: f64::NAN, converged: false, excluded: Some(why) });
+            }
+        }
+    }
+    if included.is_empty() {
+        rec.failure = Some("no gyro could be modelled in this window".into());
+        return (rec, None);
+    }
+    let mut dcc_model = None;
+    if included.len() >= 2 {
+        let t = zs[0].len();
+        let z = DMatrix::from_fn(t, included.len(), |r, k| zs[k][r]);
+        let warm = prev.filter(|p| p.included == included).and_then(|p| p.dcc.as_ref().map(|d| d.0));
+        let start = warm.map_or(DccStart::Cold, DccStart::WarmAndCold);
+        match dcc::fit(&z, &opts.dcc, &DccFitOptions { start, std_errors: false, ..DccFitOptions::default() }) {
+            Ok(fit) => {
+                rec.dcc = Some(fit.params);
+                rec.dcc_loglik = fit.loglik;
+                rec.dcc_converged = fit.status.is_converged();
+                if !rec.dcc_converged {
+                    failed.push(format!("DCC {}", fit.status.name()));
+                }
+                dcc_model = Some((fit.params, fit.qbar));
+            }
+            Err(err) => failed.push(format!("DCC: {err}")),
+        }
+        if dcc_model.is_none() && failed.is_empty() {
+            failed.push("DCC not fitted".into());
+        }
+    }
+    if !failed.is_empty() {
+        rec.failure = Some(failed.join("; "));
+        return (rec, None);
+    }
+    (rec, Some(WindowModel { window: w, start: s, included, garch, dcc: dcc_model }))
+}
+
+/// Filters the model from its estimation start and writes weights for rows `[from, to)`.
+fn filter_block(
+    series: &ModelSeries,
+    m: &WindowModel,
+    from: usize,
+    to: usize,
+    mode: Mode,
+    opts: &RollingOptions,
+    f: &mut Fusion,
+) {
+    let k = m.included.len();
+    let mut solver = ActiveSetSolver::new(k);
+    let mut recs: Vec<GarchRecursion> =
+        m.garch.iter().map(|(p, bc)| GarchRecursion::new(p.clone(), opts.garch.mean, *bc)).collect();
+    let mut dcc = m.dcc.as_ref().map(|(p, qbar)| DccRecursion::new(*p, qbar, opts.dcc.startup));
+    let mut h = vec![0.0; k];
+    let mut z = vec![0.0; k];
+    let mut cov = vec![0.0; k * k];
+    for t in m.start..to {
+        for (hj, r) in h.iter_mut().zip(&recs) {
+            *hj = r.variance();
+        }
+        if t >= from {
+            weigh_row(series, m, t, &h, dcc.as_ref(), &mut cov, mode, opts, &mut solver, f);
+        }
+        for (j, &g) in m.included.iter().enumerate() {
+            let y = series.rates[g][t];
+            let e = recs[j].update(y.is_finite().then_some(y));
+            z[j] = e.map_or(f64::NAN, |e| e / h[j].sqrt());
+        }
+        if let Some(d) = dcc.as_mut() {
+            d.update_partial(&z);
+        }
+    }
+}
+
+/// Weights of row `t` from the one-step-ahead covariance.
+#[allow(clippy::too_many_arguments)]
+fn weigh_row(
+    series: &ModelSeries,
+    m: &WindowModel,
+    t: usize,
+    h: &[f64],
+    dcc: Option<&DccRecursion>,
+    cov: &mut [f64],
+    mode: Mode,
+    opts: &RollingOptions,
+    solver: &mut ActiveSetSolver,
+    f: &mut Fusion,
+) {
+    let k = m.included.len();
+    match dcc {
+        Some(d) => d.covariance_into(h, cov),
+        None => cov[0] = h[0],
+    }
+    // gyros of the model that have a value at t
+    let present: Vec<usize> = (0..k).filter(|&j| series.rates[m.included[j]][t].is_finite()).collect();
+    for w in f.weights.iter_mut() {
+        w[t] = 0.0;
+    }
+    f.mode[t] = mode;
+    if present.is_empty() {
+        f.rate[t] = f64::NAN;
+        f.variance[t] = f64::NAN;
+        return;
+    }
+    let p = present.len();
+    let sub: Vec<f64> = (0..p * p).map(|i| cov[present[i / p] * k + present[i % p]]).collect();
+    let mut w = vec![0.0; p];
+    let solved = if opts.max_weight >= 1.0 {
+        let mut s = if p == k { None } else { Some(ActiveSetSolver::new(p)) };
+        let s = s.as_mut().unwrap_or(solver);
+        s.solve(&sub, &mut w).is_ok()
+    } else {
+        let hi = vec![opts.max_weight.max(1.0 / p as f64); p];
+        match solve_clarabel(&sub, &vec![0.0; p], &hi) {
+            Ok(sol) => {
+                w = sol.weights;
+                true
+            }
+            Err(_) => false,
+        }
+    };
+    if !solved {
+        w = vec![1.0 / p as f64; p];
+    }
+    let mut rate = 0.0;
+    for (i, &j) in present.iter().enumerate() {
+        let g = m.included[j];
+        f.weights[g][t] = w[i];
+        rate += w[i] * series.rates[g][t];
+    }
+    f.rate[t] = rate;
+    f.variance[t] = fused_variance(&sub, &w);
+}
