@@ -213,8 +213,8 @@ fn ingest_block_averages_and_keeps_the_reference_exact() {
         assert_eq!(got.series.rates[g], rates[g]);
     }
     // 200 Hz in, 1 Hz out: each block is the mean of its 200 samples
-    let raw = repo("testdata/array6_200hz_1min.parquet");
-    let calr = CalibrationFile::load(&repo("testdata/array6_200hz_1min.calibration.toml")).unwrap();
+    let raw = repo("testdata/raw/array6_200hz_1min.parquet");
+    let calr = CalibrationFile::load(&repo("testdata/raw/array6_200hz_1min.calibration.toml")).unwrap();
     let got = ingest(&raw, &ReadOptions::default(), Some(&calr), ResampleOptions::default()).unwrap();
     assert_eq!(got.series.len(), 60);
     let (layout, b) = io::read_all(&raw, &ReadOptions::default()).unwrap();
@@ -268,7 +268,7 @@ fn bad_inputs_get_one_clear_error_each() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("model_rate"), "{}", stderr(&o));
     // wrong schema, empty file, not a recording: exit 1, file named, the rest still done
-    let good = repo("testdata/array6_1h.csv");
+    let good = repo("testdata/formats/array6_1h.csv");
     let wrong = shared_dir().join("parquet-testing/data/alltypes_plain.parquet");
     let empty = d.join("empty.mcap");
     std::fs::write(&empty, b"").unwrap();

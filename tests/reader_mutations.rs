@@ -43,9 +43,9 @@ fn mutated_recordings_never_panic() {
     let (mut read, mut refused) = (0, 0);
     for (src, per_file) in [
         ("testdata/array6_1h.parquet", 150),
-        ("testdata/array6_1h.mcap", 150),
-        ("testdata/imu6_10hz_10min.mcap", 100),
-        ("testdata/array6_1h.csv", 100),
+        ("testdata/formats/array6_1h.mcap", 150),
+        ("testdata/ros2/imu6_10hz_10min.mcap", 100),
+        ("testdata/formats/array6_1h.csv", 100),
     ] {
         let bytes = std::fs::read(root.join(src)).unwrap();
         let ext = Path::new(src).extension().unwrap().to_string_lossy().to_string();

@@ -48,7 +48,7 @@ impl InputArgs {
     pub fn pipeline(&self) -> Result<Pipeline> {
         let mut p = match &self.pipeline {
             Some(path) => Pipeline::load(path)?,
-            None => Pipeline::default(),
+            None => Pipeline::paper(),
         };
         if self.calibration.is_some() {
             p.input.calibration = self.calibration.clone();

@@ -6,6 +6,7 @@ mod calibrate;
 mod convert;
 mod input;
 mod inspect;
+mod run;
 mod simulate;
 
 use std::process::ExitCode;
@@ -22,6 +23,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// Fuse recordings: rolling DCC-GARCH estimation, minimum-variance weights, report.
+    Run(run::Args),
     /// Show what recordings hold: gyros, rate, duration, gaps, missing samples, statistics.
     Inspect(inspect::Args),
     /// Convert a recording between MCAP, Parquet and CSV (streaming).
@@ -41,6 +44,7 @@ pub struct UsageError(pub String);
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Run(a) => run::run(a),
         Command::Inspect(a) => inspect::run(a),
         Command::Convert(a) => convert::run(a),
         Command::Simulate(a) => simulate::run(a),

@@ -240,6 +240,16 @@ pub fn run_rolling(series: &ModelSeries, opts: &RollingOptions) -> Fusion {
 
 /// Estimates every window, in parallel over shards (see the module docs).
 pub fn estimate_windows(series: &ModelSeries, opts: &RollingOptions) -> Vec<WindowEstimate> {
+    estimate_windows_with(series, opts, &|| {})
+}
+
+/// [`estimate_windows`], calling `on_window` after each window (from any thread; for
+/// progress bars).
+pub fn estimate_windows_with(
+    series: &ModelSeries,
+    opts: &RollingOptions,
+    on_window: &(dyn Fn() + Sync),
+) -> Vec<WindowEstimate> {
     // the plan, and shards that never cross a segment
     let mut windows: Vec<(usize, usize, usize)> = Vec::new();
     let mut shards: Vec<std::ops::Range<usize>> = Vec::new();
@@ -262,6 +272,7 @@ pub fn estimate_windows(series: &ModelSeries, opts: &RollingOptions) -> Vec<Wind
             for w in range.clone() {
                 let (s, e, c) = windows[w];
                 let (record, model) = estimate(series, w, s, e, c, prev.as_ref(), opts);
+                on_window();
                 if model.is_some() {
                     prev.clone_from(&model);
                 }

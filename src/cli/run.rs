@@ -1,0 +1,171 @@
+//! `gyrofuse run [INPUT|DIR]...`: the main job.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::Args as ClapArgs;
+use gyrofuse::io::Format;
+use gyrofuse::run::{run_job, JobOptions, JobStatus, OutputFormat};
+use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
+use rayon::prelude::*;
+
+use super::input::InputArgs;
+use super::UsageError;
+
+/// Arguments of `run`.
+#[derive(Debug, ClapArgs)]
+pub struct Args {
+    /// Recordings, or folders whose recordings (.parquet, .mcap, .csv) are all processed.
+    #[arg(required = true, value_name = "INPUT|DIR")]
+    inputs: Vec<PathBuf>,
+    /// Parent folder of the outputs (one folder per input, named after its stem).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+    /// Which result files to write.
+    #[arg(long, value_enum, default_value = "parquet")]
+    format: FormatArg,
+    /// Worker threads (default: one per core).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Recompute inputs whose outputs are up to date.
+    #[arg(long)]
+    force: bool,
+    /// No progress bars and no per-file summary lines.
+    #[arg(long)]
+    quiet: bool,
+    #[command(flatten)]
+    input: InputArgs,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum FormatArg {
+    /// Parquet tables and report.json
+    Parquet,
+    /// one MCAP file (and report.json)
+    Mcap,
+    /// both
+    Both,
+}
+
+/// The recordings named on the command line, folders expanded (sorted, hidden files and
+/// non-recordings skipped).
+fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .map_err(|e| UsageError(format!("{}: {e}", p.display())))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.is_file() && Format::from_path(f).is_some())
+                .filter(|f| !f.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
+                .collect();
+            found.sort();
+            if found.is_empty() {
+                return Err(UsageError(format!(
+                    "{}: no recordings (.parquet, .mcap, .csv) in this folder",
+                    p.display()
+                ))
+                .into());
+            }
+            out.extend(found);
+        } else {
+            out.push(p.clone());
+        }
+    }
+    Ok(out)
+}
+
+/// Output folder names: the stem, or `stem.ext` where two inputs share a stem.
+fn names(inputs: &[PathBuf]) -> Vec<String> {
+    let stem = |p: &PathBuf| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "input".into());
+    let mut count: HashMap<String, usize> = HashMap::new();
+    for p in inputs {
+        *count.entry(stem(p)).or_default() += 1;
+    }
+    inputs
+        .iter()
+        .map(|p| {
+            let s = stem(p);
+            if count[&s] > 1 {
+                p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or(s)
+            } else {
+                s
+            }
+        })
+        .collect()
+}
+
+pub fn run(args: Args) -> Result<ExitCode> {
+    let pipeline = args.input.pipeline()?;
+    let inputs = expand(&args.inputs)?;
+    let names = names(&inputs);
+    let format = match args.format {
+        FormatArg::Parquet => OutputFormat::Parquet,
+        FormatArg::Mcap => OutputFormat::Mcap,
+        FormatArg::Both => OutputFormat::Both,
+    };
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = args.threads {
+        if n == 0 {
+            return Err(UsageError("--threads must be at least 1".into()).into());
+        }
+        pool = pool.num_threads(n);
+    }
+    let pool = pool.build().map_err(|e| UsageError(e.to_string()))?;
+    let target = if args.quiet { ProgressDrawTarget::hidden() } else { ProgressDrawTarget::stderr() };
+    let mp = MultiProgress::with_draw_target(target);
+    let files_bar = mp.add(ProgressBar::new(inputs.len() as u64));
+    files_bar.set_style(ProgressStyle::with_template("files {bar:30} {pos}/{len} {elapsed}").expect("valid template"));
+    let opts = JobOptions { pipeline: &pipeline, out_dir: &args.out, format, force: args.force };
+    let results: Vec<_> = pool.install(|| {
+        inputs
+            .par_iter()
+            .zip(names.par_iter())
+            .map(|(input, name)| {
+                let bar = mp.add(ProgressBar::new(0));
+                bar.set_style(
+                    ProgressStyle::with_template("  {msg:30} {bar:30} {pos}/{len} windows").expect("valid template"),
+                );
+                bar.set_message(name.clone());
+                // a panic in one input must not take the others down
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    run_job(input, name, &opts, &|n| bar.set_length(n), &|| bar.inc(1))
+                }));
+                bar.finish_and_clear();
+                mp.remove(&bar);
+                files_bar.inc(1);
+                let line = match &r {
+                    Ok(Ok(s)) if s.status == JobStatus::UpToDate => {
+                        format!("{}: up to date in {} (use --force to recompute)", input.display(), s.out.display())
+                    }
+                    Ok(Ok(s)) => format!(
+                        "{}: {} rows, {} samples, {} windows, {} faults, {:.2} s -> {}",
+                        input.display(),
+                        s.rows,
+                        s.samples,
+                        s.windows,
+                        s.faults,
+                        s.seconds,
+                        s.out.display()
+                    ),
+                    Ok(Err(e)) => format!("FAILED {}: {e}", input.display()),
+                    Err(_) => format!("FAILED {}: internal error (panic); please report it", input.display()),
+                };
+                let failed = !matches!(r, Ok(Ok(_)));
+                if !args.quiet || failed {
+                    mp.suspend(|| eprintln!("{line}"));
+                }
+                failed
+            })
+            .collect()
+    });
+    files_bar.finish_and_clear();
+    let failed = results.iter().filter(|f| **f).count();
+    if failed > 0 {
+        eprintln!("{failed} of {} inputs failed", inputs.len());
+        return Ok(ExitCode::from(1));
+    }
+    Ok(ExitCode::SUCCESS)
+}

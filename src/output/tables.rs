@@ -1,0 +1,232 @@
+//! The run's Parquet tables (`schemas/tables/*.json` describe them column by column).
+//!
+//! All are zstd-compressed, with timestamps as TIMESTAMP(MICROS, UTC) (Spark cannot read
+//! nanoseconds), missing values as nulls, and footer metadata naming the gyrofuse version,
+//! the pipeline (TOML) and the input file (name, size, content hash).
+
+use std::fs::File;
+use std::path::Path;
+use std::sync::Arc;
+
+use arrow_array::{
+    ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, TimestampMicrosecondArray, UInt32Array,
+};
+use arrow_schema::{DataType, Field, Schema, TimeUnit};
+use parquet::arrow::ArrowWriter;
+use parquet::basic::{Compression, ZstdLevel};
+use parquet::file::metadata::KeyValue;
+use parquet::file::properties::WriterProperties;
+
+use crate::fusion::rolling::{Fusion, Outcome};
+use crate::io::{IoError, IoErrorKind, IoResult};
+use crate::report::faults::Fault;
+use crate::series::ModelSeries;
+
+fn ts_type() -> DataType {
+    DataType::Timestamp(TimeUnit::Microsecond, Some("UTC".into()))
+}
+
+fn micros(ns: i64) -> i64 {
+    ns.div_euclid(1000)
+}
+
+fn timestamps(ns: impl Iterator<Item = i64>) -> ArrayRef {
+    Arc::new(TimestampMicrosecondArray::from(ns.map(micros).collect::<Vec<_>>()).with_timezone("UTC"))
+}
+
+/// Floats with NaN written as null.
+fn floats(v: impl Iterator<Item = f64>) -> ArrayRef {
+    Arc::new(Float64Array::from(v.map(|x| x.is_finite().then_some(x)).collect::<Vec<_>>()))
+}
+
+fn strings<S: AsRef<str>>(v: impl Iterator<Item = S>) -> ArrayRef {
+    Arc::new(StringArray::from(v.map(|s| s.as_ref().to_string()).collect::<Vec<_>>()))
+}
+
+/// Writes one table with footer `metadata`.
+pub fn write_table(
+    path: &Path,
+    fields: Vec<Field>,
+    columns: Vec<ArrayRef>,
+    metadata: &[(String, String)],
+) -> IoResult<()> {
+    let err = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
+    let schema = Arc::new(Schema::new(fields));
+    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| err(e.to_string()))?;
+    let props = WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
+        .set_key_value_metadata(Some(metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
+        .build();
+    let file = File::create(path).map_err(|e| IoError::new(path, e))?;
+    let mut w = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| err(e.to_string()))?;
+    w.write(&batch).map_err(|e| err(e.to_string()))?;
+    let file = w.into_inner().map_err(|e| err(e.to_string()))?;
+    file.sync_all().map_err(|e| IoError::new(path, e))
+}
+
+/// `fused.parquet`: timestamp, rate, variance, mode.
+pub fn write_fused(path: &Path, s: &ModelSeries, f: &Fusion, meta: &[(String, String)]) -> IoResult<()> {
+    write_table(
+        path,
+        vec![
+            Field::new("timestamp", ts_type(), false),
+            Field::new("rate", DataType::Float64, true),
+            Field::new("variance", DataType::Float64, true),
+            Field::new("mode", DataType::Utf8, false),
+        ],
+        vec![
+            timestamps(s.timestamps.iter().copied()),
+            floats(f.rate.iter().copied()),
+            floats(f.variance.iter().copied()),
+            strings(f.mode.iter().map(|m| m.name())),
+        ],
+        meta,
+    )
+}
+
+/// `weights.parquet`: timestamp and one column per gyro.
+pub fn write_weights(path: &Path, s: &ModelSeries, f: &Fusion, meta: &[(String, String)]) -> IoResult<()> {
+    let mut fields = vec![Field::new("timestamp", ts_type(), false)];
+    let mut cols = vec![timestamps(s.timestamps.iter().copied())];
+    for (g, w) in s.gyros.iter().zip(&f.weights) {
+        fields.push(Field::new(g, DataType::Float64, false));
+        cols.push(Arc::new(Float64Array::from(w.clone())));
+    }
+    write_table(path, fields, cols, meta)
+}
+
+/// `windows.parquet`: one row per window and gyro (long layout, see
+/// `schemas/tables/windows.json`).
+pub fn write_windows(path: &Path, s: &ModelSeries, f: &Fusion, meta: &[(String, String)]) -> IoResult<()> {
+    let end_ts = |i: usize| -> i64 {
+        s.timestamps
+            .get(i)
+            .copied()
+            .unwrap_or_else(|| s.timestamps.last().copied().unwrap_or(0) + (1e9 / s.rate_hz) as i64)
+    };
+    let mut rows: Vec<(usize, usize)> = Vec::new();
+    for (wi, w) in f.windows.iter().enumerate() {
+        for g in 0..w.gyros.len() {
+            rows.push((wi, g));
+        }
+    }
+    let win = |&(wi, _): &(usize, usize)| &f.windows[wi];
+    let gw = |&(wi, g): &(usize, usize)| &f.windows[wi].gyros[g];
+    let param = |r: &(usize, usize), pick: fn(&crate::model::garch::GarchParams) -> f64| {
+        gw(r).params.as_ref().map_or(f64::NAN, pick)
+    };
+    let outcome = |w: &crate::fusion::rolling::WindowRecord| match w.outcome {
+        Outcome::Fitted => "fitted",
+        Outcome::FallbackPrevious { .. } => "fallback_previous",
+        Outcome::FallbackAverage => "fallback_average",
+    };
+    let fields = vec![
+        Field::new("window", DataType::UInt32, false),
+        Field::new("window_start", ts_type(), false),
+        Field::new("window_end", ts_type(), false),
+        Field::new("covers_until", ts_type(), false),
+        Field::new("gyro", DataType::Utf8, false),
+        Field::new("included", DataType::Boolean, false),
+        Field::new("mu", DataType::Float64, true),
+        Field::new("omega", DataType::Float64, true),
+        Field::new("alpha", DataType::Float64, true),
+        Field::new("beta", DataType::Float64, true),
+        Field::new("loglik", DataType::Float64, true),
+        Field::new("converged", DataType::Boolean, false),
+        Field::new("excluded_reason", DataType::Utf8, true),
+        Field::new("dcc_a", DataType::Float64, true),
+        Field::new("dcc_b", DataType::Float64, true),
+        Field::new("dcc_loglik", DataType::Float64, true),
+        Field::new("dcc_converged", DataType::Boolean, false),
+        Field::new("outcome", DataType::Utf8, false),
+        Field::new("failure", DataType::Utf8, true),
+    ];
+    let cols: Vec<ArrayRef> = vec![
+        Arc::new(UInt32Array::from(rows.iter().map(|r| r.0 as u32).collect::<Vec<_>>())),
+        timestamps(rows.iter().map(|r| end_ts(win(r).start))),
+        timestamps(rows.iter().map(|r| end_ts(win(r).end))),
+        timestamps(rows.iter().map(|r| end_ts(win(r).cover_end))),
+        strings(rows.iter().map(|r| s.gyros[r.1].as_str())),
+        Arc::new(BooleanArray::from(rows.iter().map(|r| gw(r).excluded.is_none()).collect::<Vec<_>>())),
+        floats(rows.iter().map(|r| param(r, |p| p.mu))),
+        floats(rows.iter().map(|r| param(r, |p| p.omega))),
+        floats(rows.iter().map(|r| param(r, |p| p.alpha[0]))),
+        floats(rows.iter().map(|r| param(r, |p| p.beta.first().copied().unwrap_or(0.0)))),
+        floats(rows.iter().map(|r| gw(r).loglik)),
+        Arc::new(BooleanArray::from(rows.iter().map(|r| gw(r).converged).collect::<Vec<_>>())),
+        Arc::new(StringArray::from(rows.iter().map(|r| gw(r).excluded.clone()).collect::<Vec<_>>())),
+        floats(rows.iter().map(|r| win(r).dcc.map_or(f64::NAN, |d| d.a))),
+        floats(rows.iter().map(|r| win(r).dcc.map_or(f64::NAN, |d| d.b))),
+        floats(rows.iter().map(|r| win(r).dcc_loglik)),
+        Arc::new(BooleanArray::from(rows.iter().map(|r| win(r).dcc_converged).collect::<Vec<_>>())),
+        strings(rows.iter().map(|r| outcome(win(r)))),
+        Arc::new(StringArray::from(rows.iter().map(|r| win(r).failure.clone()).collect::<Vec<_>>())),
+    ];
+    write_table(path, fields, cols, meta)
+}
+
+/// `faults.parquet`: gyro, start, end, kind, score, detail.
+pub fn write_faults(path: &Path, faults: &[Fault], meta: &[(String, String)]) -> IoResult<()> {
+    write_table(
+        path,
+        vec![
+            Field::new("gyro", DataType::Utf8, false),
+            Field::new("start", ts_type(), false),
+            Field::new("end", ts_type(), false),
+            Field::new("kind", DataType::Utf8, false),
+            Field::new("score", DataType::Float64, false),
+            Field::new("detail", DataType::Utf8, false),
+        ],
+        vec![
+            strings(faults.iter().map(|f| f.gyro.as_str())),
+            timestamps(faults.iter().map(|f| f.start_ns)),
+            timestamps(faults.iter().map(|f| f.end_ns)),
+            strings(faults.iter().map(|f| f.kind.as_str())),
+            Arc::new(Float64Array::from(faults.iter().map(|f| f.score).collect::<Vec<_>>())),
+            strings(faults.iter().map(|f| f.detail.as_str())),
+        ],
+        meta,
+    )
+}
+
+/// `fused_input_rate.parquet` (timestamp, rate, mode), written batch by batch while the
+/// input is read a second time, so memory stays flat.
+pub struct InputRateWriter {
+    path: std::path::PathBuf,
+    schema: Arc<Schema>,
+    writer: ArrowWriter<File>,
+}
+
+impl InputRateWriter {
+    /// Creates the table.
+    pub fn create(path: &Path, meta: &[(String, String)]) -> IoResult<Self> {
+        let err = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
+        let schema = Arc::new(Schema::new(vec![
+            Field::new("timestamp", ts_type(), false),
+            Field::new("rate", DataType::Float64, true),
+            Field::new("mode", DataType::Utf8, false),
+        ]));
+        let props = WriterProperties::builder()
+            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
+            .set_key_value_metadata(Some(meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
+            .build();
+        let file = File::create(path).map_err(|e| IoError::new(path, e))?;
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| err(e.to_string()))?;
+        Ok(InputRateWriter { path: path.to_path_buf(), schema, writer })
+    }
+
+    /// Appends samples.
+    pub fn write(&mut self, ts: &[i64], rate: &[f64], mode: &[&'static str]) -> IoResult<()> {
+        let cols = vec![timestamps(ts.iter().copied()), floats(rate.iter().copied()), strings(mode.iter())];
+        let batch = RecordBatch::try_new(self.schema.clone(), cols)
+            .map_err(|e| IoError::new(&self.path, IoErrorKind::Invalid(e.to_string())))?;
+        self.writer.write(&batch).map_err(|e| IoError::new(&self.path, IoErrorKind::Invalid(e.to_string())))
+    }
+
+    /// Closes the file.
+    pub fn finish(self) -> IoResult<()> {
+        let path = self.path.clone();
+        let file = self.writer.into_inner().map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
+        file.sync_all().map_err(|e| IoError::new(&path, e))
+    }
+}

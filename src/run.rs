@@ -1,0 +1,381 @@
+//! One input through the whole chain: source -> calibrate -> resample -> estimate -> fuse
+//! -> faults -> tables, MCAP and report, written atomically with a manifest.
+//!
+//! Outputs go to a temporary folder beside the destination (`.<name>.partial-<pid>`) and
+//! are renamed into place when complete, with `manifest.json` written last: a killed run
+//! never leaves an output that looks complete. A rerun skips an input whose manifest
+//! matches (same input size and modification time, same configuration and version), so a
+//! nightly job can resume; `force` recomputes.
+
+use std::fs::File;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::calibrate::{CalibrationError, CalibrationFile, Calibrator};
+use crate::fusion::rolling::{self, Fusion, RollingOptions};
+use crate::ingest::{ingest, IngestError, Ingested};
+use crate::io::{self, IoError};
+use crate::output::{mcap_out, tables};
+use crate::pipeline::Pipeline;
+use crate::report::{self, InputInfo, ReportInput};
+use crate::series::ModelSeries;
+
+/// Which result files to write.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputFormat {
+    /// Parquet tables.
+    Parquet,
+    /// One MCAP file.
+    Mcap,
+    /// Both.
+    Both,
+}
+
+/// How to run one job.
+#[derive(Debug, Clone)]
+pub struct JobOptions<'a> {
+    /// The pipeline.
+    pub pipeline: &'a Pipeline,
+    /// Parent folder of the outputs.
+    pub out_dir: &'a Path,
+    /// Which files.
+    pub format: OutputFormat,
+    /// Recompute even if the manifest matches.
+    pub force: bool,
+}
+
+/// How a job ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum JobStatus {
+    /// Computed and written.
+    Done,
+    /// The outputs were already up to date.
+    UpToDate,
+}
+
+/// What a job did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobSummary {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Done or skipped.
+    pub status: JobStatus,
+    /// Input samples read.
+    pub rows: u64,
+    /// Model-rate samples.
+    pub samples: usize,
+    /// Windows estimated.
+    pub windows: usize,
+    /// Fault intervals.
+    pub faults: usize,
+    /// Wall time, s.
+    pub seconds: f64,
+}
+
+/// Why a job failed.
+#[derive(Debug, Error)]
+pub enum RunError {
+    /// Reading, calibrating or resampling failed.
+    #[error(transparent)]
+    Ingest(#[from] IngestError),
+    /// Writing failed.
+    #[error(transparent)]
+    Io(#[from] IoError),
+    /// The calibration file is unreadable.
+    #[error(transparent)]
+    Calibration(#[from] CalibrationError),
+}
+
+/// The manifest of a complete output folder.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// gyrofuse version.
+    pub gyrofuse_version: String,
+    /// The input as it was.
+    pub input: InputFingerprint,
+    /// Hash of the pipeline, output format and version.
+    pub config_hash: String,
+    /// Output format.
+    pub format: OutputFormat,
+    /// Files written.
+    pub files: Vec<String>,
+    /// The pipeline (TOML).
+    pub pipeline: String,
+}
+
+/// The input's identity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InputFingerprint {
+    /// Path as given.
+    pub path: String,
+    /// Size, bytes.
+    pub size_bytes: u64,
+    /// Modification time, ns since the epoch.
+    pub modified_ns: i128,
+    /// `xxh3-128:<hex>` of the content.
+    pub content_hash: String,
+}
+
+fn config_hash(p: &Pipeline, format: OutputFormat) -> String {
+    let text = format!("{}\n{:?}\n{}", p.to_toml(), format, env!("CARGO_PKG_VERSION"));
+    format!("xxh3-128:{:032x}", xxhash_rust::xxh3::xxh3_128(text.as_bytes()))
+}
+
+fn stat(path: &Path) -> Result<(u64, i128), IoError> {
+    let m = std::fs::metadata(path).map_err(|e| IoError::new(path, e))?;
+    let modified = m
+        .modified()
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_nanos() as i128);
+    Ok((m.len(), modified))
+}
+
+/// `xxh3-128` of a file's content, streamed.
+pub fn content_hash(path: &Path) -> Result<String, IoError> {
+    let mut f = File::open(path).map_err(|e| IoError::new(path, e))?;
+    let mut h = xxhash_rust::xxh3::Xxh3::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf).map_err(|e| IoError::new(path, e))?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(format!("xxh3-128:{:032x}", h.digest128()))
+}
+
+/// The calibration for `input`: the pipeline's (or command line's), else
+/// `<stem>.calibration.toml` beside the input, else none.
+pub fn calibration_for(input: &Path, p: &Pipeline) -> Result<Option<CalibrationFile>, CalibrationError> {
+    if let Some(c) = &p.input.calibration {
+        return CalibrationFile::load(c).map(Some);
+    }
+    let stem = input.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let side = input.with_file_name(format!("{stem}.calibration.toml"));
+    if side.is_file() {
+        return CalibrationFile::load(&side).map(Some);
+    }
+    Ok(None)
+}
+
+/// Whether `out` holds a complete output for this input and configuration.
+pub fn up_to_date(out: &Path, input: &Path, p: &Pipeline, format: OutputFormat) -> bool {
+    let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else { return false };
+    let Ok(m) = serde_json::from_str::<Manifest>(&text) else { return false };
+    let Ok((size, modified)) = stat(input) else { return false };
+    m.input.size_bytes == size
+        && m.input.modified_ns == modified
+        && m.config_hash == config_hash(p, format)
+        && m.gyrofuse_version == env!("CARGO_PKG_VERSION")
+}
+
+/// Runs one input into `out_dir/name`. `on_plan` learns the number of windows once the
+/// input is read; `on_window` is called after each estimated window (from any thread).
+pub fn run_job(
+    input: &Path,
+    name: &str,
+    opts: &JobOptions,
+    on_plan: &(dyn Fn(u64) + Sync),
+    on_window: &(dyn Fn() + Sync),
+) -> Result<JobSummary, RunError> {
+    let t0 = Instant::now();
+    let p = opts.pipeline;
+    let out = opts.out_dir.join(name);
+    if !opts.force && up_to_date(&out, input, p, opts.format) {
+        return Ok(JobSummary {
+            out,
+            status: JobStatus::UpToDate,
+            rows: 0,
+            samples: 0,
+            windows: 0,
+            faults: 0,
+            seconds: t0.elapsed().as_secs_f64(),
+        });
+    }
+    let calibration = calibration_for(input, p)?;
+    let (size, modified) = stat(input)?;
+    let (hash, ingested) = rayon::join(
+        || content_hash(input),
+        || ingest(input, &p.read_options(), calibration.as_ref(), p.resample_options()),
+    );
+    let (hash, ingested) = (hash?, ingested?);
+    let Ingested { series, stats, info, .. } = ingested;
+    let ropts = RollingOptions {
+        window: p.rolling.window,
+        step: p.rolling.step,
+        shard_windows: p.rolling.shard_windows,
+        garch: p.model.garch_spec(),
+        dcc: p.model.dcc_spec(),
+        max_weight: p.fusion.max_weight,
+    };
+    on_plan(rolling::window_plan(&series, &ropts).len() as u64);
+    let estimates = rolling::estimate_windows_with(&series, &ropts, on_window);
+    let fusion = rolling::fuse(&series, &ropts, estimates);
+    let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut notes = info.notes.clone();
+    if !stats.gaps.is_empty() {
+        notes.push(format!("{} gaps split the recording into {} segments", stats.gaps.len(), series.segments.len()));
+    }
+    for (g, n) in series.gyros.iter().zip(&stats.nan_samples) {
+        if *n > 0 {
+            notes.push(format!("{g}: {n} missing input samples"));
+        }
+    }
+    if fusion.windows.is_empty() {
+        notes.push(format!(
+            "no segment is longer than the window ({} samples): every sample is a simple average",
+            ropts.window
+        ));
+    }
+    let rep = report::build(
+        &series,
+        &fusion,
+        ReportInput {
+            input: InputInfo {
+                path: input.display().to_string(),
+                file_name: file_name.clone(),
+                format: io::Format::from_path(input).map_or("unknown", |f| f.name()).into(),
+                size_bytes: size,
+                content_hash: hash.clone(),
+            },
+            pipeline: p,
+            notes,
+        },
+    );
+    let report_json = serde_json::to_string_pretty(&rep).expect("report serialises");
+    let meta = vec![
+        ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("pipeline".to_string(), p.to_toml()),
+        ("input_file".to_string(), file_name),
+        ("input_size".to_string(), size.to_string()),
+        ("input_hash".to_string(), hash.clone()),
+    ];
+
+    // write everything under a temporary folder, then move it into place
+    std::fs::create_dir_all(opts.out_dir).map_err(|e| IoError::new(opts.out_dir, e))?;
+    let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
+    let guard = TmpDir(tmp.clone());
+    let mut files = Vec::new();
+    if matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both) {
+        tables::write_fused(&tmp.join("fused.parquet"), &series, &fusion, &meta)?;
+        tables::write_weights(&tmp.join("weights.parquet"), &series, &fusion, &meta)?;
+        tables::write_windows(&tmp.join("windows.parquet"), &series, &fusion, &meta)?;
+        tables::write_faults(&tmp.join("faults.parquet"), &rep.faults, &meta)?;
+        files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
+        if p.fusion.input_rate_output {
+            write_input_rate(
+                input,
+                p,
+                calibration.as_ref(),
+                &series,
+                &fusion,
+                &tmp.join("fused_input_rate.parquet"),
+                &meta,
+            )?;
+            files.push("fused_input_rate.parquet".into());
+        }
+    }
+    if matches!(opts.format, OutputFormat::Mcap | OutputFormat::Both) {
+        let f = format!("{name}.mcap");
+        mcap_out::write(&tmp.join(&f), &series, &fusion, &rep.faults, &report_json, &meta)?;
+        files.push(f);
+    }
+    std::fs::write(tmp.join("report.json"), &report_json).map_err(|e| IoError::new(&tmp, e))?;
+    files.push("report.json".into());
+    let manifest = Manifest {
+        gyrofuse_version: env!("CARGO_PKG_VERSION").into(),
+        input: InputFingerprint {
+            path: input.display().to_string(),
+            size_bytes: size,
+            modified_ns: modified,
+            content_hash: hash,
+        },
+        config_hash: config_hash(p, opts.format),
+        format: opts.format,
+        files,
+        pipeline: p.to_toml(),
+    };
+    let mpath = tmp.join("manifest.json");
+    std::fs::write(&mpath, serde_json::to_string_pretty(&manifest).expect("manifest serialises"))
+        .map_err(|e| IoError::new(&mpath, e))?;
+    if out.exists() {
+        std::fs::remove_dir_all(&out).map_err(|e| IoError::new(&out, e))?;
+    }
+    std::fs::rename(&tmp, &out).map_err(|e| IoError::new(&out, e))?;
+    std::mem::forget(guard);
+    Ok(JobSummary {
+        out,
+        status: JobStatus::Done,
+        rows: stats.input_samples,
+        samples: series.len(),
+        windows: fusion.windows.len(),
+        faults: rep.faults.len(),
+        seconds: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Removes a temporary output folder unless disarmed.
+struct TmpDir(PathBuf);
+
+impl Drop for TmpDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Applies the model-rate weights, held constant over each block, to the input-rate stream.
+fn write_input_rate(
+    input: &Path,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+    s: &ModelSeries,
+    f: &Fusion,
+    path: &Path,
+    meta: &[(String, String)],
+) -> Result<(), RunError> {
+    let mut reader = io::open(input, &p.read_options())?;
+    let cal = Calibrator::new(reader.layout(), calibration)
+        .map_err(|source| IngestError::Calibration { path: input.display().to_string(), source })?;
+    let block = (1e9 / s.rate_hz).round() as i64;
+    let mut w = tables::InputRateWriter::create(path, meta)?;
+    let n = s.gyros.len();
+    while let Some(mut b) = reader.next_batch()? {
+        cal.apply(&mut b);
+        let mut rate = Vec::with_capacity(b.len());
+        let mut mode = Vec::with_capacity(b.len());
+        for (i, &t) in b.timestamps.iter().enumerate() {
+            let start = t.div_euclid(block) * block;
+            match s.timestamps.binary_search(&start) {
+                Ok(k) => {
+                    let (mut sum, mut wsum) = (0.0, 0.0);
+                    for g in 0..n {
+                        let y = b.values[g][i];
+                        let wg = f.weights[g][k];
+                        if wg > 0.0 && y.is_finite() {
+                            sum += wg * y;
+                            wsum += wg;
+                        }
+                    }
+                    rate.push(if wsum > 0.0 { sum / wsum } else { f64::NAN });
+                    mode.push(f.mode[k].name());
+                }
+                Err(_) => {
+                    rate.push(f64::NAN);
+                    mode.push("gap");
+                }
+            }
+        }
+        w.write(&b.timestamps, &rate, &mode)?;
+    }
+    w.finish()?;
+    Ok(())
+}
