@@ -1,0 +1,311 @@
+//! `gyrofuse run` end to end: outputs against the reference and their schemas, identical
+//! bytes for any thread count, resume and --force, failures that spare the other inputs,
+//! MCAP results, weights at the input rate, and the real ADIS16405 recordings.
+
+#![allow(clippy::needless_range_loop)]
+
+mod common;
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use arrow_array::cast::AsArray;
+use arrow_array::types::Float64Type;
+use arrow_array::{Array, RecordBatch};
+use common::*;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+fn run(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gyrofuse")).args(args).output().expect("binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tmpdir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gyrofuse-run-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The reference recording with its exact calibration beside it.
+fn reference_input(dir: &Path) -> PathBuf {
+    let src = shared_dir().join("reference/paper_like_seed1.parquet");
+    let dst = dir.join("paper_like_seed1.parquet");
+    std::fs::copy(&src, &dst).unwrap();
+    let truth = read_json("paper_like_seed1.truth.json");
+    let mut text = String::new();
+    for g in truth["gyros"].as_array().unwrap() {
+        text += &format!("[gyros.gyro{}]\nnull_v = {}\nscale_factor_v_per_dps = {}\n\n", g["gyro"], g["null_v"], g["scale_factor_v_per_dps"]);
+    }
+    std::fs::write(dir.join("paper_like_seed1.calibration.toml"), text).unwrap();
+    dst
+}
+
+fn read_parquet(path: &Path) -> (Vec<RecordBatch>, std::collections::HashMap<String, String>) {
+    let (b, m, _) = read_parquet_schema(path);
+    (b, m)
+}
+
+fn read_parquet_schema(path: &Path) -> (Vec<RecordBatch>, std::collections::HashMap<String, String>, arrow_schema::SchemaRef) {
+    let b = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
+    let schema = b.schema().clone();
+    let meta = b
+        .metadata()
+        .file_metadata()
+        .key_value_metadata()
+        .map(|kv| kv.iter().map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect())
+        .unwrap_or_default();
+    (b.build().unwrap().map(|r| r.unwrap()).collect(), meta, schema)
+}
+
+fn column(batches: &[RecordBatch], name: &str) -> Vec<f64> {
+    batches
+        .iter()
+        .flat_map(|b| {
+            let c = b.column_by_name(name).unwrap().as_primitive::<Float64Type>();
+            (0..c.len()).map(move |i| if c.is_null(i) { f64::NAN } else { c.value(i) }).collect::<Vec<_>>()
+        })
+        .collect()
+}
+
+/// Checks a written table against its schema file in schemas/tables/.
+fn check_schema(path: &Path, schema_file: &str, gyros: &[&str]) {
+    let spec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/tables").join(schema_file)).unwrap()).unwrap();
+    let (_, meta, schema) = read_parquet_schema(path);
+    let mut want: Vec<(String, String, bool)> = Vec::new();
+    for c in spec["columns"].as_array().unwrap() {
+        let (name, ty, nullable) = (c["name"].as_str().unwrap(), c["type"].as_str().unwrap(), c["nullable"].as_bool().unwrap());
+        if name == "<gyro>" {
+            want.extend(gyros.iter().map(|g| (g.to_string(), ty.to_string(), nullable)));
+        } else {
+            want.push((name.into(), ty.into(), nullable));
+        }
+    }
+    let got: Vec<(String, String, bool)> = schema.fields().iter().map(|f| (f.name().clone(), f.data_type().to_string(), f.is_nullable())).collect();
+    assert_eq!(got, want, "{}", path.display());
+    for key in ["gyrofuse_version", "pipeline", "input_file", "input_size", "input_hash"] {
+        assert!(meta.contains_key(key), "{}: footer metadata lacks {key}", path.display());
+    }
+}
+
+fn check_report_schema(report: &serde_json::Value) {
+    let schema: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/report.schema.json")).unwrap()).unwrap();
+    let mut schemas = boon::Schemas::new();
+    let mut compiler = boon::Compiler::new();
+    compiler.add_resource("report.schema.json", schema).unwrap();
+    let idx = compiler.compile("report.schema.json", &mut schemas).unwrap();
+    if let Err(e) = schemas.validate(report, idx) {
+        panic!("report.json does not follow schemas/report.schema.json: {e}");
+    }
+}
+
+#[test]
+fn run_on_the_reference_matches_it_and_follows_the_schemas() {
+    let d = tmpdir("ref");
+    let input = reference_input(&d);
+    let out = d.join("out");
+    let o = run(&["run", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dir = out.join("paper_like_seed1");
+    let gyros = ["gyro1", "gyro2", "gyro3", "gyro4", "gyro5", "gyro6"];
+    check_schema(&dir.join("fused.parquet"), "fused.json", &gyros);
+    check_schema(&dir.join("weights.parquet"), "weights.json", &gyros);
+    check_schema(&dir.join("windows.parquet"), "windows.json", &gyros);
+    check_schema(&dir.join("faults.parquet"), "faults.json", &gyros);
+    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    check_report_schema(&report);
+    let refj = reference();
+    assert_eq!(report["samples"], 3600);
+    assert_eq!(report["windows"], 108);
+    // ARCH-LM on the whole demeaned series
+    for (a, r) in report["arch_lm"].as_array().unwrap().iter().zip(refj["arch_lm"]["full_series"].as_array().unwrap()) {
+        assert!(rel(a["statistic"].as_f64().unwrap(), r["lm_stat"].as_f64().unwrap()) < 1e-9);
+        assert!(rel(a["p_value"].as_f64().unwrap(), r["lm_pvalue"].as_f64().unwrap()) < 1e-9);
+    }
+    // first window: GARCH, DCC from our own pipeline, Engle-Sheppard on our own z
+    let fw = &report["first_window"];
+    for (g, r) in fw["garch"].as_array().unwrap().iter().zip(refj["garch_first_window"]["gyros"].as_array().unwrap()) {
+        let p = f64s(&r["exact_mle"]["params"]);
+        assert!((g["mu"].as_f64().unwrap() - p[0]).abs() < 1e-5);
+        assert!(rel(g["omega"].as_f64().unwrap(), p[1]) < 5e-3);
+        assert!((g["alpha"].as_f64().unwrap() - p[2]).abs() < 1e-3);
+        assert!(g["loglik"].as_f64().unwrap() >= r["exact_mle"]["loglik"].as_f64().unwrap() - 1e-5);
+        let se = f64s(&r["exact_mle"]["std_err_robust"]);
+        assert!(rel(g["se"]["beta"].as_f64().unwrap(), se[3]) < 0.02);
+    }
+    let dcc = &refj["dcc_first_window"]["primary"];
+    assert!((fw["dcc"]["a"].as_f64().unwrap() - dcc["a"].as_f64().unwrap()).abs() < 1e-3);
+    assert!((fw["dcc"]["b"].as_f64().unwrap() - dcc["b"].as_f64().unwrap()).abs() < 1e-2);
+    assert!(fw["dcc"]["se_a"].as_f64().unwrap() > 0.0 && fw["dcc"]["se_b"].as_f64().unwrap() > 0.0);
+    let es = &refj["engle_sheppard_first_window"]["1"];
+    assert!(rel(fw["engle_sheppard"]["statistic"].as_f64().unwrap(), es["statistic"].as_f64().unwrap()) < 1e-3);
+    // accuracy of the gyros and the average over the fused rows equals Table 3 exactly
+    let t3 = &refj["table3"];
+    let acc = &report["accuracy"];
+    for r in t3["gyros"].as_array().unwrap().iter().chain(std::iter::once(&t3["simple_average"])) {
+        let name = r["series"].as_str().unwrap().replace("simple_average", "average");
+        for (ours, theirs) in [("mean", "mean_dps"), ("std", "std_dps"), ("arw_deg_sqrt_h", "arw_deg_per_sqrt_h"), ("bias_instability_deg_h", "bias_instability_deg_per_h")] {
+            let (a, b) = (acc[&name][ours].as_f64().unwrap(), r[theirs].as_f64().unwrap());
+            assert!(rel(a, b) < 1e-9, "{name} {ours}: {a} vs {b}");
+        }
+    }
+    // the fused series: as in the library test, equal to the reference outside the windows
+    // where we found better GARCH optima (about 10 % of the rows here)
+    let (fb, _) = read_parquet(&dir.join("fused.parquet"));
+    let fused = column(&fb, "rate");
+    let f = File::open(shared_dir().join("reference/paper_like_seed1.reference_series.parquet")).unwrap();
+    let rb: Vec<RecordBatch> = ParquetRecordBatchReaderBuilder::try_new(f).unwrap().build().unwrap().map(|b| b.unwrap()).collect();
+    let rf = column(&rb, "dcc_fused_dps");
+    let mut d_all: Vec<f64> = (360..3600).map(|t| (fused[t] - rf[t]).abs()).collect();
+    d_all.sort_by(f64::total_cmp);
+    assert!(d_all[d_all.len() / 2] < 1e-6, "median fused difference {}", d_all[d_all.len() / 2]);
+    // the first 360 rows are the simple average
+    let avg = column(&rb, "simple_average_dps");
+    assert!((0..360).all(|t| (fused[t] - avg[t]).abs() < 1e-12));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn outputs_are_byte_identical_for_one_and_two_threads_and_reruns_resume() {
+    let d = tmpdir("threads");
+    let input = Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/array6_1h.parquet");
+    let (o1, o2) = (d.join("t1"), d.join("t2"));
+    for (out, threads) in [(&o1, "1"), (&o2, "2")] {
+        let o = run(&["run", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", threads, "--format", "both"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    for f in ["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet", "report.json", "array6_1h.mcap"] {
+        let a = std::fs::read(o1.join("array6_1h").join(f)).unwrap();
+        let b = std::fs::read(o2.join("array6_1h").join(f)).unwrap();
+        assert!(a == b, "{f} differs between 1 and 2 threads");
+    }
+    // a rerun skips the up-to-date input and leaves the files alone
+    let fused = o1.join("array6_1h/fused.parquet");
+    let before = std::fs::metadata(&fused).unwrap().modified().unwrap();
+    let o = run(&["run", input.to_str().unwrap(), "--out", o1.to_str().unwrap(), "--format", "both"]);
+    assert!(o.status.success());
+    assert!(stderr(&o).contains("up to date"), "{}", stderr(&o));
+    assert_eq!(std::fs::metadata(&fused).unwrap().modified().unwrap(), before);
+    // another configuration is not up to date; --force recomputes
+    let o = run(&["run", input.to_str().unwrap(), "--out", o1.to_str().unwrap(), "--format", "parquet"]);
+    assert!(o.status.success() && !stderr(&o).contains("up to date"), "{}", stderr(&o));
+    let o = run(&["run", input.to_str().unwrap(), "--out", o1.to_str().unwrap(), "--force"]);
+    assert!(o.status.success() && !stderr(&o).contains("up to date"));
+    // no temporary folders remain
+    assert!(std::fs::read_dir(&o1).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().starts_with('.')));
+    // the MCAP results carry the three topics, the report and the run metadata
+    let mcap_path = o2.join("array6_1h/array6_1h.mcap");
+    let msgs = gyrofuse::io::mcap::raw_messages(&mcap_path).unwrap();
+    let count = |t: &str| msgs.iter().filter(|m| m.topic == t).count();
+    assert_eq!(count("/gyrofuse/fused"), 3600);
+    assert_eq!(count("/gyrofuse/weights"), 3600);
+    let first: serde_json::Value = serde_json::from_slice(&msgs.iter().find(|m| m.topic == "/gyrofuse/weights").unwrap().data).unwrap();
+    assert!((first.as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum::<f64>() - 1.0).abs() < 1e-12);
+    let bytes = std::fs::read(&mcap_path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(summary.attachment_indexes.iter().any(|a| a.name == "report.json"));
+    assert!(summary.metadata_indexes.iter().any(|m| m.name == "gyrofuse.run"));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn a_failing_input_does_not_stop_the_others() {
+    let d = tmpdir("fail");
+    let good = Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/array6_1h.parquet");
+    let volts_without_cal = d.join("nocal.parquet");
+    std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/raw/array6_200hz_1min.parquet"), &volts_without_cal).unwrap();
+    let garbage = d.join("garbage.mcap");
+    std::fs::write(&garbage, b"not an mcap at all").unwrap();
+    let out = d.join("out");
+    let o = run(&["run", good.to_str().unwrap(), volts_without_cal.to_str().unwrap(), garbage.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("FAILED") && e.contains("nocal.parquet") && e.contains("--calibration"), "{e}");
+    assert!(e.contains("garbage.mcap") && e.contains("2 of 3 inputs failed"), "{e}");
+    assert!(out.join("array6_1h/manifest.json").exists());
+    assert!(!out.join("nocal").exists() && !out.join("garbage").exists());
+    assert!(std::fs::read_dir(&out).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().starts_with('.')));
+    // configuration errors: exit code 2
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, "[rolling]\nwindoww = 100\n").unwrap();
+    let o = run(&["run", good.to_str().unwrap(), "--pipeline", bad.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("windoww"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn weights_apply_at_the_input_rate_when_asked() {
+    let d = tmpdir("inrate");
+    let rec = d.join("rec.parquet");
+    let o = run(&["simulate", "-o", rec.to_str().unwrap(), "--gyros", "4", "--rate", "20", "--duration", "300", "--seed", "5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let pipe = d.join("p.toml");
+    std::fs::write(&pipe, "[rolling]\nwindow = 60\nstep = 10\n[fusion]\ninput_rate_output = true\n").unwrap();
+    let out = d.join("out");
+    let o = run(&["run", rec.to_str().unwrap(), "--pipeline", pipe.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let dir = out.join("rec");
+    check_schema(&dir.join("fused_input_rate.parquet"), "fused_input_rate.json", &[]);
+    let (b, _) = read_parquet(&dir.join("fused_input_rate.parquet"));
+    let rate = column(&b, "rate");
+    assert_eq!(rate.len(), 6000);
+    // the block average of the input-rate fusion is the model-rate fusion
+    let (fb, _) = read_parquet(&dir.join("fused.parquet"));
+    let fused = column(&fb, "rate");
+    for k in [70usize, 150, 299] {
+        let m: f64 = rate[k * 20..(k + 1) * 20].iter().sum::<f64>() / 20.0;
+        assert!((m - fused[k]).abs() < 1e-12, "block {k}: {m} vs {}", fused[k]);
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn real_adis16405_recordings_fuse_to_better_than_half_the_gyro_arw() {
+    let d = tmpdir("real");
+    let out = d.join("out");
+    let files: Vec<String> = ["x", "y", "z"].iter().map(|a| shared_dir().join(format!("realdata/adis16405_gyro_{a}.parquet")).display().to_string()).collect();
+    let mut args = vec!["run", "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend(files.iter().map(|s| s.as_str()));
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for a in ["x", "y", "z"] {
+        let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("adis16405_gyro_{a}/report.json"))).unwrap()).unwrap();
+        let acc = &r["accuracy"];
+        let gyros: Vec<f64> = (1..=6).map(|i| acc[format!("gyro{i}")]["arw_deg_sqrt_h"].as_f64().unwrap()).collect();
+        let mean = gyros.iter().sum::<f64>() / 6.0;
+        let fused = acc["dcc"]["arw_deg_sqrt_h"].as_f64().unwrap();
+        eprintln!("axis {a}: mean gyro ARW {mean:.4}, fused {fused:.4} deg/sqrt(h): {:.2}x", mean / fused);
+        assert!(mean / fused >= 2.0, "axis {a}: only {:.2}x", mean / fused);
+    }
+    std::fs::remove_dir_all(&d).ok();
+}
+
+#[test]
+fn every_shipped_pipeline_parses_and_the_ros2_one_runs_on_its_sample() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    for f in std::fs::read_dir(root.join("pipelines")).unwrap() {
+        let f = f.unwrap().path();
+        gyrofuse::pipeline::Pipeline::load(&f).unwrap_or_else(|e| panic!("{e}"));
+    }
+    let d = tmpdir("ros2");
+    let o = run(&[
+        "run",
+        root.join("testdata/ros2/imu6_10hz_10min.mcap").to_str().unwrap(),
+        "--pipeline",
+        root.join("pipelines/ros2-imu.toml").to_str().unwrap(),
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("imu6_10hz_10min/report.json")).unwrap()).unwrap();
+    assert_eq!(r["samples"], 600);
+    assert_eq!(r["windows"], 48);
+    assert_eq!(r["window_summary"]["fitted"], 48);
+    std::fs::remove_dir_all(&d).ok();
+}
