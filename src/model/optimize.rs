@@ -223,10 +223,11 @@ fn run<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options,
     while iterations < opts.max_iterations {
         iterations += 1;
         let mut working: Vec<usize> = (0..rows.a.len()).filter(|&k| rows.is_active(k, &x)).collect();
-        let hm = positive_definite_shift(&h, n);
+        let hfull = DMatrix::from_row_slice(n, n, &h);
+        let hfull = (&hfull + hfull.transpose()) * 0.5;
         // Solve the equality-constrained Newton step, releasing wrong-signed multipliers.
         let d = loop {
-            let (d, lambda) = match kkt_step(&hm, &g, &rows, &working, n) {
+            let (d, lambda) = match newton_step(&hfull, &g, &rows, &working, n) {
                 Some(s) => s,
                 None => {
                     // dependent working set: drop the last constraint and retry
@@ -353,26 +354,45 @@ fn positive_definite_shift(h: &[f64], n: usize) -> DMatrix<f64> {
     &eig.eigenvectors * DMatrix::from_diagonal(&floored) * eig.eigenvectors.transpose()
 }
 
-/// Newton step on the working set: solves `[H A'; A 0] [d; lambda] = [-g; 0]`.
-fn kkt_step(h: &DMatrix<f64>, g: &[f64], rows: &Rows, working: &[usize], n: usize) -> Option<(Vec<f64>, Vec<f64>)> {
+/// Newton step on the working set by the null-space method: with `Z` an orthonormal basis
+/// of the directions that keep the active constraints, `d = -Z Hr^-1 Z'g` with the reduced
+/// Hessian `Hr = Z'HZ` (made positive definite only if it is not: the curvature across the
+/// active constraints does not matter), and multipliers from `A'lambda = -(g + H d)`.
+/// Modifying the full Hessian instead distorts the free directions whenever the problem
+/// would like to cross a bound, and Newton's method then crawls.
+fn newton_step(h: &DMatrix<f64>, g: &[f64], rows: &Rows, working: &[usize], n: usize) -> Option<(Vec<f64>, Vec<f64>)> {
     let m = working.len();
-    let mut k = DMatrix::zeros(n + m, n + m);
-    k.view_mut((0, 0), (n, n)).copy_from(h);
-    for (j, &w) in working.iter().enumerate() {
-        for i in 0..n {
-            k[(i, n + j)] = rows.a[w][i];
-            k[(n + j, i)] = rows.a[w][i];
-        }
+    let gv = DVector::from_column_slice(g);
+    if m == 0 {
+        let hm = positive_definite_shift(h.as_slice(), n);
+        let d = hm.cholesky()?.solve(&(-&gv));
+        return d.iter().all(|v| v.is_finite()).then(|| (d.iter().copied().collect(), Vec::new()));
     }
-    let mut rhs = DVector::zeros(n + m);
-    for i in 0..n {
-        rhs[i] = -g[i];
-    }
-    let sol = k.lu().solve(&rhs)?;
-    if sol.iter().any(|v| !v.is_finite()) {
+    let a = DMatrix::from_fn(m, n, |r, c| rows.a[working[r]][c]);
+    // projector onto the null space of A, and its eigenvectors with eigenvalue 1
+    let aat = &a * a.transpose();
+    let aat_inv = aat.clone().try_inverse()?;
+    let proj = DMatrix::identity(n, n) - a.transpose() * &aat_inv * &a;
+    let eig = proj.symmetric_eigen();
+    let keep: Vec<usize> = (0..n).filter(|&i| eig.eigenvalues[i] > 0.5).collect();
+    let d = if keep.is_empty() {
+        DVector::zeros(n)
+    } else {
+        let z = DMatrix::from_fn(n, keep.len(), |r, c| eig.eigenvectors[(r, keep[c])]);
+        let hr = z.transpose() * h * &z;
+        let k = keep.len();
+        let hr = (&hr + hr.transpose()) * 0.5;
+        let hrm = positive_definite_shift(hr.transpose().as_slice(), k);
+        let step = hrm.cholesky()?.solve(&(-(z.transpose() * &gv)));
+        z * step
+    };
+    // A' lambda = -(g + H d)
+    let resid = -(&gv + h * &d);
+    let lambda = aat_inv * (&a * resid);
+    if d.iter().chain(lambda.iter()).any(|v| !v.is_finite()) {
         return None;
     }
-    Some((sol.rows(0, n).iter().copied().collect(), sol.rows(n, m).iter().copied().collect()))
+    Some((d.iter().copied().collect(), lambda.iter().copied().collect()))
 }
 
 #[cfg(test)]
@@ -450,6 +470,18 @@ mod tests {
         let cons = Constraints { lower: vec![-1.0; 2], upper: vec![1.0; 2], linear: vec![] };
         let out = minimize(&mut q, &cons, &[0.5, 0.1], Options::default());
         assert!((out.value + 1.0).abs() < 1e-12, "{:?}", out);
+    }
+
+    #[test]
+    fn newton_on_a_bound_is_exact_even_if_the_full_hessian_is_indefinite() {
+        // the problem wants x0 < 0; on the bound x0 = 0 the reduced problem is a parabola in x1
+        let mut q = Quad { p: vec![-1.0, 0.5, 0.5, 2.0], q: vec![6.0, -2.0] };
+        let cons = Constraints { lower: vec![0.0, -10.0], upper: vec![10.0, 10.0], linear: vec![] };
+        let out = minimize(&mut q, &cons, &[0.0, 5.0], Options::default());
+        assert_eq!(out.reason, StopReason::Converged);
+        assert!(out.iterations <= 3, "{out:?}");
+        assert_eq!(out.x[0], 0.0);
+        assert!((out.x[1] - 1.0).abs() < 1e-12);
     }
 
     #[test]
