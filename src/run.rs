@@ -260,8 +260,16 @@ pub fn run_job(
 
     // write everything under a temporary folder, then move it into place
     std::fs::create_dir_all(opts.out_dir).map_err(|e| IoError::new(opts.out_dir, e))?;
+    // leftovers of killed runs of this input are incomplete by construction: remove them
+    if let Ok(entries) = std::fs::read_dir(opts.out_dir) {
+        let prefix = format!(".{name}.partial-");
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
     let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
     let guard = TmpDir(tmp.clone());
     let mut files = Vec::new();

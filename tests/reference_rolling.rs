@@ -1,6 +1,8 @@
 //! The rolling fusion against the reference (`rolling_fusion`, `table3`,
 //! `reference_series.parquet`), and its independence of the thread count.
 
+#![allow(clippy::needless_range_loop)]
+
 mod common;
 
 use std::fs::File;

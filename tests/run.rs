@@ -39,7 +39,10 @@ fn reference_input(dir: &Path) -> PathBuf {
     let truth = read_json("paper_like_seed1.truth.json");
     let mut text = String::new();
     for g in truth["gyros"].as_array().unwrap() {
-        text += &format!("[gyros.gyro{}]\nnull_v = {}\nscale_factor_v_per_dps = {}\n\n", g["gyro"], g["null_v"], g["scale_factor_v_per_dps"]);
+        text += &format!(
+            "[gyros.gyro{}]\nnull_v = {}\nscale_factor_v_per_dps = {}\n\n",
+            g["gyro"], g["null_v"], g["scale_factor_v_per_dps"]
+        );
     }
     std::fs::write(dir.join("paper_like_seed1.calibration.toml"), text).unwrap();
     dst
@@ -50,7 +53,9 @@ fn read_parquet(path: &Path) -> (Vec<RecordBatch>, std::collections::HashMap<Str
     (b, m)
 }
 
-fn read_parquet_schema(path: &Path) -> (Vec<RecordBatch>, std::collections::HashMap<String, String>, arrow_schema::SchemaRef) {
+fn read_parquet_schema(
+    path: &Path,
+) -> (Vec<RecordBatch>, std::collections::HashMap<String, String>, arrow_schema::SchemaRef) {
     let b = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
     let schema = b.schema().clone();
     let meta = b
@@ -74,18 +79,24 @@ fn column(batches: &[RecordBatch], name: &str) -> Vec<f64> {
 
 /// Checks a written table against its schema file in schemas/tables/.
 fn check_schema(path: &Path, schema_file: &str, gyros: &[&str]) {
-    let spec: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/tables").join(schema_file)).unwrap()).unwrap();
+    let spec: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/tables").join(schema_file))
+            .unwrap(),
+    )
+    .unwrap();
     let (_, meta, schema) = read_parquet_schema(path);
     let mut want: Vec<(String, String, bool)> = Vec::new();
     for c in spec["columns"].as_array().unwrap() {
-        let (name, ty, nullable) = (c["name"].as_str().unwrap(), c["type"].as_str().unwrap(), c["nullable"].as_bool().unwrap());
+        let (name, ty, nullable) =
+            (c["name"].as_str().unwrap(), c["type"].as_str().unwrap(), c["nullable"].as_bool().unwrap());
         if name == "<gyro>" {
             want.extend(gyros.iter().map(|g| (g.to_string(), ty.to_string(), nullable)));
         } else {
             want.push((name.into(), ty.into(), nullable));
         }
     }
-    let got: Vec<(String, String, bool)> = schema.fields().iter().map(|f| (f.name().clone(), f.data_type().to_string(), f.is_nullable())).collect();
+    let got: Vec<(String, String, bool)> =
+        schema.fields().iter().map(|f| (f.name().clone(), f.data_type().to_string(), f.is_nullable())).collect();
     assert_eq!(got, want, "{}", path.display());
     for key in ["gyrofuse_version", "pipeline", "input_file", "input_size", "input_hash"] {
         assert!(meta.contains_key(key), "{}: footer metadata lacks {key}", path.display());
@@ -93,8 +104,10 @@ fn check_schema(path: &Path, schema_file: &str, gyros: &[&str]) {
 }
 
 fn check_report_schema(report: &serde_json::Value) {
-    let schema: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/report.schema.json")).unwrap()).unwrap();
+    let schema: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/report.schema.json")).unwrap(),
+    )
+    .unwrap();
     let mut schemas = boon::Schemas::new();
     let mut compiler = boon::Compiler::new();
     compiler.add_resource("report.schema.json", schema).unwrap();
@@ -117,7 +130,8 @@ fn run_on_the_reference_matches_it_and_follows_the_schemas() {
     check_schema(&dir.join("weights.parquet"), "weights.json", &gyros);
     check_schema(&dir.join("windows.parquet"), "windows.json", &gyros);
     check_schema(&dir.join("faults.parquet"), "faults.json", &gyros);
-    let report: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("report.json")).unwrap()).unwrap();
     check_report_schema(&report);
     let refj = reference();
     assert_eq!(report["samples"], 3600);
@@ -149,7 +163,12 @@ fn run_on_the_reference_matches_it_and_follows_the_schemas() {
     let acc = &report["accuracy"];
     for r in t3["gyros"].as_array().unwrap().iter().chain(std::iter::once(&t3["simple_average"])) {
         let name = r["series"].as_str().unwrap().replace("simple_average", "average");
-        for (ours, theirs) in [("mean", "mean_dps"), ("std", "std_dps"), ("arw_deg_sqrt_h", "arw_deg_per_sqrt_h"), ("bias_instability_deg_h", "bias_instability_deg_per_h")] {
+        for (ours, theirs) in [
+            ("mean", "mean_dps"),
+            ("std", "std_dps"),
+            ("arw_deg_sqrt_h", "arw_deg_per_sqrt_h"),
+            ("bias_instability_deg_h", "bias_instability_deg_per_h"),
+        ] {
             let (a, b) = (acc[&name][ours].as_f64().unwrap(), r[theirs].as_f64().unwrap());
             assert!(rel(a, b) < 1e-9, "{name} {ours}: {a} vs {b}");
         }
@@ -159,7 +178,8 @@ fn run_on_the_reference_matches_it_and_follows_the_schemas() {
     let (fb, _) = read_parquet(&dir.join("fused.parquet"));
     let fused = column(&fb, "rate");
     let f = File::open(shared_dir().join("reference/paper_like_seed1.reference_series.parquet")).unwrap();
-    let rb: Vec<RecordBatch> = ParquetRecordBatchReaderBuilder::try_new(f).unwrap().build().unwrap().map(|b| b.unwrap()).collect();
+    let rb: Vec<RecordBatch> =
+        ParquetRecordBatchReaderBuilder::try_new(f).unwrap().build().unwrap().map(|b| b.unwrap()).collect();
     let rf = column(&rb, "dcc_fused_dps");
     let mut d_all: Vec<f64> = (360..3600).map(|t| (fused[t] - rf[t]).abs()).collect();
     d_all.sort_by(f64::total_cmp);
@@ -176,10 +196,20 @@ fn outputs_are_byte_identical_for_one_and_two_threads_and_reruns_resume() {
     let input = Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/array6_1h.parquet");
     let (o1, o2) = (d.join("t1"), d.join("t2"));
     for (out, threads) in [(&o1, "1"), (&o2, "2")] {
-        let o = run(&["run", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--threads", threads, "--format", "both"]);
+        let o = run(&[
+            "run",
+            input.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--threads",
+            threads,
+            "--format",
+            "both",
+        ]);
         assert!(o.status.success(), "{}", stderr(&o));
     }
-    for f in ["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet", "report.json", "array6_1h.mcap"] {
+    for f in ["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet", "report.json", "array6_1h.mcap"]
+    {
         let a = std::fs::read(o1.join("array6_1h").join(f)).unwrap();
         let b = std::fs::read(o2.join("array6_1h").join(f)).unwrap();
         assert!(a == b, "{f} differs between 1 and 2 threads");
@@ -204,7 +234,8 @@ fn outputs_are_byte_identical_for_one_and_two_threads_and_reruns_resume() {
     let count = |t: &str| msgs.iter().filter(|m| m.topic == t).count();
     assert_eq!(count("/gyrofuse/fused"), 3600);
     assert_eq!(count("/gyrofuse/weights"), 3600);
-    let first: serde_json::Value = serde_json::from_slice(&msgs.iter().find(|m| m.topic == "/gyrofuse/weights").unwrap().data).unwrap();
+    let first: serde_json::Value =
+        serde_json::from_slice(&msgs.iter().find(|m| m.topic == "/gyrofuse/weights").unwrap().data).unwrap();
     assert!((first.as_object().unwrap().values().map(|v| v.as_f64().unwrap()).sum::<f64>() - 1.0).abs() < 1e-12);
     let bytes = std::fs::read(&mcap_path).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
@@ -218,11 +249,22 @@ fn a_failing_input_does_not_stop_the_others() {
     let d = tmpdir("fail");
     let good = Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/array6_1h.parquet");
     let volts_without_cal = d.join("nocal.parquet");
-    std::fs::copy(Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/raw/array6_200hz_1min.parquet"), &volts_without_cal).unwrap();
+    std::fs::copy(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata/raw/array6_200hz_1min.parquet"),
+        &volts_without_cal,
+    )
+    .unwrap();
     let garbage = d.join("garbage.mcap");
     std::fs::write(&garbage, b"not an mcap at all").unwrap();
     let out = d.join("out");
-    let o = run(&["run", good.to_str().unwrap(), volts_without_cal.to_str().unwrap(), garbage.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let o = run(&[
+        "run",
+        good.to_str().unwrap(),
+        volts_without_cal.to_str().unwrap(),
+        garbage.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(e.contains("FAILED") && e.contains("nocal.parquet") && e.contains("--calibration"), "{e}");
@@ -243,7 +285,19 @@ fn a_failing_input_does_not_stop_the_others() {
 fn weights_apply_at_the_input_rate_when_asked() {
     let d = tmpdir("inrate");
     let rec = d.join("rec.parquet");
-    let o = run(&["simulate", "-o", rec.to_str().unwrap(), "--gyros", "4", "--rate", "20", "--duration", "300", "--seed", "5"]);
+    let o = run(&[
+        "simulate",
+        "-o",
+        rec.to_str().unwrap(),
+        "--gyros",
+        "4",
+        "--rate",
+        "20",
+        "--duration",
+        "300",
+        "--seed",
+        "5",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let pipe = d.join("p.toml");
     std::fs::write(&pipe, "[rolling]\nwindow = 60\nstep = 10\n[fusion]\ninput_rate_output = true\n").unwrap();
@@ -269,13 +323,19 @@ fn weights_apply_at_the_input_rate_when_asked() {
 fn real_adis16405_recordings_fuse_to_better_than_half_the_gyro_arw() {
     let d = tmpdir("real");
     let out = d.join("out");
-    let files: Vec<String> = ["x", "y", "z"].iter().map(|a| shared_dir().join(format!("realdata/adis16405_gyro_{a}.parquet")).display().to_string()).collect();
+    let files: Vec<String> = ["x", "y", "z"]
+        .iter()
+        .map(|a| shared_dir().join(format!("realdata/adis16405_gyro_{a}.parquet")).display().to_string())
+        .collect();
     let mut args = vec!["run", "--out", out.to_str().unwrap(), "--quiet"];
     args.extend(files.iter().map(|s| s.as_str()));
     let o = run(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     for a in ["x", "y", "z"] {
-        let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join(format!("adis16405_gyro_{a}/report.json"))).unwrap()).unwrap();
+        let r: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(out.join(format!("adis16405_gyro_{a}/report.json"))).unwrap(),
+        )
+        .unwrap();
         let acc = &r["accuracy"];
         let gyros: Vec<f64> = (1..=6).map(|i| acc[format!("gyro{i}")]["arw_deg_sqrt_h"].as_f64().unwrap()).collect();
         let mean = gyros.iter().sum::<f64>() / 6.0;
@@ -303,7 +363,8 @@ fn every_shipped_pipeline_parses_and_the_ros2_one_runs_on_its_sample() {
         d.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(d.join("imu6_10hz_10min/report.json")).unwrap()).unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("imu6_10hz_10min/report.json")).unwrap()).unwrap();
     assert_eq!(r["samples"], 600);
     assert_eq!(r["windows"], 48);
     assert_eq!(r["window_summary"]["fitted"], 48);

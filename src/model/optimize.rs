@@ -253,7 +253,7 @@ fn run<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options,
         if let Some(r) = rival {
             let hopeless = f - 2.0 * decrement - 1e-9 > r.value;
             let same_basin = x.iter().zip(&r.x).all(|(a, b)| (a - b).abs() <= 1e-2 * (1.0 + b.abs()));
-            if iterations > 1 && (hopeless || same_basin) {
+            if hopeless || (iterations > 1 && same_basin) {
                 reason = StopReason::Abandoned;
                 break;
             }

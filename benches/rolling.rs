@@ -1,0 +1,107 @@
+//! Rolling-window benchmark (`cargo bench --bench rolling`).
+//!
+//! 1. Windows per second of the rolling estimation (6 gyros, window 360, step 30) on a
+//!    simulated 6-hour, 1-Hz recording, with 1 and 2 threads.
+//! 2. The whole `gyrofuse run` on the 24-hour, 200-Hz recording of `benches/ingest.rs`
+//!    (made there, under `target/bench-data/`), against `gyrofuse inspect` of the same file
+//!    (reading alone), with the peak memory of each.
+//!
+//! Set `GYROFUSE_BENCH_HOURS=1` to use the 1-hour file for part 2.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::Instant;
+
+use gyrofuse::fusion::rolling::{estimate_windows, fuse, RollingOptions};
+use gyrofuse::series::{ModelSeries, Segment};
+use gyrofuse::simulate::{SimConfig, Simulation};
+
+fn series(hours: f64) -> ModelSeries {
+    let cfg = SimConfig {
+        seed: 21,
+        rate_hz: 1.0,
+        duration_s: hours * 3600.0,
+        voltage: false,
+        temperature: false,
+        ..SimConfig::default()
+    };
+    let mut sim = Simulation::new(cfg).unwrap();
+    let n = sim.layout().gyros.len();
+    let mut rates = vec![Vec::new(); n];
+    let mut ts = Vec::new();
+    while let Some(b) = sim.next_batch(65_536) {
+        ts.extend_from_slice(&b.timestamps);
+        for (r, v) in rates.iter_mut().zip(&b.values) {
+            r.extend_from_slice(v);
+        }
+    }
+    let len = ts.len();
+    ModelSeries {
+        gyros: sim.layout().names(),
+        rate_hz: 1.0,
+        timestamps: ts,
+        rates,
+        segments: vec![Segment { start: 0, end: len }],
+    }
+}
+
+/// Runs a command and returns (seconds, peak RSS of the child in MB).
+fn timed(cmd: &mut Command) -> (f64, f64) {
+    let t = Instant::now();
+    let out = cmd.output().expect("command runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let secs = t.elapsed().as_secs_f64();
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: getrusage fills the struct we own; RUSAGE_CHILDREN covers the child just waited for
+    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) };
+    (secs, usage.ru_maxrss as f64 / 1024.0)
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list" || a == "--test") {
+        return;
+    }
+    let s = series(6.0);
+    let opts = RollingOptions::default();
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let t = Instant::now();
+        let est = pool.install(|| estimate_windows(&s, &opts));
+        let secs = t.elapsed().as_secs_f64();
+        let n = est.len();
+        let t2 = Instant::now();
+        let f = fuse(&s, &opts, est);
+        let fuse_secs = t2.elapsed().as_secs_f64();
+        let fitted =
+            f.windows.iter().filter(|w| matches!(w.outcome, gyrofuse::fusion::rolling::Outcome::Fitted)).count();
+        println!(
+            "rolling, 6 gyros, window 360, step 30, {threads} thread(s): {n} windows in {secs:.3} s = {:.0} windows/s ({:.0} per thread); weights and filtering {fuse_secs:.3} s; {fitted} fitted",
+            n as f64 / secs,
+            n as f64 / secs / threads as f64
+        );
+    }
+    let hours = std::env::var("GYROFUSE_BENCH_HOURS").unwrap_or_else(|_| "24".into());
+    let hours = hours.split(',').next_back().unwrap().trim().to_string();
+    let data = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("target/bench-data/array6_200hz_{hours}h.parquet"));
+    if !data.exists() {
+        println!("{} is missing: run `cargo bench --bench ingest` first to make it", data.display());
+        return;
+    }
+    let bin = env!("CARGO_BIN_EXE_gyrofuse");
+    let out = std::env::temp_dir().join(format!("gyrofuse-bench-run-{}", std::process::id()));
+    let (read_s, read_mb) = timed(Command::new(bin).args(["inspect", data.to_str().unwrap()]));
+    let (run_s, run_mb) = timed(Command::new(bin).args([
+        "run",
+        data.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--force",
+        "--quiet",
+    ]));
+    println!(
+        "whole run on {}: {run_s:.2} s (peak {run_mb:.0} MB); reading alone (inspect): {read_s:.2} s (peak {read_mb:.0} MB); ratio {:.2}",
+        data.file_name().unwrap().to_string_lossy(),
+        run_s / read_s
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
