@@ -12,16 +12,14 @@ use chrono::{DateTime, SecondsFormat, Utc};
 
 use super::columns::ColumnMap;
 use super::error::{IoError, IoErrorKind, IoResult};
-use super::source::{Format, RecordingReader, SourceInfo, BATCH_ROWS};
+use super::source::{Format, Header, RecordingReader, SourceInfo, BATCH_ROWS};
 use super::writer::RecordingWriter;
 use crate::series::{Batch, Layout};
 
 /// Streaming CSV reader.
 pub struct CsvReader {
-    path: PathBuf,
+    header: Header,
     map: ColumnMap,
-    layout: Layout,
-    info: SourceInfo,
     reader: csv::Reader<BufReader<File>>,
     ts_col: usize,
     gyro_cols: Vec<usize>,
@@ -59,10 +57,8 @@ impl CsvReader {
         let temp_cols = map.gyros.iter().map(|g| g.temperature.as_deref().map(pos)).collect();
         let layout = map.layout();
         Ok(CsvReader {
-            path: path.to_path_buf(),
+            header: Header { path: path.to_path_buf(), format: Format::Csv, layout, info: SourceInfo::default() },
             map,
-            layout,
-            info: SourceInfo::default(),
             reader,
             ts_col,
             gyro_cols,
@@ -75,7 +71,7 @@ impl CsvReader {
 
     fn bad(&self, line: u64, col: usize, detail: String) -> IoError {
         IoError::new(
-            &self.path,
+            &self.header.path,
             IoErrorKind::BadValue { location: format!("line {line}, column '{}'", self.headers[col]), detail },
         )
     }
@@ -104,17 +100,8 @@ fn parse_value(s: &str) -> Result<f64, String> {
 }
 
 impl RecordingReader for CsvReader {
-    fn path(&self) -> &Path {
-        &self.path
-    }
-    fn format(&self) -> Format {
-        Format::Csv
-    }
-    fn layout(&self) -> &Layout {
-        &self.layout
-    }
-    fn info(&self) -> &SourceInfo {
-        &self.info
+    fn header(&self) -> &Header {
+        &self.header
     }
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
         if self.done {
@@ -123,10 +110,9 @@ impl RecordingReader for CsvReader {
         let n = self.map.gyros.len();
         let mut b = Batch::with_gyros(n);
         while b.len() < BATCH_ROWS {
-            let more = self
-                .reader
-                .read_record(&mut self.record)
-                .map_err(|e| IoError::new(&self.path, IoErrorKind::Corrupt { format: "CSV", detail: e.to_string() }))?;
+            let more = self.reader.read_record(&mut self.record).map_err(|e| {
+                IoError::new(&self.header.path, IoErrorKind::Corrupt { format: "CSV", detail: e.to_string() })
+            })?;
             if !more {
                 self.done = true;
                 break;

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use super::align::Aligner;
 use super::error::{IoError, IoErrorKind, IoResult};
 use super::ros2::{self, Axis, GyroArray, GyroArrayJson, Imu, Time};
-use super::source::{Format, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
+use super::source::{Format, Header, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
 use super::writer::RecordingWriter;
 use crate::series::{Batch, GyroInfo, Layout, Quantity};
 
@@ -103,9 +103,7 @@ enum Step {
 
 /// Streaming reader of a gyro MCAP recording.
 pub struct McapReader {
-    path: PathBuf,
-    layout: Layout,
-    info: SourceInfo,
+    header: Header,
     kind: Kind,
     stream: McapMessages,
     /// Messages read during discovery, replayed first.
@@ -250,7 +248,15 @@ impl McapReader {
                 info.notes.push(format!("ignored topic {} (schema '{}')", c.topic, schema_name(c)));
             }
         }
-        Ok(McapReader { path: path.to_path_buf(), layout, info, kind, stream, buffered, seen: 0, done: false, topics })
+        Ok(McapReader {
+            header: Header { path: path.to_path_buf(), format: Format::Mcap, layout, info },
+            kind,
+            stream,
+            buffered,
+            seen: 0,
+            done: false,
+            topics,
+        })
     }
 
     /// Topics the gyros come from.
@@ -267,7 +273,7 @@ impl McapReader {
 
     fn bad(&self, m: &Message, detail: String) -> IoError {
         IoError::new(
-            &self.path,
+            &self.header.path,
             IoErrorKind::BadValue { location: format!("message {} on {}", self.seen, m.channel.topic), detail },
         )
     }
@@ -275,9 +281,9 @@ impl McapReader {
     fn summarise_alignment(&mut self) {
         if let Kind::Imu { aligner, .. } = &self.kind {
             let s = &aligner.stats;
-            for (k, g) in self.layout.gyros.iter().enumerate() {
+            for (k, g) in self.header.layout.gyros.iter().enumerate() {
                 if s.missing[k] > 0 || s.late[k] > 0 {
-                    self.info.notes.push(format!(
+                    self.header.info.notes.push(format!(
                         "{}: {} of {} rows had no message within the alignment tolerance, {} late messages dropped",
                         g.name, s.missing[k], s.rows, s.late[k]
                     ));
@@ -298,23 +304,14 @@ fn decode_array(data: &[u8], json: bool) -> Result<GyroArray, String> {
 }
 
 impl RecordingReader for McapReader {
-    fn path(&self) -> &Path {
-        &self.path
-    }
-    fn format(&self) -> Format {
-        Format::Mcap
-    }
-    fn layout(&self) -> &Layout {
-        &self.layout
-    }
-    fn info(&self) -> &SourceInfo {
-        &self.info
+    fn header(&self) -> &Header {
+        &self.header
     }
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
         if self.done {
             return Ok(None);
         }
-        let n = self.layout.gyros.len();
+        let n = self.header.layout.gyros.len();
         let mut out = Batch::with_gyros(n);
         while out.len() < BATCH_ROWS {
             let Some(m) = self.next_message()? else {

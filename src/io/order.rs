@@ -1,11 +1,9 @@
 //! Timestamp order: refuse unsorted or duplicate timestamps (naming the position), or sort
 //! and deduplicate when asked to.
 
-use std::path::Path;
-
 use super::error::{IoError, IoErrorKind, IoResult};
-use super::source::{append, Format, RecordingReader, SourceInfo};
-use crate::series::{Batch, Layout};
+use super::source::{append, Header, RecordingReader};
+use crate::series::Batch;
 
 /// Passes batches through, failing at the first timestamp that is not after the previous.
 pub struct Checked {
@@ -22,17 +20,8 @@ impl Checked {
 }
 
 impl RecordingReader for Checked {
-    fn path(&self) -> &Path {
-        self.inner.path()
-    }
-    fn format(&self) -> Format {
-        self.inner.format()
-    }
-    fn layout(&self) -> &Layout {
-        self.inner.layout()
-    }
-    fn info(&self) -> &SourceInfo {
-        self.inner.info()
+    fn header(&self) -> &Header {
+        self.inner.header()
     }
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
         let Some(b) = self.inner.next_batch()? else { return Ok(None) };
@@ -54,9 +43,8 @@ impl RecordingReader for Checked {
 
 /// Reads everything, sorts by timestamp (stable) and keeps the first of equal timestamps.
 pub struct Sorted {
-    inner: Box<dyn RecordingReader>,
+    header: Header,
     data: Option<Batch>,
-    notes: SourceInfo,
 }
 
 impl Sorted {
@@ -82,26 +70,17 @@ impl Sorted {
             values: all.values.iter().map(pick).collect(),
             temperatures: all.temperatures.iter().map(pick).collect(),
         };
-        let mut notes = inner.info().clone();
+        let mut header = inner.header().clone();
         if dropped > 0 {
-            notes.notes.push(format!("--sort dropped {dropped} samples with duplicate timestamps"));
+            header.info.notes.push(format!("--sort dropped {dropped} samples with duplicate timestamps"));
         }
-        Ok(Sorted { inner, data: Some(sorted), notes })
+        Ok(Sorted { header, data: Some(sorted) })
     }
 }
 
 impl RecordingReader for Sorted {
-    fn path(&self) -> &Path {
-        self.inner.path()
-    }
-    fn format(&self) -> Format {
-        self.inner.format()
-    }
-    fn layout(&self) -> &Layout {
-        self.inner.layout()
-    }
-    fn info(&self) -> &SourceInfo {
-        &self.notes
+    fn header(&self) -> &Header {
+        &self.header
     }
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
         Ok(self.data.take().filter(|b| !b.is_empty()))

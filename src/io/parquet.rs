@@ -24,16 +24,14 @@ use parquet::file::properties::WriterProperties;
 
 use super::columns::ColumnMap;
 use super::error::{IoError, IoErrorKind, IoResult};
-use super::source::{Format, RecordingReader, SourceInfo, BATCH_ROWS};
+use super::source::{Format, Header, RecordingReader, SourceInfo, BATCH_ROWS};
 use super::writer::RecordingWriter;
 use crate::series::{Batch, Layout};
 
 /// Streaming reader of a wide Parquet recording.
 pub struct ParquetReader {
-    path: PathBuf,
+    header: Header,
     map: ColumnMap,
-    layout: Layout,
-    info: SourceInfo,
     reader: ParquetRecordBatchReader,
     /// Position of the timestamp / gyro / temperature columns in the projected batches.
     ts_col: usize,
@@ -129,10 +127,13 @@ impl ParquetReader {
         let reader = builder.with_projection(mask).with_batch_size(BATCH_ROWS).build().map_err(|e| corrupt(path, e))?;
         let layout = map.layout();
         Ok(ParquetReader {
-            path: path.to_path_buf(),
+            header: Header {
+                path: path.to_path_buf(),
+                format: Format::Parquet,
+                layout,
+                info: SourceInfo { metadata, notes: Vec::new() },
+            },
             map,
-            layout,
-            info: SourceInfo { metadata, notes: Vec::new() },
             reader,
             ts_col,
             gyro_cols,
@@ -145,7 +146,7 @@ impl ParquetReader {
         let n = rb.num_rows();
         let ts = timestamps_ns(rb.column(self.ts_col)).map_err(|e| {
             IoError::new(
-                &self.path,
+                &self.header.path,
                 IoErrorKind::BadValue { location: format!("column '{}'", self.map.timestamp), detail: e },
             )
         })?;
@@ -214,25 +215,16 @@ fn floats(col: &ArrayRef) -> Vec<f64> {
 }
 
 impl RecordingReader for ParquetReader {
-    fn path(&self) -> &Path {
-        &self.path
-    }
-    fn format(&self) -> Format {
-        Format::Parquet
-    }
-    fn layout(&self) -> &Layout {
-        &self.layout
-    }
-    fn info(&self) -> &SourceInfo {
-        &self.info
+    fn header(&self) -> &Header {
+        &self.header
     }
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
         // a panic inside the decoder on hostile input becomes an error about this file
         let next = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.reader.next()));
         match next {
-            Err(_) => Err(corrupt(&self.path, "the Parquet decoder failed on this data (corrupt file)")),
+            Err(_) => Err(corrupt(&self.header.path, "the Parquet decoder failed on this data (corrupt file)")),
             Ok(None) => Ok(None),
-            Ok(Some(Err(e))) => Err(corrupt(&self.path, e)),
+            Ok(Some(Err(e))) => Err(corrupt(&self.header.path, e)),
             Ok(Some(Ok(rb))) => self.convert(&rb).map(Some),
         }
     }

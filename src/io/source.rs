@@ -1,6 +1,6 @@
 //! The reader interface every recording format implements, and `open` to pick one.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -82,19 +82,42 @@ pub struct SourceInfo {
     pub notes: Vec<String>,
 }
 
+/// What every reader knows about its recording once it is open.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Header {
+    /// Path of the file.
+    pub path: PathBuf,
+    /// Its format.
+    pub format: Format,
+    /// What it holds.
+    pub layout: Layout,
+    /// Metadata and notes so far.
+    pub info: SourceInfo,
+}
+
 /// A recording opened for streaming.
 pub trait RecordingReader {
-    /// Path of the file.
-    fn path(&self) -> &Path;
-    /// Its format.
-    fn format(&self) -> Format;
-    /// What it holds.
-    fn layout(&self) -> &Layout;
-    /// Metadata and notes so far.
-    fn info(&self) -> &SourceInfo;
+    /// The recording's header.
+    fn header(&self) -> &Header;
     /// The next block of samples, `None` at the end. Batches are bounded in size, so that
     /// memory stays flat whatever the file's length.
     fn next_batch(&mut self) -> IoResult<Option<Batch>>;
+    /// Path of the file.
+    fn path(&self) -> &Path {
+        &self.header().path
+    }
+    /// Its format.
+    fn format(&self) -> Format {
+        self.header().format
+    }
+    /// What it holds.
+    fn layout(&self) -> &Layout {
+        &self.header().layout
+    }
+    /// Metadata and notes so far.
+    fn info(&self) -> &SourceInfo {
+        &self.header().info
+    }
 }
 
 /// Rows per batch the readers aim for.
