@@ -1,10 +1,18 @@
 //! gyrofuse: fuse an array of co-axial MEMS gyroscopes into one "virtual gyroscope".
 //!
-//! Data flow one way: source -> calibrate -> resample -> estimate -> fuse -> detect ->
-//! sinks and report. This crate currently holds the estimation and fusion core:
+//! Data flow one way, one module per stage:
 //!
-//! - [`model`]: GARCH, DCC, the ARCH-LM and Engle-Sheppard tests, Allan deviation;
-//! - [`fusion`]: minimum-variance weights.
+//! ```text
+//! io (source) -> calibrate -> resample -> model (estimate) -> fusion (weights, rolling)
+//!             -> report (tests, accuracy, faults) -> output (tables, MCAP)
+//! ```
+//!
+//! - [`io`]: Parquet, MCAP and CSV recordings, streamed; [`series`]: the in-memory types;
+//! - [`calibrate`], [`resample`], [`ingest`]: volts to rates, block averages, gap segments;
+//! - [`model`]: GARCH, DCC, ARCH-LM, Engle-Sheppard, Allan deviation (no I/O, no threads);
+//! - [`fusion`]: minimum-variance weights and the rolling estimation across cores;
+//! - [`report`], [`output`], [`run`]: the report, the result files, one whole job;
+//! - [`pipeline`]: the TOML configuration; [`simulate`]: the recording generator.
 //!
 //! See `METHOD.md` in the project's shared documents for the equations.
 
