@@ -121,8 +121,11 @@ pub struct InputFingerprint {
     pub content_hash: String,
 }
 
-fn config_hash(p: &Pipeline, format: OutputFormat) -> String {
-    let text = format!("{}\n{:?}\n{}", p.to_toml(), format, env!("CARGO_PKG_VERSION"));
+/// Hash of everything besides the input that decides the outputs: the pipeline, the
+/// calibration actually used (its content, wherever it came from), the format, the version.
+fn config_hash(p: &Pipeline, calibration: Option<&CalibrationFile>, format: OutputFormat) -> String {
+    let cal = calibration.map(CalibrationFile::to_toml).unwrap_or_default();
+    let text = format!("{}\n{cal}\n{:?}\n{}", p.to_toml(), format, env!("CARGO_PKG_VERSION"));
     format!("xxh3-128:{:032x}", xxhash_rust::xxh3::xxh3_128(text.as_bytes()))
 }
 
@@ -166,13 +169,19 @@ pub fn calibration_for(input: &Path, p: &Pipeline) -> Result<Option<CalibrationF
 }
 
 /// Whether `out` holds a complete output for this input and configuration.
-pub fn up_to_date(out: &Path, input: &Path, p: &Pipeline, format: OutputFormat) -> bool {
+pub fn up_to_date(
+    out: &Path,
+    input: &Path,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+    format: OutputFormat,
+) -> bool {
     let Ok(text) = std::fs::read_to_string(out.join("manifest.json")) else { return false };
     let Ok(m) = serde_json::from_str::<Manifest>(&text) else { return false };
     let Ok((size, modified)) = stat(input) else { return false };
     m.input.size_bytes == size
         && m.input.modified_ns == modified
-        && m.config_hash == config_hash(p, format)
+        && m.config_hash == config_hash(p, calibration, format)
         && m.gyrofuse_version == env!("CARGO_PKG_VERSION")
 }
 
@@ -188,7 +197,8 @@ pub fn run_job(
     let t0 = Instant::now();
     let p = opts.pipeline;
     let out = opts.out_dir.join(name);
-    if !opts.force && up_to_date(&out, input, p, opts.format) {
+    let calibration = calibration_for(input, p)?;
+    if !opts.force && up_to_date(&out, input, p, calibration.as_ref(), opts.format) {
         return Ok(JobSummary {
             out,
             status: JobStatus::UpToDate,
@@ -199,7 +209,6 @@ pub fn run_job(
             seconds: t0.elapsed().as_secs_f64(),
         });
     }
-    let calibration = calibration_for(input, p)?;
     let (size, modified) = stat(input)?;
     let (hash, ingested) = rayon::join(
         || content_hash(input),
@@ -264,7 +273,11 @@ pub fn run_job(
     if let Ok(entries) = std::fs::read_dir(opts.out_dir) {
         let prefix = format!(".{name}.partial-");
         for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
+            let fname = e.file_name().to_string_lossy().into_owned();
+            let Some(pid) = fname.strip_prefix(&prefix) else { continue };
+            // a folder of another run still alive is not ours to remove
+            let alive = pid != std::process::id().to_string() && Path::new("/proc").join(pid).exists();
+            if !alive {
                 let _ = std::fs::remove_dir_all(e.path());
             }
         }
@@ -297,7 +310,7 @@ pub fn run_job(
         mcap_out::write(&tmp.join(&f), &series, &fusion, &rep.faults, &report_json, &meta)?;
         files.push(f);
     }
-    std::fs::write(tmp.join("report.json"), &report_json).map_err(|e| IoError::new(&tmp, e))?;
+    write_synced(&tmp.join("report.json"), report_json.as_bytes())?;
     files.push("report.json".into());
     let manifest = Manifest {
         gyrofuse_version: env!("CARGO_PKG_VERSION").into(),
@@ -307,7 +320,7 @@ pub fn run_job(
             modified_ns: modified,
             content_hash: hash,
         },
-        config_hash: config_hash(p, opts.format),
+        config_hash: config_hash(p, calibration.as_ref(), opts.format),
         format: opts.format,
         files,
         pipeline: p.to_toml(),
@@ -319,6 +332,7 @@ pub fn run_job(
         std::fs::remove_dir_all(&out).map_err(|e| IoError::new(&out, e))?;
     }
     std::fs::rename(&tmp, &out).map_err(|e| IoError::new(&out, e))?;
+    sync_dir(opts.out_dir);
     std::mem::forget(guard);
     Ok(JobSummary {
         out,
@@ -329,6 +343,22 @@ pub fn run_job(
         faults: rep.faults.len(),
         seconds: t0.elapsed().as_secs_f64(),
     })
+}
+
+/// Writes a file and flushes it to disk (so that a renamed folder never holds empty files
+/// after a power loss).
+fn write_synced(path: &Path, data: &[u8]) -> Result<(), IoError> {
+    use std::io::Write;
+    let mut f = File::create(path).map_err(|e| IoError::new(path, e))?;
+    f.write_all(data).map_err(|e| IoError::new(path, e))?;
+    f.sync_all().map_err(|e| IoError::new(path, e))
+}
+
+/// Flushes a folder's entries (best effort: not every file system supports it).
+fn sync_dir(dir: &Path) {
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
 }
 
 /// Removes a temporary output folder unless disarmed.

@@ -370,3 +370,51 @@ fn every_shipped_pipeline_parses_and_the_ros2_one_runs_on_its_sample() {
     assert_eq!(r["window_summary"]["fitted"], 48);
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn a_new_calibration_is_not_up_to_date_and_a_stuck_gyro_gets_no_weight() {
+    let d = tmpdir("stuck");
+    let rec = d.join("rec.parquet");
+    // gyro 3 sticks at t = 1200 s of 1 h
+    let o = run(&[
+        "simulate",
+        "-o",
+        rec.to_str().unwrap(),
+        "--gyros",
+        "5",
+        "--rate",
+        "1",
+        "--duration",
+        "3600",
+        "--seed",
+        "12",
+        "--fault",
+        "3:stuck@1200",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = d.join("out");
+    let o = run(&["run", rec.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (wb, _) = read_parquet(&out.join("rec/weights.parquet"));
+    let w3 = column(&wb, "gyro3");
+    // from the first window lying wholly in the stuck period, gyro 3 is left out
+    assert!(w3[1200 + 360 + 30..].iter().all(|w| *w == 0.0), "the stuck gyro kept some weight");
+    assert!(w3[400..1100].iter().any(|w| *w > 0.05));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("rec/report.json")).unwrap()).unwrap();
+    assert!(
+        r["faults"].as_array().unwrap().iter().any(|f| f["gyro"] == "gyro3" && f["kind"] == "stuck"),
+        "{}",
+        r["faults"]
+    );
+    // a changed calibration beside the input makes the outputs stale
+    let cal = d.join("rec.calibration.toml");
+    let mut c: gyrofuse::calibrate::CalibrationFile = toml::from_str(&std::fs::read_to_string(&cal).unwrap()).unwrap();
+    c.gyros.get_mut("gyro1").unwrap().null_v += 1e-4;
+    std::fs::write(&cal, c.to_toml()).unwrap();
+    let o = run(&["run", rec.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success() && !stderr(&o).contains("up to date"), "{}", stderr(&o));
+    let o = run(&["run", rec.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(stderr(&o).contains("up to date"), "{}", stderr(&o));
+    std::fs::remove_dir_all(&d).ok();
+}

@@ -8,8 +8,10 @@
 //!
 //! Estimation runs in parallel over shards of `shard_windows` consecutive windows (a
 //! setting, not the thread count). Inside a shard each window is warm-started from the
-//! previous one and also cold multi-started (the cold runs stop early once they cannot beat
-//! the warm optimum), so a warm start never settles for a worse optimum. A second,
+//! previous one and also cold multi-started, so that a warm start does not settle in a
+//! worse local optimum; the cold runs stop early once a generous extrapolation of their
+//! local Newton model (twice the decrement) cannot beat the warm optimum, or once they
+//! reach its basin (a safeguard, not a proof, on a multimodal likelihood). A second,
 //! sequential pass turns the estimates into weights; a window whose fit failed uses the
 //! last good window's model (or, if there is none, the simple average) and is marked
 //! `fallback`. Nothing depends on the number of threads, so the output is byte-identical
@@ -159,6 +161,32 @@ struct WindowModel {
     dcc: Option<(DccParams, DMatrix<f64>)>,
 }
 
+impl WindowModel {
+    /// The model restricted to the gyros `keep` (a subset of `included`, in order): their
+    /// GARCH parameters and the matching block of `Qbar`. `None` if nothing is left.
+    fn restricted(&self, keep: &[usize]) -> Option<WindowModel> {
+        if keep.is_empty() {
+            return None;
+        }
+        if keep == self.included.as_slice() {
+            return Some(self.clone());
+        }
+        let pos: Vec<usize> = keep.iter().map(|g| self.included.iter().position(|i| i == g).expect("subset")).collect();
+        let dcc = if pos.len() >= 2 {
+            self.dcc.as_ref().map(|(p, q)| (*p, DMatrix::from_fn(pos.len(), pos.len(), |r, c| q[(pos[r], pos[c])])))
+        } else {
+            None
+        };
+        Some(WindowModel {
+            window: self.window,
+            start: self.start,
+            included: keep.to_vec(),
+            garch: pos.iter().map(|&i| self.garch[i].clone()).collect(),
+            dcc,
+        })
+    }
+}
+
 /// The windows of one segment: `(estimation start, end, cover end)`.
 fn plan(seg: &Segment, window: usize, step: usize) -> Vec<(usize, usize, usize)> {
     let mut out = Vec::new();
@@ -306,10 +334,21 @@ pub fn fuse(series: &ModelSeries, opts: &RollingOptions, estimates: Vec<WindowEs
                 rec.outcome = Outcome::Fitted;
                 Some((m.clone(), Mode::Dcc))
             }
-            // carry the last good model on only within its segment
+            // carry the last good model on only within its segment, and never for a gyro
+            // this window found unusable (a stuck gyro would otherwise take all the weight)
             (None, Some(g)) if same_segment(series, g.start, rec.start) => {
-                rec.outcome = Outcome::FallbackPrevious { from: g.window };
-                Some((g.clone(), Mode::Fallback))
+                let usable: Vec<usize> =
+                    g.included.iter().copied().filter(|&k| rec.gyros[k].excluded.is_none()).collect();
+                match g.restricted(&usable) {
+                    Some(m) => {
+                        rec.outcome = Outcome::FallbackPrevious { from: g.window };
+                        Some((m, Mode::Fallback))
+                    }
+                    None => {
+                        rec.outcome = Outcome::FallbackAverage;
+                        None
+                    }
+                }
             }
             _ => {
                 rec.outcome = Outcome::FallbackAverage;
@@ -487,7 +526,9 @@ fn filter_block(
             let e = recs[j].update(y.is_finite().then_some(y));
             z[j] = e.map_or(f64::NAN, |e| e / h[j].sqrt());
         }
-        if let Some(d) = dcc.as_mut() {
+        // the random walk's first sample has no residual: the recursion starts after it
+        let no_residual_yet = t == m.start && z.iter().all(|v| !v.is_finite());
+        if let (Some(d), false) = (dcc.as_mut(), no_residual_yet) {
             d.update_partial(&z);
         }
     }
@@ -541,7 +582,9 @@ fn weigh_row(
         }
     };
     if !solved {
+        // no weights from the model: the row is an equal-weight fallback, and says so
         w = vec![1.0 / p as f64; p];
+        f.mode[t] = Mode::Fallback;
     }
     let mut rate = 0.0;
     for (i, &j) in present.iter().enumerate() {

@@ -169,10 +169,12 @@ pub fn make_feasible(x: &mut [f64], cons: &Constraints) {
 }
 
 /// Runs [`minimize`] from every start and keeps the best optimum. A run is abandoned as
-/// soon as it cannot beat the best so far: when even a generous extrapolation of its local
-/// model, `f - 2 (-g'd)`, stays above the best value (near a minimum the gain still to come
-/// is about half the decrement), or when it has come within 1e-2 of the best point, whose
-/// basin it is evidently in. Returns the best outcome and the number of runs made.
+/// soon as it is evidently not going to beat the best so far: when even a generous
+/// extrapolation of its local model, `f - 2 (-g'd)`, stays above the best value (near a
+/// minimum the gain still to come is about half the decrement), or when it has come within
+/// 1e-2 of the best point, whose basin it is then in. This is a heuristic on a multimodal
+/// objective, not a bound; on the reference data it never changed an optimum. Returns the
+/// best outcome and the number of runs made.
 pub fn multi_start<O: Objective>(
     obj: &mut O,
     cons: &Constraints,

@@ -62,6 +62,18 @@ pub fn build(series: &ModelSeries, fusion: &Fusion, ctx: ReportInput) -> Report 
         })
         .collect();
     let (acc, imp) = accuracy_of(series, fusion, p.report.truth);
+    let mut notes = ctx.notes;
+    let seg_starts: Vec<usize> = series.segments.iter().map(|s| s.start).collect();
+    let runs = (0..series.len())
+        .filter(|&t| {
+            fusion.mode[t] == Mode::Dcc && (t == 0 || fusion.mode[t - 1] != Mode::Dcc || seg_starts.contains(&t))
+        })
+        .count();
+    if acc.is_some() && runs > 1 {
+        notes.push(format!(
+            "accuracy figures concatenate {runs} separate runs of dcc samples (gaps or fallbacks between them)"
+        ));
+    }
     Report {
         schema: REPORT_SCHEMA,
         gyrofuse_version: env!("CARGO_PKG_VERSION"),
@@ -85,7 +97,7 @@ pub fn build(series: &ModelSeries, fusion: &Fusion, ctx: ReportInput) -> Report 
         accuracy: acc,
         improvement_factor: imp,
         faults: faults::from_fusion(series, fusion),
-        notes: ctx.notes,
+        notes,
     }
 }
 
@@ -102,7 +114,8 @@ fn first_window(series: &ModelSeries, fusion: &Fusion, p: &Pipeline) -> Option<F
         }
         let y = &series.rates[g][w.start..w.end];
         let start = gw.params.clone().map_or(garch::Start::Cold, garch::Start::WarmAndCold);
-        let fit = garch::fit(y, &spec, &FitOptions { start, ..FitOptions::default() }).ok()?;
+        // a gyro whose refit fails is left out of the section, not the whole section
+        let Ok(fit) = garch::fit(y, &spec, &FitOptions { start, ..FitOptions::default() }) else { continue };
         names.push(series.gyros[g].clone());
         fits.push((g, fit));
     }
@@ -154,6 +167,9 @@ fn first_window(series: &ModelSeries, fusion: &Fusion, p: &Pipeline) -> Option<F
             es = Some(EngleSheppardEntry { statistic: t.statistic, df: t.df, lags: t.lags, p_value: t.p_value });
         }
     }
+    if fits.is_empty() {
+        return None;
+    }
     Some(FirstWindow { start: w.start, end: w.end, garch: garch_entries, dcc: dcc_entry, engle_sheppard: es })
 }
 
@@ -180,6 +196,8 @@ fn accuracy_of(series: &ModelSeries, fusion: &Fusion, truth: Truth) -> (Option<A
     if !is_static || rows.len() < 8 {
         return (None, None);
     }
+    // Allan figures assume contiguous samples: the dcc rows are usually one run per
+    // segment; if there are several, they are concatenated (say so in the notes)
     let mut acc = Accuracy::new();
     let mut gyro_figs = Vec::new();
     for g in 0..n {

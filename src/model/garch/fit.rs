@@ -17,8 +17,9 @@ pub enum Start {
     Cold,
     /// A single Newton run from these parameters (data units), e.g. the previous window's.
     Warm(GarchParams),
-    /// Both: the warm run and the cold multi-start, keeping the better optimum. Never worse
-    /// than [`Start::Cold`].
+    /// Both: the warm run and the cold multi-start, keeping the better optimum. The cold runs
+    /// stop early when they are evidently heading nowhere better (see
+    /// [`crate::model::optimize::multi_start`]).
     WarmAndCold(GarchParams),
 }
 
