@@ -181,7 +181,18 @@ pub fn multi_start<O: Objective>(
     starts: &[Vec<f64>],
     opts: Options,
 ) -> Option<(Outcome, usize)> {
-    let mut best: Option<Outcome> = None;
+    multi_start_from(obj, cons, None, starts, opts)
+}
+
+/// [`multi_start`] with an optimum already found (e.g. a warm start's) as the best so far.
+pub fn multi_start_from<O: Objective>(
+    obj: &mut O,
+    cons: &Constraints,
+    first: Option<Outcome>,
+    starts: &[Vec<f64>],
+    opts: Options,
+) -> Option<(Outcome, usize)> {
+    let mut best: Option<Outcome> = first.filter(|f| f.value.is_finite());
     for s in starts {
         let out = run(obj, cons, s, opts, best.as_ref());
         // an abandoned run was heading for the best one's optimum or a worse one

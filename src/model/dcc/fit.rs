@@ -114,18 +114,29 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
         linear: vec![LinearConstraint { coeffs: vec![1.0, 1.0], upper: MAX_PERSISTENCE }],
     };
     let opt = Options { max_iterations: opts.max_iterations, ..Options::default() };
-    let mut starts: Vec<[f64; 2]> = Vec::new();
-    match opts.start {
-        DccStart::Cold => starts.extend(cold_starts(&mut obj)),
-        DccStart::Warm(p) => starts.push([p.a, p.b]),
-        DccStart::WarmAndCold(p) => {
-            starts.push([p.a, p.b]);
-            starts.extend(cold_starts(&mut obj));
+    let (best, runs) = match opts.start {
+        DccStart::Cold => {
+            let starts: Vec<Vec<f64>> = cold_starts(&mut obj, None).iter().map(|s| s.to_vec()).collect();
+            optimize::multi_start(&mut obj, &cons, &starts, opt)
+                .ok_or(ModelError::NotPositiveDefinite("Q_t at every starting point"))?
         }
+        DccStart::Warm(p) => (optimize::minimize(&mut obj, &cons, &[p.a, p.b], opt), 1),
+        DccStart::WarmAndCold(p) => {
+            // the warm optimum stands for its mode (b <= 0.5 or b > 0.5); the cold scan
+            // looks at the other mode only
+            let warm = optimize::minimize(&mut obj, &cons, &[p.a, p.b], opt);
+            let other = if warm.value.is_finite() { Some(warm.x[1] > 0.5) } else { None };
+            let starts: Vec<Vec<f64>> =
+                cold_starts(&mut obj, other.map(|high| !high)).iter().map(|s| s.to_vec()).collect();
+            let n = starts.len() + 1;
+            let best = optimize::multi_start_from(&mut obj, &cons, Some(warm), &starts, opt)
+                .ok_or(ModelError::NotPositiveDefinite("Q_t at every starting point"))?;
+            (best.0, n)
+        }
+    };
+    if !best.value.is_finite() {
+        return Err(ModelError::NotPositiveDefinite("Q_t at the starting point"));
     }
-    let starts: Vec<Vec<f64>> = starts.iter().map(|s| s.to_vec()).collect();
-    let best = optimize::multi_start(&mut obj, &cons, &starts, opt);
-    let (best, runs) = best.ok_or(ModelError::NotPositiveDefinite("Q_t at every starting point"))?;
     let (nll, hess, scores) = if opts.std_errors {
         let (mut grad, mut hess) = ([0.0; 2], [0.0; 4]);
         obj.scores = Some(Vec::new());
@@ -153,13 +164,14 @@ pub fn fit(z: &DMatrix<f64>, spec: &DccSpec, opts: &DccFitOptions) -> Result<Dcc
     })
 }
 
-/// Grid scan; the best point with `b <= 0.5` and the best with `b > 0.5`, best first.
-fn cold_starts(obj: &mut DccObjective) -> Vec<[f64; 2]> {
+/// Grid scan; the best point with `b <= 0.5` and the best with `b > 0.5`, best first
+/// (`only_high`: scan only the mode with `b > 0.5` (`Some(true)`) or `b <= 0.5`).
+fn cold_starts(obj: &mut DccObjective, only_high: Option<bool>) -> Vec<[f64; 2]> {
     let mut low: Option<(f64, [f64; 2])> = None;
     let mut high: Option<(f64, [f64; 2])> = None;
     for &a in &[0.01, 0.04, 0.1] {
         for &b in &[0.0, 0.5, 0.8, 0.93, 0.98] {
-            if a + b >= 0.999 {
+            if a + b >= 0.999 || only_high.is_some_and(|h| h != (b > 0.5)) {
                 continue;
             }
             let f = obj.value(&[a, b]);

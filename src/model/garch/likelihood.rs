@@ -85,8 +85,8 @@ fn sq(v: f64) -> f64 {
     v * v
 }
 
-/// `sum ln h_t` with one logarithm per eight terms: the logarithm dominated the cost of the
-/// likelihood. Eight variances within the optimiser's bounds (1e-8 <= h <= ~1e4 on
+/// `sum ln h_t` with one logarithm per sixteen terms: the logarithm dominated the cost of the
+/// likelihood. Sixteen variances within the optimiser's bounds (1e-8 <= h <= ~1e4 on
 /// standardised data) multiply to well inside the range of f64; products that leave
 /// [1e-150, 1e150] are flushed early all the same.
 #[derive(Default)]
@@ -105,7 +105,7 @@ impl LogSum {
             self.product *= v;
         }
         self.count += 1;
-        if self.count == 8 || !(self.product > 1e-150 && self.product < 1e150) {
+        if self.count == 16 || !(self.product > 1e-150 && self.product < 1e150) {
             self.sum += self.product.ln();
             self.count = 0;
         }
