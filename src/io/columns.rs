@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::error::{IoError, IoErrorKind, IoResult};
 use crate::series::{GyroInfo, Layout, Quantity};
 
 /// Unit of a gyro column as stored in a file.
@@ -110,6 +111,22 @@ impl ColumnMap {
             ));
         }
         Ok(ColumnMap { timestamp: "timestamp".into(), gyros })
+    }
+
+    /// The map for a table with these column names: `explicit` if given, else the naming
+    /// convention; every mapped column must exist.
+    pub fn resolve(explicit: Option<&ColumnMap>, columns: &[String], path: &std::path::Path) -> IoResult<ColumnMap> {
+        let map = match explicit {
+            Some(m) => m.clone(),
+            None => ColumnMap::detect(columns).map_err(|e| IoError::new(path, IoErrorKind::NoGyroData(e)))?,
+        };
+        if let Some(missing) = map.missing(columns) {
+            return Err(IoError::new(
+                path,
+                IoErrorKind::Missing { what: "column", name: missing.to_string(), found: columns.join(", ") },
+            ));
+        }
+        Ok(map)
     }
 
     /// Checks that every mapped column exists; returns the first missing one.

@@ -41,16 +41,7 @@ impl CsvReader {
             .iter()
             .map(str::to_string)
             .collect();
-        let map = match columns {
-            Some(m) => m.clone(),
-            None => ColumnMap::detect(&headers).map_err(|e| IoError::new(path, IoErrorKind::NoGyroData(e)))?,
-        };
-        if let Some(missing) = map.missing(&headers) {
-            return Err(IoError::new(
-                path,
-                IoErrorKind::Missing { what: "column", name: missing.to_string(), found: headers.join(", ") },
-            ));
-        }
+        let map = ColumnMap::resolve(columns, &headers, path)?;
         let pos = |name: &str| headers.iter().position(|h| h == name).expect("checked above");
         let ts_col = pos(&map.timestamp);
         let gyro_cols = map.gyros.iter().map(|g| pos(&g.column)).collect();

@@ -58,16 +58,7 @@ impl ParquetReader {
             .map_err(|e| corrupt(path, e))?;
         let schema = builder.schema().clone();
         let names: Vec<String> = schema.fields().iter().map(|f| f.name().clone()).collect();
-        let map = match columns {
-            Some(m) => m.clone(),
-            None => ColumnMap::detect(&names).map_err(|e| IoError::new(path, IoErrorKind::NoGyroData(e)))?,
-        };
-        if let Some(missing) = map.missing(&names) {
-            return Err(IoError::new(
-                path,
-                IoErrorKind::Missing { what: "column", name: missing.to_string(), found: names.join(", ") },
-            ));
-        }
+        let map = ColumnMap::resolve(columns, &names, path)?;
         let field = |name: &str| schema.field_with_name(name).expect("checked above");
         let ts_type = field(&map.timestamp).data_type().clone();
         if !matches!(ts_type, DataType::Timestamp(_, _) | DataType::Int64) {
