@@ -56,6 +56,18 @@ pub fn ingest(
     calibration: Option<&CalibrationFile>,
     resample: ResampleOptions,
 ) -> Result<Ingested, IngestError> {
+    ingest_with(path, read, calibration, resample, &mut |_| {})
+}
+
+/// [`ingest`], showing the model series as it grows to `progress` after every input batch
+/// (so that estimation can start before the file is read to the end).
+pub fn ingest_with(
+    path: &Path,
+    read: &ReadOptions,
+    calibration: Option<&CalibrationFile>,
+    resample: ResampleOptions,
+    progress: &mut dyn FnMut(&ModelSeries),
+) -> Result<Ingested, IngestError> {
     let mut reader = io::open(path, read)?;
     let layout = reader.layout().clone();
     let name = || path.display().to_string();
@@ -66,6 +78,7 @@ pub fn ingest(
     while let Some(mut b) = reader.next_batch()? {
         cal.apply(&mut b);
         rs.push(&b).map_err(|source| IngestError::Resample { path: name(), source })?;
+        progress(rs.partial());
     }
     let (series, stats) = rs.finish();
     if series.is_empty() {

@@ -205,6 +205,12 @@ impl Resampler {
         self.in_block = 0;
     }
 
+    /// The model-rate series so far: every sample in it is final (the block still being
+    /// filled is not in it), and so is every segment but possibly the last.
+    pub fn partial(&self) -> &ModelSeries {
+        &self.out
+    }
+
     /// The model-rate series and the statistics.
     pub fn finish(mut self) -> (ModelSeries, ResampleStats) {
         self.close_block();

@@ -17,7 +17,7 @@ use thiserror::Error;
 
 use crate::calibrate::{CalibrationError, CalibrationFile, Calibrator};
 use crate::fusion::rolling::{self, Fusion, RollingOptions};
-use crate::ingest::{ingest, IngestError, Ingested};
+use crate::ingest::{ingest_with, IngestError, Ingested};
 use crate::io::{self, IoError};
 use crate::output::{mcap_out, tables};
 use crate::pipeline::Pipeline;
@@ -210,12 +210,6 @@ pub fn run_job(
         });
     }
     let (size, modified) = stat(input)?;
-    let (hash, ingested) = rayon::join(
-        || content_hash(input),
-        || ingest(input, &p.read_options(), calibration.as_ref(), p.resample_options()),
-    );
-    let (hash, ingested) = (hash?, ingested?);
-    let Ingested { series, stats, info, .. } = ingested;
     let ropts = RollingOptions {
         window: p.rolling.window,
         step: p.rolling.step,
@@ -224,8 +218,38 @@ pub fn run_job(
         dcc: p.model.dcc_spec(),
         max_weight: p.fusion.max_weight,
     };
-    on_plan(rolling::window_plan(&series, &ropts).len() as u64);
-    let estimates = rolling::estimate_windows_with(&series, &ropts, on_window);
+    // read, hash and estimate at once: shards are estimated on the other threads as soon as
+    // their rows are in (the shards are those of the whole series, so results do not depend
+    // on when they ran)
+    let (tx, rx) = std::sync::mpsc::channel();
+    let mut hash = None;
+    let mut ingested = None;
+    rayon::scope(|sc| {
+        sc.spawn(|_| hash = Some(content_hash(input)));
+        let mut planner = rolling::ShardPlanner::new(&ropts);
+        let ropts = &ropts;
+        let dispatch = |jobs: Vec<rolling::ShardJob>| {
+            for job in jobs {
+                let tx = tx.clone();
+                sc.spawn(move |_| {
+                    let est = job.run(ropts, on_window);
+                    let _ = tx.send((job.key, est));
+                });
+            }
+        };
+        let got = ingest_with(input, &p.read_options(), calibration.as_ref(), p.resample_options(), &mut |partial| {
+            dispatch(planner.ready(partial, false));
+        });
+        if let Ok(g) = &got {
+            on_plan(rolling::window_plan(&g.series, ropts).len() as u64);
+            dispatch(planner.ready(&g.series, true));
+        }
+        ingested = Some(got);
+    });
+    drop(tx);
+    let hash = hash.expect("hash task ran")?;
+    let Ingested { series, stats, info, .. } = ingested.expect("ingest ran")?;
+    let estimates = rolling::assemble(&series, &ropts, rx.into_iter().collect());
     let fusion = rolling::fuse(&series, &ropts, estimates);
     let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let mut notes = info.notes.clone();

@@ -213,3 +213,32 @@ fn output_is_identical_for_one_two_and_four_threads() {
         assert_eq!(a.windows, b.windows);
     }
 }
+
+#[test]
+fn shards_planned_while_reading_give_the_same_result() {
+    use gyrofuse::fusion::rolling::{assemble, ShardPlanner};
+    let s = series();
+    let opts = RollingOptions { shard_windows: 5, ..RollingOptions::default() };
+    let whole = run_rolling(&s, &opts);
+    let mut planner = ShardPlanner::new(&opts);
+    let mut parts = Vec::new();
+    for len in (0..=3600).step_by(437).chain([3600]) {
+        let prefix = ModelSeries {
+            gyros: s.gyros.clone(),
+            rate_hz: 1.0,
+            timestamps: s.timestamps[..len].to_vec(),
+            rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
+            segments: if len > 0 { vec![Segment { start: 0, end: len }] } else { vec![] },
+        };
+        for job in planner.ready(&prefix, len == 3600) {
+            parts.push((job.key, job.run(&opts, &|| {})));
+        }
+    }
+    let streamed = fuse(&s, &opts, assemble(&s, &opts, parts));
+    assert_eq!(streamed.windows, whole.windows);
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&streamed.rate), bits(&whole.rate));
+    for g in 0..6 {
+        assert_eq!(bits(&streamed.weights[g]), bits(&whole.weights[g]));
+    }
+}

@@ -294,21 +294,129 @@ pub fn estimate_windows_with(
     }
     shards
         .par_iter()
-        .flat_map_iter(|range| {
-            let mut prev: Option<WindowModel> = None;
-            let mut out = Vec::with_capacity(range.len());
-            for w in range.clone() {
-                let (s, e, c) = windows[w];
-                let (record, model) = estimate(series, w, s, e, c, prev.as_ref(), opts);
-                on_window();
-                if model.is_some() {
-                    prev.clone_from(&model);
-                }
-                out.push(WindowEstimate { record, model });
-            }
-            out
-        })
+        .flat_map_iter(|range| estimate_shard(series, &windows[range.clone()], range.start, opts, on_window))
         .collect()
+}
+
+/// Estimates consecutive windows of one segment in order, each warm-started from the last
+/// good one; `first` is the global index of the first.
+fn estimate_shard(
+    series: &ModelSeries,
+    windows: &[(usize, usize, usize)],
+    first: usize,
+    opts: &RollingOptions,
+    on_window: &(dyn Fn() + Sync),
+) -> Vec<WindowEstimate> {
+    let mut prev: Option<WindowModel> = None;
+    let mut out = Vec::with_capacity(windows.len());
+    for (i, &(s, e, c)) in windows.iter().enumerate() {
+        let (record, model) = estimate(series, first + i, s, e, c, prev.as_ref(), opts);
+        on_window();
+        if model.is_some() {
+            prev.clone_from(&model);
+        }
+        out.push(WindowEstimate { record, model });
+    }
+    out
+}
+
+/// Plans shards while a series is still growing (being read), so that estimation can start
+/// before the end of the file. The shards and their windows are exactly those of
+/// [`estimate_windows`] on the final series, so results are identical.
+#[derive(Debug)]
+pub struct ShardPlanner {
+    opts: RollingOptions,
+    /// Per segment start: shards handed out so far.
+    done: std::collections::BTreeMap<usize, usize>,
+}
+
+/// One shard to estimate: its windows, with the rows they need copied out.
+#[derive(Debug)]
+pub struct ShardJob {
+    /// Orders the shards in time: (segment start, shard number in the segment).
+    pub key: (usize, usize),
+    windows: Vec<(usize, usize, usize)>,
+    offset: usize,
+    rows: ModelSeries,
+}
+
+impl ShardPlanner {
+    /// A planner for `opts`.
+    pub fn new(opts: &RollingOptions) -> Self {
+        ShardPlanner { opts: opts.clone(), done: Default::default() }
+    }
+
+    /// The shards that can be estimated from `series` now and were not handed out yet.
+    /// With `complete`, the series is final and every remaining shard is ready.
+    pub fn ready(&mut self, series: &ModelSeries, complete: bool) -> Vec<ShardJob> {
+        let mut jobs = Vec::new();
+        let last = series.segments.len().saturating_sub(1);
+        for (si, seg) in series.segments.iter().enumerate() {
+            let closed = complete || si < last;
+            let windows = plan(seg, self.opts.window, self.opts.step);
+            let per = self.opts.shard_windows;
+            let done = self.done.entry(seg.start).or_insert(0);
+            loop {
+                let a = *done * per;
+                if a >= windows.len() {
+                    break;
+                }
+                let b = (a + per).min(windows.len());
+                if b - a < per && !closed {
+                    break; // the segment may still grow into this shard
+                }
+                let ws = &windows[a..b];
+                let (lo, hi) = (ws[0].0, ws[ws.len() - 1].1);
+                let rows = ModelSeries {
+                    gyros: series.gyros.clone(),
+                    rate_hz: series.rate_hz,
+                    timestamps: series.timestamps[lo..hi].to_vec(),
+                    rates: series.rates.iter().map(|r| r[lo..hi].to_vec()).collect(),
+                    segments: vec![Segment { start: 0, end: hi - lo }],
+                };
+                let local = ws.iter().map(|&(s, e, c)| (s - lo, e - lo, c.min(hi) - lo)).collect();
+                jobs.push(ShardJob { key: (seg.start, *done), windows: local, offset: lo, rows });
+                *done += 1;
+            }
+        }
+        jobs
+    }
+}
+
+impl ShardJob {
+    /// Estimates the shard's windows (indices are fixed up by [`assemble`]).
+    pub fn run(&self, opts: &RollingOptions, on_window: &(dyn Fn() + Sync)) -> Vec<WindowEstimate> {
+        let mut out = estimate_shard(&self.rows, &self.windows, 0, opts, on_window);
+        for e in &mut out {
+            e.record.start += self.offset;
+            e.record.end += self.offset;
+            if let Some(m) = e.model.as_mut() {
+                m.start += self.offset;
+            }
+        }
+        out
+    }
+}
+
+/// Puts streamed shard results in time order and restores the window indices and the
+/// covered rows of the final series.
+pub fn assemble(
+    series: &ModelSeries,
+    opts: &RollingOptions,
+    mut shards: Vec<((usize, usize), Vec<WindowEstimate>)>,
+) -> Vec<WindowEstimate> {
+    shards.sort_by_key(|s| s.0);
+    let plan = window_plan(series, opts);
+    let mut out: Vec<WindowEstimate> = shards.into_iter().flat_map(|s| s.1).collect();
+    for (i, e) in out.iter_mut().enumerate() {
+        if let Some(&(_, _, c)) = plan.get(i) {
+            e.record.cover_end = c;
+        }
+        if let Some(m) = e.model.as_mut() {
+            m.window = i;
+        }
+    }
+    out
 }
 
 /// Turns window estimates (in time order) into weights and the fused series.
