@@ -194,7 +194,9 @@ pub fn multi_start_from<O: Objective>(
 ) -> Option<(Outcome, usize)> {
     let mut best: Option<Outcome> = first.filter(|f| f.value.is_finite());
     for s in starts {
-        let out = run(obj, cons, s, opts, best.as_ref());
+        // only a finished optimum may cut other runs short
+        let rival = best.as_ref().filter(|b| matches!(b.reason, StopReason::Converged) || b.decrement < 1e-8);
+        let out = run(obj, cons, s, opts, rival);
         // an abandoned run was heading for the best one's optimum or a worse one
         if out.value.is_finite()
             && out.reason != StopReason::Abandoned
@@ -239,6 +241,10 @@ fn run<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options,
         let hfull = DMatrix::from_row_slice(n, n, &h);
         let hfull = (&hfull + hfull.transpose()) * 0.5;
         // Solve the equality-constrained Newton step, releasing wrong-signed multipliers.
+        // Newton direction on the working set; a constraint with a negative multiplier is
+        // released, but only if the new direction then really leaves it (multiplier
+        // estimates are approximate where the reduced Hessian had to be modified)
+        let mut pinned: Vec<usize> = Vec::new();
         let d = loop {
             let (d, lambda) = match newton_step(&hfull, &g, &rows, &working, n) {
                 Some(s) => s,
@@ -248,13 +254,18 @@ fn run<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options,
                     continue;
                 }
             };
-            let worst =
-                lambda.iter().enumerate().filter(|(_, l)| **l < -1e-12).min_by(|a, b| a.1.partial_cmp(b.1).unwrap());
-            match worst {
-                Some((i, _)) => {
-                    working.remove(i);
-                }
-                None => break d,
+            let worst = lambda
+                .iter()
+                .enumerate()
+                .filter(|(i, l)| **l < -1e-12 && !pinned.contains(&working[*i]))
+                .min_by(|a, b| a.1.partial_cmp(b.1).unwrap());
+            let Some((i, _)) = worst else { break d };
+            let k = working[i];
+            let mut without = working.clone();
+            without.remove(i);
+            match newton_step(&hfull, &g, &rows, &without, n) {
+                Some((d2, _)) if dot(&rows.a[k], &d2) <= 1e-14 * (1.0 + rows.c[k].abs()) => working = without,
+                _ => pinned.push(k),
             }
         };
         let decrement = -dot(&g, &d);
@@ -266,7 +277,7 @@ fn run<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options,
         if let Some(r) = rival {
             let hopeless = f - 2.0 * decrement - 1e-9 > r.value;
             let same_basin = x.iter().zip(&r.x).all(|(a, b)| (a - b).abs() <= 1e-2 * (1.0 + b.abs()));
-            if hopeless || (iterations > 1 && same_basin) {
+            if iterations > 2 && (hopeless || same_basin) {
                 reason = StopReason::Abandoned;
                 break;
             }
@@ -305,7 +316,7 @@ fn run<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options,
             }
             step *= 0.5;
         }
-        if !accepted {
+        if !accepted || step <= 0.0 {
             reason = StopReason::Stalled;
             break;
         }
