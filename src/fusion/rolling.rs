@@ -268,49 +268,23 @@ pub fn run_rolling(series: &ModelSeries, opts: &RollingOptions) -> Fusion {
 
 /// Estimates every window, in parallel over shards (see the module docs).
 pub fn estimate_windows(series: &ModelSeries, opts: &RollingOptions) -> Vec<WindowEstimate> {
-    estimate_windows_with(series, opts, &|| {})
-}
-
-/// [`estimate_windows`], calling `on_window` after each window (from any thread; for
-/// progress bars).
-pub fn estimate_windows_with(
-    series: &ModelSeries,
-    opts: &RollingOptions,
-    on_window: &(dyn Fn() + Sync),
-) -> Vec<WindowEstimate> {
-    // the plan, and shards that never cross a segment
-    let mut windows: Vec<(usize, usize, usize)> = Vec::new();
-    let mut shards: Vec<std::ops::Range<usize>> = Vec::new();
-    for seg in &series.segments {
-        let p = plan(seg, opts.window, opts.step);
-        let first = windows.len();
-        windows.extend(p);
-        let mut s = first;
-        while s < windows.len() {
-            let e = (s + opts.shard_windows).min(windows.len());
-            shards.push(s..e);
-            s = e;
-        }
-    }
-    shards
-        .par_iter()
-        .flat_map_iter(|range| estimate_shard(series, &windows[range.clone()], range.start, opts, on_window))
-        .collect()
+    let jobs = ShardPlanner::new(opts).ready(series, true);
+    let parts = jobs.par_iter().map(|j| (j.key, j.run(opts, &|| {}))).collect();
+    assemble(series, opts, parts)
 }
 
 /// Estimates consecutive windows of one segment in order, each warm-started from the last
-/// good one; `first` is the global index of the first.
+/// good one (window indices are local until [`assemble`]).
 fn estimate_shard(
     series: &ModelSeries,
     windows: &[(usize, usize, usize)],
-    first: usize,
     opts: &RollingOptions,
     on_window: &(dyn Fn() + Sync),
 ) -> Vec<WindowEstimate> {
     let mut prev: Option<WindowModel> = None;
     let mut out = Vec::with_capacity(windows.len());
     for (i, &(s, e, c)) in windows.iter().enumerate() {
-        let (record, model) = estimate(series, first + i, s, e, c, prev.as_ref(), opts);
+        let (record, model) = estimate(series, i, s, e, c, prev.as_ref(), opts);
         on_window();
         if model.is_some() {
             prev.clone_from(&model);
@@ -386,7 +360,7 @@ impl ShardPlanner {
 impl ShardJob {
     /// Estimates the shard's windows (indices are fixed up by [`assemble`]).
     pub fn run(&self, opts: &RollingOptions, on_window: &(dyn Fn() + Sync)) -> Vec<WindowEstimate> {
-        let mut out = estimate_shard(&self.rows, &self.windows, 0, opts, on_window);
+        let mut out = estimate_shard(&self.rows, &self.windows, opts, on_window);
         for e in &mut out {
             e.record.start += self.offset;
             e.record.end += self.offset;

@@ -393,6 +393,26 @@ pub struct McapRecordingWriter {
     sequence: u32,
 }
 
+/// An MCAP writer as gyrofuse makes them: zstd chunks compressed on the calling thread
+/// (the writers run in parallel already), a 1 MiB output buffer.
+pub(crate) fn create_writer(path: &Path, profile: &str) -> IoResult<mcap::Writer<BufWriter<File>>> {
+    let file = File::create(path).map_err(|e| IoError::new(path, e))?;
+    mcap::WriteOptions::new()
+        .profile(profile)
+        .library(concat!("gyrofuse ", env!("CARGO_PKG_VERSION")))
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_threads(0)
+        .create(BufWriter::with_capacity(1 << 20, file))
+        .map_err(|e| corrupt(path, e))
+}
+
+/// Writes the summary and flushes the file to disk.
+pub(crate) fn close_writer(mut w: mcap::Writer<BufWriter<File>>, path: &Path) -> IoResult<()> {
+    w.finish().map_err(|e| corrupt(path, e))?;
+    let file = w.into_inner().into_inner().map_err(|e| IoError::new(path, e.into_error()))?;
+    file.sync_all().map_err(|e| IoError::new(path, e))
+}
+
 /// Topic of the GyroArray channel we write.
 pub const ARRAY_TOPIC: &str = "/gyrofuse/gyro_array";
 
@@ -407,14 +427,7 @@ impl McapRecordingWriter {
                 ),
             ));
         }
-        let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-        let mut w = mcap::WriteOptions::new()
-            .profile("ros2")
-            .library(concat!("gyrofuse ", env!("CARGO_PKG_VERSION")))
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_threads(0)
-            .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(|e| corrupt(path, e))?;
+        let mut w = create_writer(path, "ros2")?;
         let no_meta = BTreeMap::new();
         let mut channels = Vec::new();
         match mode {
@@ -512,12 +525,9 @@ impl RecordingWriter for McapRecordingWriter {
     }
 
     fn finish(&mut self) -> IoResult<()> {
-        if let Some(mut w) = self.writer.take() {
-            w.finish().map_err(|e| corrupt(&self.path, e))?;
-            let inner = w.into_inner();
-            let file = inner.into_inner().map_err(|e| IoError::new(&self.path, e.into_error()))?;
-            file.sync_all().map_err(|e| IoError::new(&self.path, e))?;
+        match self.writer.take() {
+            Some(w) => close_writer(w, &self.path),
+            None => Ok(()),
         }
-        Ok(())
     }
 }

@@ -4,7 +4,6 @@
 //! Reading streams record batches through a column projection, so memory is bounded by a
 //! batch and a row group, not by the file. Writing uses zstd and the same layout.
 
-use std::collections::HashMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -246,13 +245,8 @@ impl ParquetRecordingWriter {
         }
         let schema = Arc::new(Schema::new(fields));
         let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-        let kv: Vec<KeyValue> = metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect();
-        let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
-            .set_key_value_metadata(Some(kv))
-            .set_max_row_group_row_count(Some(1 << 20))
-            .build();
-        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| corrupt(path, e))?;
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(metadata)))
+            .map_err(|e| corrupt(path, e))?;
         Ok(ParquetRecordingWriter { path: path.to_path_buf(), writer: Some(writer), schema, map })
     }
 }
@@ -282,14 +276,12 @@ impl RecordingWriter for ParquetRecordingWriter {
     }
 }
 
-/// Footer key-value metadata of any Parquet file, as a map.
-pub fn footer_metadata(path: &Path) -> IoResult<HashMap<String, String>> {
-    let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| corrupt(path, e))?;
-    Ok(builder
-        .metadata()
-        .file_metadata()
-        .key_value_metadata()
-        .map(|kv| kv.iter().map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect())
-        .unwrap_or_default())
+/// The settings of every Parquet file gyrofuse writes: zstd, row groups of 2^20 rows,
+/// and `metadata` in the footer.
+pub fn writer_properties(metadata: &[(String, String)]) -> WriterProperties {
+    WriterProperties::builder()
+        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
+        .set_key_value_metadata(Some(metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
+        .set_max_row_group_row_count(Some(1 << 20))
+        .build()
 }

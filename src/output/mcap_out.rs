@@ -6,14 +6,13 @@
 //! `gyrofuse.run`.
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::BufWriter;
 use std::path::Path;
 
 use mcap::records::{MessageHeader, Metadata};
 use serde_json::json;
 
 use crate::fusion::rolling::Fusion;
+use crate::io::mcap::{close_writer, create_writer};
 use crate::io::{IoError, IoErrorKind, IoResult};
 use crate::report::faults::Fault;
 use crate::series::ModelSeries;
@@ -47,14 +46,7 @@ pub fn write(
     meta: &[(String, String)],
 ) -> IoResult<()> {
     let err = |e: mcap::McapError| IoError::new(path, IoErrorKind::Invalid(e.to_string()));
-    let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-    let mut w = mcap::WriteOptions::new()
-        .profile("")
-        .library(concat!("gyrofuse ", env!("CARGO_PKG_VERSION")))
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_threads(0)
-        .create(BufWriter::with_capacity(1 << 20, file))
-        .map_err(err)?;
+    let mut w = create_writer(path, "")?;
     let none = BTreeMap::new();
     let sf = w.add_schema("gyrofuse.Fused", "jsonschema", FUSED_SCHEMA.as_bytes()).map_err(err)?;
     let sw = w.add_schema("gyrofuse.Weights", "jsonschema", WEIGHTS_SCHEMA.as_bytes()).map_err(err)?;
@@ -107,7 +99,5 @@ pub fn write(
     .map_err(err)?;
     w.write_metadata(&Metadata { name: "gyrofuse.run".into(), metadata: meta.iter().cloned().collect() })
         .map_err(err)?;
-    w.finish().map_err(err)?;
-    let file = w.into_inner().into_inner().map_err(|e| IoError::new(path, e.into_error()))?;
-    file.sync_all().map_err(|e| IoError::new(path, e))
+    close_writer(w, path)
 }

@@ -13,11 +13,9 @@ use arrow_array::{
 };
 use arrow_schema::{DataType, Field, Schema, TimeUnit};
 use parquet::arrow::ArrowWriter;
-use parquet::basic::{Compression, ZstdLevel};
-use parquet::file::metadata::KeyValue;
-use parquet::file::properties::WriterProperties;
 
 use crate::fusion::rolling::{Fusion, Outcome};
+use crate::io::parquet::writer_properties;
 use crate::io::{IoError, IoErrorKind, IoResult};
 use crate::report::faults::Fault;
 use crate::series::ModelSeries;
@@ -43,6 +41,35 @@ fn strings<S: AsRef<str>>(v: impl Iterator<Item = S>) -> ArrayRef {
     Arc::new(StringArray::from(v.map(|s| s.as_ref().to_string()).collect::<Vec<_>>()))
 }
 
+/// A Parquet table written batch by batch (flat memory for long tables).
+struct TableWriter {
+    path: std::path::PathBuf,
+    schema: Arc<Schema>,
+    writer: ArrowWriter<File>,
+}
+
+impl TableWriter {
+    fn create(path: &Path, fields: Vec<Field>, metadata: &[(String, String)]) -> IoResult<Self> {
+        let schema = Arc::new(Schema::new(fields));
+        let file = File::create(path).map_err(|e| IoError::new(path, e))?;
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(metadata)))
+            .map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?;
+        Ok(TableWriter { path: path.to_path_buf(), schema, writer })
+    }
+
+    fn write(&mut self, columns: Vec<ArrayRef>) -> IoResult<()> {
+        let err = |e: String| IoError::new(&self.path, IoErrorKind::Invalid(e));
+        let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| err(e.to_string()))?;
+        self.writer.write(&batch).map_err(|e| err(e.to_string()))
+    }
+
+    fn finish(self) -> IoResult<()> {
+        let path = self.path;
+        let file = self.writer.into_inner().map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
+        file.sync_all().map_err(|e| IoError::new(&path, e))
+    }
+}
+
 /// Writes one table with footer `metadata`.
 pub fn write_table(
     path: &Path,
@@ -50,18 +77,9 @@ pub fn write_table(
     columns: Vec<ArrayRef>,
     metadata: &[(String, String)],
 ) -> IoResult<()> {
-    let err = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
-    let schema = Arc::new(Schema::new(fields));
-    let batch = RecordBatch::try_new(schema.clone(), columns).map_err(|e| err(e.to_string()))?;
-    let props = WriterProperties::builder()
-        .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
-        .set_key_value_metadata(Some(metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
-        .build();
-    let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-    let mut w = ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| err(e.to_string()))?;
-    w.write(&batch).map_err(|e| err(e.to_string()))?;
-    let file = w.into_inner().map_err(|e| err(e.to_string()))?;
-    file.sync_all().map_err(|e| IoError::new(path, e))
+    let mut w = TableWriter::create(path, fields, metadata)?;
+    w.write(columns)?;
+    w.finish()
 }
 
 /// `fused.parquet`: timestamp, rate, variance, mode.
@@ -191,42 +209,26 @@ pub fn write_faults(path: &Path, faults: &[Fault], meta: &[(String, String)]) ->
 
 /// `fused_input_rate.parquet` (timestamp, rate, mode), written batch by batch while the
 /// input is read a second time, so memory stays flat.
-pub struct InputRateWriter {
-    path: std::path::PathBuf,
-    schema: Arc<Schema>,
-    writer: ArrowWriter<File>,
-}
+pub struct InputRateWriter(TableWriter);
 
 impl InputRateWriter {
     /// Creates the table.
     pub fn create(path: &Path, meta: &[(String, String)]) -> IoResult<Self> {
-        let err = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
-        let schema = Arc::new(Schema::new(vec![
+        let fields = vec![
             Field::new("timestamp", ts_type(), false),
             Field::new("rate", DataType::Float64, true),
             Field::new("mode", DataType::Utf8, false),
-        ]));
-        let props = WriterProperties::builder()
-            .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
-            .set_key_value_metadata(Some(meta.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
-            .build();
-        let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-        let writer = ArrowWriter::try_new(file, schema.clone(), Some(props)).map_err(|e| err(e.to_string()))?;
-        Ok(InputRateWriter { path: path.to_path_buf(), schema, writer })
+        ];
+        TableWriter::create(path, fields, meta).map(InputRateWriter)
     }
 
     /// Appends samples.
     pub fn write(&mut self, ts: &[i64], rate: &[f64], mode: &[&'static str]) -> IoResult<()> {
-        let cols = vec![timestamps(ts.iter().copied()), floats(rate.iter().copied()), strings(mode.iter())];
-        let batch = RecordBatch::try_new(self.schema.clone(), cols)
-            .map_err(|e| IoError::new(&self.path, IoErrorKind::Invalid(e.to_string())))?;
-        self.writer.write(&batch).map_err(|e| IoError::new(&self.path, IoErrorKind::Invalid(e.to_string())))
+        self.0.write(vec![timestamps(ts.iter().copied()), floats(rate.iter().copied()), strings(mode.iter())])
     }
 
     /// Closes the file.
     pub fn finish(self) -> IoResult<()> {
-        let path = self.path.clone();
-        let file = self.writer.into_inner().map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
-        file.sync_all().map_err(|e| IoError::new(&path, e))
+        self.0.finish()
     }
 }
