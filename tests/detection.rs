@@ -33,77 +33,131 @@ fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
-/// Injects `kind` in gyro `gyro` at `start` for every seed; counts the cases found on the
-/// right gyro with the right kind, and the delays.
-fn campaign(kind: FaultKind, make: impl Fn(u64) -> (ModelSeries, usize, usize)) -> (usize, usize, Vec<f64>, usize) {
-    let opts = DetectOptions::default();
-    let (mut found, mut cases, mut delays, mut wrong) = (0, 0, Vec::new(), 0);
-    for seed in 1..=100u64 {
-        let (s, gyro, start) = make(seed);
-        let d = Detector::run(&opts, &s);
-        cases += 1;
-        let hit = d.faults.iter().find(|f| f.gyro == gyro && f.kind == kind && f.end > start);
-        if let Some(f) = hit {
-            found += 1;
-            delays.push(f.detected_at.saturating_sub(start) as f64);
-        }
-        wrong += d.faults.iter().filter(|f| f.gyro != gyro).count();
-    }
-    (found, cases, delays, wrong)
+/// One injected case: the series, the faulty gyro and the fault's rows `[start, end)`.
+struct Case {
+    series: ModelSeries,
+    gyro: usize,
+    start: usize,
+    end: usize,
 }
 
-fn report(kind: FaultKind, (found, cases, delays, wrong): (usize, usize, Vec<f64>, usize)) {
+/// What a campaign found.
+struct Outcome {
+    kind: FaultKind,
+    cases: usize,
+    found: usize,
+    delays: Vec<f64>,
+    /// Faults on another gyro while the injected one was active (wrong isolation).
+    misisolated: usize,
+    /// Faults elsewhere: on another gyro outside the fault, or before it starts.
+    false_alarms: usize,
+    days: f64,
+}
+
+/// Injects a fault of `kind` per seed (`make`); counts the cases found on the right gyro
+/// with the right kind, the delays, wrong isolations and false alarms.
+fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn(u64) -> Case) -> Outcome {
+    let opts = DetectOptions::default();
+    let mut o = Outcome { kind, cases: 0, found: 0, delays: Vec::new(), misisolated: 0, false_alarms: 0, days: 0.0 };
+    for seed in seeds {
+        let c = make(seed);
+        let d = Detector::run(&opts, &c.series);
+        o.cases += 1;
+        o.days += c.series.len() as f64 / c.series.rate_hz / 86_400.0;
+        let hit = d.faults.iter().find(|f| f.gyro == c.gyro && f.kind == kind && f.end > c.start && f.start < c.end);
+        if let Some(f) = hit {
+            o.found += 1;
+            o.delays.push(f.detected_at.saturating_sub(c.start) as f64);
+        }
+        for f in &d.faults {
+            let during = f.detected_at >= c.start && f.detected_at < c.end + opts.recovery + opts.burst_window;
+            if f.gyro != c.gyro && during {
+                o.misisolated += 1;
+            } else if f.end <= c.start || (f.gyro != c.gyro && !during) {
+                o.false_alarms += 1;
+            }
+        }
+    }
+    o
+}
+
+/// Prints the outcome; asserts a detection rate of `min_rate`, no wrong isolation and at
+/// most one false alarm per simulated day.
+fn check(o: &Outcome, what: &str, min_rate: f64) {
     eprintln!(
-        "{}: found on the right gyro in {found} of {cases}; delay median {} s, p95 {} s; faults on other gyros: {wrong}",
-        kind.name(),
-        quantile(delays.clone(), 0.5),
-        quantile(delays.clone(), 0.95)
+        "{} ({what}): found on the right gyro in {} of {}; delay median {} s, p95 {} s; wrong gyro {}; \
+         false alarms {} in {:.1} simulated days",
+        o.kind.name(),
+        o.found,
+        o.cases,
+        quantile(o.delays.clone(), 0.5),
+        quantile(o.delays.clone(), 0.95),
+        o.misisolated,
+        o.false_alarms,
+        o.days
     );
-    assert!(found * 100 >= cases * 99, "{}: {found} of {cases}", kind.name());
-    assert_eq!(wrong, 0, "{}: healthy gyros flagged", kind.name());
+    assert!(o.found as f64 >= min_rate * o.cases as f64, "{} ({what}): {} of {}", o.kind.name(), o.found, o.cases);
+    assert_eq!(o.misisolated, 0, "{} ({what}): healthy gyros flagged during the fault", o.kind.name());
+    assert!(o.false_alarms as f64 <= o.days.max(1.0), "{} ({what}): {} false alarms", o.kind.name(), o.false_alarms);
+}
+
+fn fault(gyro: usize, kind: SimFault, start: f64, duration: Option<f64>) -> Fault {
+    Fault { gyro, kind, start_s: start, duration_s: duration }
 }
 
 #[test]
 fn stuck_dropout_and_saturation_are_found_on_the_right_gyro() {
-    let fault = |gyro: usize, kind: SimFault, start: f64, dur: Option<f64>| Fault {
-        gyro,
-        kind,
-        start_s: start,
-        duration_s: dur,
+    let injected = |seed: u64, kind: SimFault, dur: f64| {
+        let (gyro, start) = ((seed % 6) as usize, 600 + (seed * 37 % 900) as usize);
+        let series = simulate(seed, 2400.0, Profile::Static, vec![fault(gyro, kind, start as f64, Some(dur))]);
+        Case { series, gyro, start, end: start + dur as usize }
     };
-    let stuck = campaign(FaultKind::Stuck, |seed| {
-        let (g, start) = ((seed % 6) as usize, 600 + (seed * 37 % 900) as usize);
-        (simulate(seed, 2400.0, Profile::Static, vec![fault(g, SimFault::Stuck, start as f64, Some(300.0))]), g, start)
-    });
-    report(FaultKind::Stuck, stuck);
-    let dropout = campaign(FaultKind::Dropout, |seed| {
-        let (g, start) = ((seed % 6) as usize, 600 + (seed * 37 % 900) as usize);
-        (simulate(seed, 2400.0, Profile::Static, vec![fault(g, SimFault::Dropout, start as f64, Some(60.0))]), g, start)
-    });
-    report(FaultKind::Dropout, dropout);
+    check(&campaign(FaultKind::Stuck, 1..=100, |seed| injected(seed, SimFault::Stuck, 300.0)), "300 s", 0.99);
+    check(&campaign(FaultKind::Dropout, 1..=100, |seed| injected(seed, SimFault::Dropout, 60.0)), "60 s", 0.99);
     // a rate table whose plateaus go beyond one gyro's range
     let table = Profile::RateTable { rates: vec![0.0, 50.0, 0.0, -50.0], dwell_s: 300.0 };
-    let saturation = campaign(FaultKind::Saturation, |seed| {
-        let g = (seed % 6) as usize;
-        let f = fault(g, SimFault::Saturation { limit_dps: 40.0 }, 0.0, None);
-        (simulate(seed, 1200.0, table.clone(), vec![f]), g, 300)
+    let saturation = campaign(FaultKind::Saturation, 1..=100, |seed| {
+        let gyro = (seed % 6) as usize;
+        let f = fault(gyro, SimFault::Saturation { limit_dps: 40.0 }, 0.0, None);
+        Case { series: simulate(seed, 1200.0, table.clone(), vec![f]), gyro, start: 300, end: 1200 }
     });
-    report(FaultKind::Saturation, saturation);
+    check(&saturation, "range 40 deg/s on +-50 deg/s plateaus", 0.99);
+}
+
+/// Drifts and bursts injected after the tests' warm-up (the first half hour): 900 s at a
+/// random start between 3000 s and 4800 s of a 2 h recording.
+#[test]
+fn drifts_and_bursts_are_found_on_the_right_gyro() {
+    let injected = |seed: u64, kind: SimFault| {
+        let (gyro, start) = ((seed % 6) as usize, 3000 + (seed * 37 % 1800) as usize);
+        let series = simulate(seed, 7200.0, Profile::Static, vec![fault(gyro, kind, start as f64, Some(900.0))]);
+        Case { series, gyro, start, end: start + 900 }
+    };
+    let drift = |rate: f64| move |seed| injected(seed, SimFault::BiasDrift { rate_dps_per_s: rate });
+    let burst = |gain: f64| move |seed| injected(seed, SimFault::NoiseBurst { gain });
+    check(&campaign(FaultKind::BiasDrift, 1..=200, drift(3e-4)), "3e-4 deg/s per s", 0.99);
+    check(&campaign(FaultKind::NoiseBurst, 1..=200, burst(5.0)), "gain 5", 0.99);
+    // weaker faults: the power curve (README), with floors that catch a regression
+    check(&campaign(FaultKind::BiasDrift, 201..=300, drift(1e-4)), "1e-4 deg/s per s", 0.1);
+    check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(4.0)), "gain 4", 0.9);
+    check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(3.0)), "gain 3", 0.5);
 }
 
 #[test]
 fn no_false_alarms_on_fault_free_data() {
     let opts = DetectOptions::default();
-    // three simulated days
-    for seed in 1..=3 {
+    // simulated days: at most one false alarm in each
+    for seed in 1..=4 {
         let s = simulate(100 + seed, 86_400.0, Profile::Static, Vec::new());
         let d = Detector::run(&opts, &s);
-        assert_eq!(d.faults.len(), 0, "seed {seed}: {:?}", d.faults.first());
+        eprintln!("fault-free day {seed}: {} false alarms {:?}", d.faults.len(), d.faults.first());
+        assert!(d.faults.len() <= 1, "day {seed}: {:?}", d.faults);
     }
-    // spans as long as the real recordings (10,000 s)
+    // none on spans as long as the real recordings (10,000 s)
     for seed in 1..=20 {
         let s = simulate(200 + seed, 10_000.0, Profile::Static, Vec::new());
-        assert_eq!(Detector::run(&opts, &s).faults.len(), 0, "seed {seed}");
+        let d = Detector::run(&opts, &s);
+        assert_eq!(d.faults.len(), 0, "span {seed}: {:?}", d.faults.first());
     }
     // and the real ADIS16405 recordings themselves
     let p = gyrofuse::pipeline::Pipeline::paper();
@@ -200,62 +254,26 @@ fn reference_series() -> ModelSeries {
     }
 }
 
-/// The experimental statistical tests (`drift_and_burst = true`): the reference's faulty
-/// gyro 4 (bias ramp and growing noise from t = 1000 s) within 300 s, and injected drifts
-/// and bursts on the right gyro.
+/// The reference's faulty gyro 4 (bias ramp and noise growing to 3x from t = 1000 s) is
+/// flagged within 300 s and kept out to the end; no other gyro is flagged.
 #[test]
-fn drift_and_burst_tests_find_the_reference_fault_and_injected_ones() {
-    let opts = DetectOptions { drift_and_burst: true, ..DetectOptions::default() };
-    let d = Detector::run(&opts, &reference_series());
+fn the_reference_fault_is_found_within_300_s() {
+    let d = Detector::run(&DetectOptions::default(), &reference_series());
     let hit = d
         .faults
         .iter()
         .find(|f| f.gyro == 3 && matches!(f.kind, FaultKind::BiasDrift | FaultKind::NoiseBurst))
         .expect("gyro 4 flagged");
     eprintln!(
-        "reference gyro 4: {} at row {} ({} s after the fault), span to {}",
+        "reference gyro 4: {} at row {} ({} s after the fault), z {:.1} over {:.1}, span to {}",
         hit.kind.name(),
         hit.detected_at,
         hit.detected_at as i64 - 1000,
+        hit.peak_z,
+        hit.threshold,
         hit.end
     );
     assert!(hit.detected_at >= 1000 && hit.detected_at <= 1300, "{hit:?}");
     assert_eq!(hit.end, 3600, "gyro 4 stays excluded to the end: {hit:?}");
     assert!(d.faults.iter().all(|f| f.gyro == 3), "{:?}", d.faults);
-    let fault = |gyro: usize, kind: SimFault, start: f64| Fault { gyro, kind, start_s: start, duration_s: Some(900.0) };
-    for (kind, sim) in [
-        (FaultKind::BiasDrift, SimFault::BiasDrift { rate_dps_per_s: 1e-3 }),
-        (FaultKind::NoiseBurst, SimFault::NoiseBurst { gain: 4.0 }),
-    ] {
-        let (mut found, mut delays, mut wrong) = (0, Vec::new(), 0);
-        for seed in 1..=40u64 {
-            let (g, start) = ((seed % 6) as usize, 1500 + (seed * 37 % 600) as usize);
-            let s = simulate(seed, 3600.0, Profile::Static, vec![fault(g, sim.clone(), start as f64)]);
-            let d = Detector::run(&opts, &s);
-            if let Some(f) = d.faults.iter().find(|f| f.gyro == g && f.kind == kind && f.end > start) {
-                found += 1;
-                delays.push(f.detected_at.saturating_sub(start) as f64);
-            }
-            wrong += d.faults.iter().filter(|f| f.gyro != g).count();
-        }
-        eprintln!(
-            "{}: {found} of 40 on the right gyro, delay median {} s, p95 {} s, {wrong} faults on other gyros",
-            kind.name(),
-            quantile(delays.clone(), 0.5),
-            quantile(delays.clone(), 0.95)
-        );
-        assert!(found >= 36, "{}: {found} of 40", kind.name());
-    }
-}
-
-/// The experimental tests on fault-free simulated days: within the false-alarm budget.
-#[test]
-fn drift_and_burst_tests_keep_the_false_alarm_rate_on_fault_free_days() {
-    let opts = DetectOptions { drift_and_burst: true, ..DetectOptions::default() };
-    let days = 3;
-    let alarms: usize = (1..=days)
-        .map(|seed| Detector::run(&opts, &simulate(700 + seed, 86_400.0, Profile::Static, Vec::new())).faults.len())
-        .sum();
-    eprintln!("drift and burst: {alarms} false alarms in {days} fault-free days");
-    assert!(alarms as f64 <= opts.false_alarms_per_day * days as f64, "{alarms} in {days} days");
 }

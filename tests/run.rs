@@ -122,7 +122,17 @@ fn run_on_the_reference_matches_it_and_follows_the_schemas() {
     let d = tmpdir("ref");
     let input = reference_input(&d);
     let out = d.join("out");
-    let o = run(&["run", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--quiet"]);
+    // the reference's fusion keeps the faulty gyro 4: compare with the paper's method alone
+    let pipeline = Path::new(env!("CARGO_MANIFEST_DIR")).join("pipelines/paper-method-only.toml");
+    let o = run(&[
+        "run",
+        input.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--pipeline",
+        pipeline.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let dir = out.join("paper_like_seed1");
     let gyros = ["gyro1", "gyro2", "gyro3", "gyro4", "gyro5", "gyro6"];
@@ -276,7 +286,12 @@ fn every_method_can_be_the_output() {
             })
             .collect();
         assert!(modes.contains(m), "{m}: {modes:?}");
-        assert!(modes.iter().all(|x| x == m || x == "warmup" || x == "fallback"), "{m}: {modes:?}");
+        // the sample's gyro 4 turns noisy at 1000 s: the array then runs on five
+        assert!(modes.contains("degraded_5_of_6"), "{m}: {modes:?}");
+        assert!(
+            modes.iter().all(|x| x == m || x == "warmup" || x == "fallback" || x == "degraded_5_of_6"),
+            "{m}: {modes:?}"
+        );
         let rate = column(&fb, "rate");
         let compared = report["compared"]["samples"].as_u64().unwrap() as usize;
         let y = &rate[rate.len() - compared..];

@@ -1,27 +1,27 @@
 //! `noise_burst`: a gyro's noise far above its own history, relative to the others.
 //!
-//! The statistic is the log of the mean absolute first difference of the gyro's parity
+//! The statistic is the log of the median absolute first difference of the gyro's parity
 //! deviation over the last `window` samples: a noise scale that ignores the slow bias
-//! wander, and in which common-mode vibration cancels (a burst the whole array feels is
-//! not one gyro's fault). Its reference is the running mean and spread of the same
-//! statistic over healthy samples, `guard` samples behind: `z = (L - mean) / sd`, an alarm
-//! when `z` passes the threshold (one-sided). The spread never falls below that of the log
-//! of a mean of `window` absolute normal differences, `sqrt(0.5708 / window)`. As for the
-//! drift test, `z` is compared with Student's quantile for the number of independent
-//! values the spread was estimated from.
+//! wander, in which common-mode vibration cancels (a burst the whole array feels is not
+//! one gyro's fault), and which the short volatility spikes of healthy heteroskedastic
+//! noise hardly move (a mean would follow them: measured, its tail was several times
+//! heavier). It rises once a burst fills half the window. Its reference is the running
+//! mean and spread of the same statistic over healthy samples, `guard` samples behind:
+//! `z = (L - mean) / sd`, an alarm when `z` passes the threshold (one-sided). The spread
+//! never falls below that of the log of a median of `window` absolute normal
+//! differences, `sqrt(1.36 / window)`. The test starts once the reference holds
+//! `reference / 4` values (Student's correction covers so few). The threshold follows the statistic's observed tail
+//! ([`super::threshold`]).
 
-use super::running::{Delay, Running, Window};
+use super::running::{Delay, MedianWindow, Running};
 use super::Raw;
 
 /// One gyro's burst statistic.
 #[derive(Debug, Clone)]
 pub struct BurstTest {
-    recent: Window,
+    recent: MedianWindow,
     delay: Delay,
     reference: Running,
-    /// Third and fourth standardised moments of the healthy statistic.
-    skew: Running,
-    kurt: Running,
     warmup: usize,
     floor: f64,
     memory: usize,
@@ -33,14 +33,12 @@ impl BurstTest {
     /// gap of `guard`.
     pub fn new(window: usize, reference: usize, guard: usize) -> Self {
         BurstTest {
-            recent: Window::new(window),
+            recent: MedianWindow::new(window),
             delay: Delay::new(guard),
             reference: Running::new(reference),
-            skew: Running::new(4 * reference),
-            kurt: Running::new(4 * reference),
-            warmup: reference / 2,
-            // the spread of the log of a mean of `window` absolute normal differences
-            floor: (0.5708 / window.max(2) as f64).sqrt(),
+            warmup: reference / 4,
+            // the spread of the log of a median of `window` absolute normal differences
+            floor: (1.3604 / window.max(2) as f64).sqrt(),
             memory: reference,
             last: None,
         }
@@ -56,8 +54,9 @@ impl BurstTest {
     /// Takes the deviation of one sample; returns `L - mean` with its healthy variance once
     /// warmed up.
     pub fn push(&mut self, e: f64, healthy: bool) -> Option<Raw> {
-        // the mean absolute first difference: a scale that ignores the slow bias wander and
-        // is less moved by a single large sample than the variance
+        // the median absolute first difference: a scale that ignores the slow bias wander
+        // and the short volatility spikes of healthy heteroskedastic noise, and follows a
+        // sustained rise
         let diff = self.last.map(|p| (e - p).abs());
         self.last = Some(e);
         let diff = diff?;
@@ -65,22 +64,13 @@ impl BurstTest {
         if !self.recent.is_full() {
             return None;
         }
-        let l = self.recent.mean().max(1e-300).ln();
+        let l = self.recent.median().max(1e-300).ln();
         let raw = (self.reference.count() >= self.warmup).then(|| Raw {
             value: l - self.reference.mean(),
             var: self.reference.var().max(self.floor * self.floor),
             samples: self.reference.count().min(self.memory),
-            skew: self.skew.mean(),
-            excess_kurtosis: self.kurt.mean() - 3.0,
         });
         if let Some(v) = self.delay.push(l, healthy) {
-            if self.reference.count() >= self.warmup {
-                let z = (v - self.reference.mean()) / self.reference.var().sqrt().max(self.floor);
-                if z.is_finite() {
-                    self.skew.push(z.powi(3));
-                    self.kurt.push(z.powi(4));
-                }
-            }
             self.reference.push(v);
         }
         raw.filter(|r| r.value.is_finite())

@@ -6,14 +6,14 @@
 //! that left the recent window more than `guard` samples ago while the gyro was healthy
 //! (so a slow fault does not drag the reference along at once). The difference
 //! `D = recent - reference` is standardised by its root-mean-square over the warm-up
-//! samples (the first `reference` samples with a full reference, assumed healthy), which
+//! samples (the first `reference / 2` samples once the reference holds as many, assumed
+//! healthy), which
 //! takes in whatever a healthy gyro does against the others (white noise, bias
 //! instability, rate random walk): `z = D / rms(D)`, an alarm when `|z|` passes the
 //! threshold. Afterwards the scale keeps learning from healthy samples, slowly (memory of
 //! ten references), so that a developing fault does not teach the test at once that it is
-//! normal; it never falls below the white-noise spread of `D`. As the scale is estimated from correlated samples (about one independent value per
-//! `window`), `z` is compared with Student's quantile for that many values rather than the
-//! normal one (see [`EstimatedSpread`]).
+//! normal; it never falls below the white-noise spread of `D`. The threshold is set as for
+//! the burst test ([`super::threshold`]), on `|z|`.
 
 use super::running::{Delay, Running, Window};
 use super::Raw;
@@ -80,8 +80,6 @@ impl DriftTest {
             value: d,
             var: self.scale.mean().max(floor),
             samples: self.scale.count().min(10 * self.reference_len),
-            skew: 0.0,
-            excess_kurtosis: 0.0,
         };
         if healthy {
             self.scale.push(d * d);

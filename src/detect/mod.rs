@@ -8,7 +8,8 @@
 //! - `stuck` / `saturation`: an output that stops moving ([`stuck`]);
 //! - `bias_drift`: the parity deviation from the other healthy gyros moves away from its
 //!   reference ([`drift`]);
-//! - `noise_burst`: the deviation's variance rises far above its own history ([`burst`]).
+//! - `noise_burst`: the deviation's noise scale rises far above its own history
+//!   ([`burst`]).
 //!
 //! **Isolation.** For a co-axial array the parity vector is the deviation from the mean;
 //! the generalized likelihood ratio for a fault in one gyro is largest for the gyro with the
@@ -18,29 +19,25 @@
 //! with fewer, the array runs degraded on what is left and those two tests pause.
 //!
 //! **Thresholds from a false-alarm rate.** `false_alarms_per_day` is the rate the whole
-//! array may raise on fault-free data. It is split evenly over the gyros and the two
-//! statistical tests. An alarm is an upcrossing of the threshold by a standardised
-//! moving-window statistic, whose consecutive values differ by about `sqrt(2 / w)`
-//! standard deviations for a window of `w` samples; by Rice's formula in discrete time it
-//! crosses a level `c` upwards with probability `phi(c) sqrt(2 / w) / sqrt(2 pi)` per
-//! sample. The drift (two-sided) and burst thresholds are the levels at which that matches
-//! their share of the daily rate ([`upcrossing_level`]). The variance collapse of `stuck`
-//! uses the lower chi-square quantile of `rate * window / samples per day` with `window - 1` degrees of freedom,
-//! times `stuck_variance_floor` (how far a healthy gyro's variance may fall below its
-//! running level on its own). Exact repeats need no threshold. The tests in
-//! `tests/detection.rs` measure the false alarms this gives on fault-free simulations.
+//! array may raise on fault-free data (default 0.1: one false alarm per ten array-days, so
+//! that a fleet's night stays quiet). It is split evenly over the gyros and the two
+//! statistical tests ([`Thresholds::test_rate`]). An alarm is an upcrossing of the
+//! threshold by a standardised moving-window statistic; [`threshold`] turns the rate into
+//! a level: the normal law by Rice's formula as the prior, Student's correction for a
+//! spread estimated from few values, and the observed tail of the healthy statistic
+//! (peaks over a base, [`tail`]) once the recording has shown it. The variance collapse
+//! of `stuck` uses the lower chi-square quantile of `rate * window` with `window - 1`
+//! degrees of freedom, times `stuck_variance_floor` (how far a healthy gyro's variance may
+//! fall below its running level on its own). Exact repeats need no threshold.
 //!
-//! **Status.** `stuck`, `dropout` and `saturation` are exact tests and run by default. The
-//! drift and burst tests run only with `drift_and_burst = true`. Their healthy spread is
-//! pooled over the gyros (same sensor model) and compared with Student's quantile; the
-//! burst statistic's tail on heteroskedastic noise (volatility clusters) is heavier than
-//! the normal, so its threshold is moved by the Cornish-Fisher expansion with the pooled
-//! skewness and excess kurtosis (clamped to |g1| <= 1, g2 <= 1.5, where the expansion
-//! holds). Measured: 0.7 false alarms per simulated fault-free day on the days used while
-//! designing the tests, 1.0 on three fresh days (the target: `false_alarms_per_day` = 1);
-//! the reference's faulty gyro 4 flagged `noise_burst` 236 s after its fault starts;
-//! injected bursts (gain 4) and drifts (1e-3 deg/s per s) found on the right gyro in 38 of
-//! 40 seeds each (`tests/detection.rs`). Off by default until they reach 99 %.
+//! **Measured** (`tests/detection.rs`, 1 Hz, default settings): stuck, dropout and
+//! saturation found on the right gyro in 100 of 100 seeds each (delays 0-2 s); drifts of
+//! 3e-4 deg/s per s and bursts of gain 5 in 200 of 200 (median delays 334 s and 89 s),
+//! gain 4 in 98 of 100, gain 3 in 78 of 100, drifts of 1e-4 in 29 of 100; the reference's
+//! faulty gyro 4 flagged `noise_burst` 277 s after its fault starts; no false alarm in 4
+//! simulated fault-free days, 20 fault-free 10,000 s spans, the real ADIS16405 recordings
+//! or the injection campaigns (66 simulated days). The budget is an upper bound: at
+//! `false_alarms_per_day = 1` the tests raise 0.3-0.4 per simulated day.
 //!
 //! Flagged samples are excluded: the series given to the fusion has them set missing, so
 //! every method leaves the gyro out there and re-weights the rest (`stuck`, `dropout`,
@@ -51,14 +48,17 @@ pub mod burst;
 pub mod drift;
 pub mod running;
 pub mod stuck;
+pub mod tail;
+pub mod threshold;
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::pvalue::{chi2_lower_quantile, normal_upper_quantile, student_upper_quantile};
+use crate::model::pvalue::chi2_lower_quantile;
 use crate::series::ModelSeries;
 use burst::BurstTest;
 use drift::DriftTest;
 use stuck::{Flat, FlatTest};
+use threshold::{normal_tail, upcrossing_level, AdaptiveThreshold, TailSummary};
 
 /// Settings of the detection (`[detect]` in the pipeline).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -66,9 +66,9 @@ use stuck::{Flat, FlatTest};
 pub struct DetectOptions {
     /// Run the detection at all.
     pub enabled: bool,
-    /// Run the statistical `bias_drift` and `noise_burst` tests (experimental: off by
-    /// default until their false-alarm rate meets `false_alarms_per_day` on realistic
-    /// heteroskedastic noise, see the module docs).
+    /// Run the statistical `bias_drift` and `noise_burst` tests (off: the exact tests
+    /// only, and the GARCH-DCC weights alone deal with a drifting or noisy gyro, as in
+    /// the paper).
     pub drift_and_burst: bool,
     /// False alarms the whole array may raise per 24 h of fault-free data.
     pub false_alarms_per_day: f64,
@@ -100,8 +100,8 @@ impl Default for DetectOptions {
     fn default() -> Self {
         DetectOptions {
             enabled: true,
-            drift_and_burst: false,
-            false_alarms_per_day: 1.0,
+            drift_and_burst: true,
+            false_alarms_per_day: 0.1,
             drift_window: 120,
             burst_window: 120,
             reference_window: 1800,
@@ -193,6 +193,8 @@ pub struct Detected {
     pub score: f64,
     /// Largest standardised statistic (drift, burst).
     pub peak_z: f64,
+    /// The threshold it passed (drift, burst; NaN for the exact tests).
+    pub threshold: f64,
     /// Whether the gyro was left out of the fusion (from `excluded_from` to the end).
     pub excluded: bool,
     /// First excluded row (later than `start` when the score reached
@@ -212,27 +214,39 @@ pub struct Thresholds {
     /// Of one independent stuck test.
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub alpha_stuck: f64,
-    /// Two-sided normal quantile of the drift test.
+    /// The drift level the normal law gives (two-sided; the test starts there and follows
+    /// the observed tail, `drift_tail`).
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub drift_z: f64,
-    /// One-sided normal quantile of the burst test.
+    /// The burst level the normal law gives (`burst_tail` has the one in force).
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub burst_z: f64,
     /// Local / running variance ratio under which the output has collapsed.
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub stuck_ratio: f64,
+    /// The drift test's threshold: what it was set for and where it ended.
+    #[serde(default)]
+    pub drift_tail: TailSummary,
+    /// The burst test's.
+    #[serde(default)]
+    pub burst_tail: TailSummary,
 }
 
 impl Thresholds {
+    /// False alarms per gyro and sample each test may raise: the array's daily rate split
+    /// evenly over the gyros and the two statistical tests (the stuck test takes the
+    /// same share).
+    pub fn test_rate(o: &DetectOptions, n: usize, rate_hz: f64) -> f64 {
+        o.false_alarms_per_day / (n.max(1) as f64 * 2.0) / (86_400.0 * rate_hz)
+    }
+
     /// The thresholds for `n` gyros at `rate_hz`.
     pub fn new(o: &DetectOptions, n: usize, rate_hz: f64) -> Self {
-        let per_day = 86_400.0 * rate_hz;
-        // false alarms each test may raise per day
-        let share = o.false_alarms_per_day / (n.max(1) as f64 * 2.0);
+        let rate = Self::test_rate(o, n, rate_hz);
         let df = (o.stuck_window - 1) as f64;
-        let astuck = (share * o.stuck_window as f64 / per_day).min(0.5);
-        let drift_z = upcrossing_level(share / 2.0 / per_day, o.drift_window);
-        let burst_z = upcrossing_level(share / per_day, o.burst_window);
+        let astuck = (rate * o.stuck_window as f64).min(0.5);
+        let drift_z = upcrossing_level(rate / 2.0, o.drift_window);
+        let burst_z = upcrossing_level(rate, o.burst_window);
         Thresholds {
             alpha_drift: normal_tail(drift_z),
             alpha_burst: normal_tail(burst_z),
@@ -240,32 +254,10 @@ impl Thresholds {
             drift_z,
             burst_z,
             stuck_ratio: o.stuck_variance_floor * chi2_lower_quantile(astuck, df) / df,
+            drift_tail: TailSummary::default(),
+            burst_tail: TailSummary::default(),
         }
     }
-}
-
-/// `P(Z > z)` for a standard normal `Z`.
-fn normal_tail(z: f64) -> f64 {
-    0.5 * statrs::function::erf::erfc(z / std::f64::consts::SQRT_2)
-}
-
-/// The level `c` that a standardised moving-window statistic (window `w` samples) crosses
-/// upwards with probability `rate` per sample. Consecutive values differ by about
-/// `s = sqrt(2 / w)` standard deviations, so (Rice's formula in discrete time) the
-/// upcrossing probability is `phi(c) s / sqrt(2 pi)`; solved for `c` by bisection.
-pub fn upcrossing_level(rate: f64, w: usize) -> f64 {
-    let s = (2.0 / w.max(1) as f64).sqrt();
-    let up = |c: f64| (-0.5 * c * c).exp() / (2.0 * std::f64::consts::PI) * s;
-    let (mut lo, mut hi) = (0.0, 40.0);
-    for _ in 0..200 {
-        let mid = 0.5 * (lo + hi);
-        if up(mid) > rate {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    0.5 * (lo + hi)
 }
 
 /// What the detection found over a series.
@@ -311,67 +303,36 @@ pub struct Raw {
     pub var: f64,
     /// Samples behind the variance.
     pub samples: usize,
-    /// Skewness of the standardised statistic on healthy data (0 if not tracked).
-    pub skew: f64,
-    /// Its excess kurtosis.
-    pub excess_kurtosis: f64,
-}
-
-/// The Cornish-Fisher expansion: the normal quantile `z` moved to the same tail probability
-/// of a law with skewness `g1` and excess kurtosis `g2` (heavier tails, higher threshold;
-/// never below `z`, so a light-tailed estimate cannot make the test more sensitive). The
-/// moments are clamped to where the expansion is usable: a wild estimate from few values
-/// must not switch the test off.
-pub fn cornish_fisher(z: f64, g1: f64, g2: f64) -> f64 {
-    let (g1, g2) = (g1.clamp(-1.0, 1.0), g2.clamp(0.0, 1.5));
-    let w =
-        z + (z * z - 1.0) * g1 / 6.0 + (z.powi(3) - 3.0 * z) * g2 / 24.0 - (2.0 * z.powi(3) - 5.0 * z) * g1 * g1 / 36.0;
-    w.max(z)
 }
 
 /// The gyros of an array are the same model: a statistic's healthy spread is pooled over
-/// them (mean of their variances, their samples added), which gives the estimate several
-/// times the independent values one gyro's history has. Returns `value / sd` per gyro and
-/// the pooled samples.
-fn pooled(raws: &[Option<Raw>]) -> (Vec<Option<f64>>, usize, f64, f64) {
-    let known: Vec<&Raw> = raws.iter().flatten().collect();
-    if known.is_empty() {
-        return (vec![None; raws.len()], 0, 0.0, 0.0);
+/// them, which gives the estimate several times the independent values one gyro's history
+/// has. The pool is the median of their variances, so that one faulty gyro (the
+/// single-fault hypothesis of the isolation) cannot inflate it, even while its own
+/// history is still learning the fault. Returns `value / sd` per gyro and the pooled
+/// samples.
+fn pooled(raws: &[Option<Raw>]) -> (Vec<Option<f64>>, usize) {
+    let mut vars: Vec<f64> = raws.iter().flatten().map(|r| r.var).collect();
+    if vars.is_empty() {
+        return (vec![None; raws.len()], 0);
     }
-    let k = known.len() as f64;
-    let var = known.iter().map(|r| r.var).sum::<f64>() / k;
-    let samples = known.iter().map(|r| r.samples).sum();
-    let skew = known.iter().map(|r| r.skew).sum::<f64>() / k;
-    let kurt = known.iter().map(|r| r.excess_kurtosis).sum::<f64>() / k;
-    (raws.iter().map(|r| r.map(|r| r.value / var.sqrt())).collect(), samples, skew, kurt)
+    vars.sort_by(f64::total_cmp);
+    let m = vars.len() / 2;
+    let var = if vars.len() % 2 == 1 { vars[m] } else { 0.5 * (vars[m - 1] + vars[m]) };
+    // a median of k estimates is about as good as a mean of 2k/pi of them
+    let samples = raws.iter().flatten().map(|r| r.samples).sum::<usize>() as f64 * 2.0 / std::f64::consts::PI;
+    (raws.iter().map(|r| r.map(|r| r.value / var.sqrt())).collect(), samples as usize)
 }
 
-/// Accounts for a spread estimated from few independent values: a statistic standardised
-/// by such an estimate follows Student's t with (independent values - 1) degrees of
-/// freedom, not the normal law, so `z` is scaled by `z_alpha / t_alpha(df)` before it meets
-/// the normal threshold `z_alpha`.
-#[derive(Debug, Clone)]
-pub struct EstimatedSpread {
-    alpha: f64,
+/// What a test saw when it raised a fault.
+#[derive(Debug, Clone, Copy)]
+struct Evidence {
+    /// In [0, 1].
+    score: f64,
+    /// The standardised statistic (NaN for the exact tests).
     z: f64,
-    factors: Vec<f64>,
-}
-
-impl EstimatedSpread {
-    /// For a one-sided tail probability `alpha`.
-    pub fn new(alpha: f64) -> Self {
-        EstimatedSpread { alpha, z: normal_upper_quantile(alpha), factors: Vec::new() }
-    }
-
-    /// `z` of a spread estimated from `samples` values, one independent per `window`.
-    pub fn deflate(&mut self, z: f64, samples: usize, window: usize) -> f64 {
-        let df = (samples / window.max(1)).saturating_sub(1).clamp(1, 1000);
-        while self.factors.len() <= df {
-            let k = self.factors.len().max(1) as f64;
-            self.factors.push(self.z / student_upper_quantile(self.alpha, k));
-        }
-        z * self.factors[df]
-    }
+    /// The threshold it passed.
+    threshold: f64,
 }
 
 /// A fault being followed.
@@ -382,6 +343,7 @@ struct Open {
     detected_at: usize,
     score: f64,
     peak_z: f64,
+    threshold: f64,
     excluded: bool,
     excluded_from: Option<usize>,
     quiet: usize,
@@ -396,9 +358,6 @@ struct GyroState {
     open: Option<Open>,
     /// Relative bias against the array mean.
     bias: running::Running,
-    /// Consecutive samples beyond the drift / burst threshold.
-    drift_run: usize,
-    burst_run: usize,
 }
 
 /// The streaming detector.
@@ -412,8 +371,8 @@ pub struct Detector {
     faults: Vec<Detected>,
     excluded: Vec<Vec<bool>>,
     degraded_rows: usize,
-    drift_spread: EstimatedSpread,
-    burst_spread: EstimatedSpread,
+    drift_threshold: AdaptiveThreshold,
+    burst_threshold: AdaptiveThreshold,
     /// The final rows with excluded samples set missing, grown by [`Detector::masked`].
     masked: Option<ModelSeries>,
 }
@@ -428,8 +387,6 @@ impl Detector {
             burst: BurstTest::new(opts.burst_window, opts.reference_window, opts.guard),
             open: None,
             bias: running::Running::new(opts.reference_window),
-            drift_run: 0,
-            burst_run: 0,
         };
         Detector {
             opts: opts.clone(),
@@ -440,8 +397,18 @@ impl Detector {
             faults: Vec::new(),
             excluded: vec![Vec::new(); n],
             degraded_rows: 0,
-            drift_spread: EstimatedSpread::new(th.alpha_drift),
-            burst_spread: EstimatedSpread::new(th.alpha_burst),
+            drift_threshold: AdaptiveThreshold::new(
+                Thresholds::test_rate(opts, n, rate_hz),
+                opts.drift_window,
+                n,
+                true,
+            ),
+            burst_threshold: AdaptiveThreshold::new(
+                Thresholds::test_rate(opts, n, rate_hz),
+                opts.burst_window,
+                n,
+                false,
+            ),
             masked: None,
         }
     }
@@ -509,12 +476,10 @@ impl Detector {
             self.close(g, end);
         }
         self.faults.sort_by_key(|f| (f.start, f.gyro));
-        Detection {
-            faults: self.faults,
-            excluded: self.excluded,
-            thresholds: self.th,
-            degraded_rows: self.degraded_rows,
-        }
+        let mut th = self.th;
+        th.drift_tail = self.drift_threshold.summary();
+        th.burst_tail = self.burst_threshold.summary();
+        Detection { faults: self.faults, excluded: self.excluded, thresholds: th, degraded_rows: self.degraded_rows }
     }
 
     /// Runs the detection over a whole series.
@@ -535,7 +500,7 @@ impl Detector {
             if !y[g].is_finite() {
                 // a flat run never spans a gap in the samples
                 self.gyros[g].flat.restart();
-                self.raise(g, t, t, FaultKind::Dropout, 1.0, f64::NAN, true);
+                self.raise(g, t, t, FaultKind::Dropout);
             } else if self.gyros[g].open.as_ref().is_some_and(|o| o.kind == FaultKind::Dropout) {
                 self.close(g, t);
             }
@@ -557,8 +522,8 @@ impl Detector {
             }
             let c = others(g, &in_use);
             match self.gyros[g].flat.push(t, y[g], c, self.opts.range_dps) {
-                Flat::Stuck { since } => self.raise(g, since, t, FaultKind::Stuck, 1.0, f64::NAN, true),
-                Flat::Saturated { since } => self.raise(g, since, t, FaultKind::Saturation, 1.0, f64::NAN, true),
+                Flat::Stuck { since } => self.raise(g, since, t, FaultKind::Stuck),
+                Flat::Saturated { since } => self.raise(g, since, t, FaultKind::Saturation),
                 Flat::No => {
                     let flat_open = self.gyros[g]
                         .open
@@ -616,53 +581,52 @@ impl Detector {
             raw_drift[g] = self.gyros[g].drift.push(e, ok);
             raw_burst[g] = self.gyros[g].burst.push(e, ok);
         }
-        let (zd_all, nd, _, _) = pooled(&raw_drift);
-        let (zb_all, nb, skew, kurt) = pooled(&raw_burst);
-        // the burst statistic's tail is not normal: its threshold follows the pooled shape
-        let burst_z = cornish_fisher(self.th.burst_z, skew, kurt);
-        let mut alarms: Vec<(usize, FaultKind, f64, f64)> = Vec::new();
+        let (zd_all, nd) = pooled(&raw_drift);
+        let (zb_all, nb) = pooled(&raw_burst);
+        // the levels from the healthy tails so far
+        let (drift_level, burst_level) = (self.drift_threshold.level(), self.burst_threshold.level());
+        let mut alarms: Vec<(usize, FaultKind, f64, f64, f64)> = Vec::new();
         for g in 0..n {
             if raw_drift[g].is_none() && raw_burst[g].is_none() {
                 continue;
             }
-            let zd = zd_all[g].map(|z| self.drift_spread.deflate(z, nd, self.opts.drift_window));
-            let zb = zb_all[g].map(|z| self.burst_spread.deflate(z, nb, self.opts.burst_window));
-            let sd = zd.map_or(0.0, |z| z.abs() / self.th.drift_z);
-            let sb = zb.map_or(0.0, |z| z / burst_z);
-            let st = &mut self.gyros[g];
-            st.drift_run = if sd >= 1.0 { st.drift_run + 1 } else { 0 };
-            st.burst_run = if sb >= 1.0 { st.burst_run + 1 } else { 0 };
-            let drift_alarm = st.drift_run >= 1;
-            let burst_alarm = st.burst_run >= 1;
-            let open_kind = self.gyros[g].open.as_ref().map(|o| o.kind);
-            match open_kind {
+            let zd = zd_all[g].map(|z| self.drift_threshold.standardise(z, nd));
+            let zb = zb_all[g].map(|z| self.burst_threshold.standardise(z, nb));
+            let sd = zd.map_or(0.0, |z| self.drift_threshold.ratio(z, drift_level));
+            let sb = zb.map_or(0.0, |z| self.burst_threshold.ratio(z, burst_level));
+            match self.gyros[g].open.as_ref().map(|o| o.kind) {
                 Some(k @ (FaultKind::BiasDrift | FaultKind::NoiseBurst)) => {
                     let (ratio, z) = if k == FaultKind::BiasDrift { (sd, zd) } else { (sb, zb) };
                     self.follow(g, t, ratio, z.unwrap_or(0.0));
                 }
-                _ => {
-                    if drift_alarm || burst_alarm {
-                        let (kind, ratio, z) = if drift_alarm && (sd >= sb || !burst_alarm) {
-                            (FaultKind::BiasDrift, sd, zd.unwrap_or(0.0))
-                        } else {
-                            (FaultKind::NoiseBurst, sb, zb.unwrap_or(0.0))
-                        };
-                        alarms.push((g, kind, ratio, z));
+                Some(_) => {}
+                None => {
+                    let (drift_alarm, burst_alarm) = (sd >= 1.0, sb >= 1.0);
+                    if drift_alarm && (sd >= sb || !burst_alarm) {
+                        alarms.push((g, FaultKind::BiasDrift, sd, zd.unwrap_or(0.0), drift_level));
+                    } else if burst_alarm {
+                        alarms.push((g, FaultKind::NoiseBurst, sb, zb.unwrap_or(0.0), burst_level));
+                    }
+                    // a healthy gyro's statistics teach the tails
+                    if let Some(z) = zd {
+                        self.drift_threshold.learn(g, z);
+                    }
+                    if let Some(z) = zb {
+                        self.burst_threshold.learn(g, z);
                     }
                 }
             }
         }
         // isolation: the largest standardised statistic is the faulty gyro
-        if let Some(&(g, kind, ratio, z)) = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)) {
+        if let Some(&(g, kind, ratio, z, threshold)) = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)) {
             let score = (ratio / 2.0).min(1.0);
             let exclude = score >= self.opts.exclude_score;
-            self.raise(g, t, t, kind, score, z, exclude);
-            // the others' statistics saw the faulty gyro in their consensus: start afresh
-            for (k, st) in self.gyros.iter_mut().enumerate() {
-                if k != g {
-                    st.drift_run = 0;
-                    st.burst_run = 0;
-                }
+            self.open_fault(g, t, t, kind, Evidence { score, z, threshold }, exclude);
+            // the others' statistics saw the faulty gyro in their consensus: their clusters
+            // in progress are not healthy behaviour
+            for k in 0..n {
+                self.drift_threshold.discard(k);
+                self.burst_threshold.discard(k);
             }
         }
         for g in 0..n {
@@ -699,9 +663,16 @@ impl Detector {
         }
     }
 
+    /// Opens (or extends) a fault found by an exact test: always excluded, full score.
+    fn raise(&mut self, g: usize, since: usize, t: usize, kind: FaultKind) {
+        let exact = Evidence { score: 1.0, z: f64::NAN, threshold: f64::NAN };
+        self.open_fault(g, since, t, kind, exact, true);
+    }
+
     /// Opens (or extends) a fault of gyro `g` from row `since`, detected at `t`.
-    #[allow(clippy::too_many_arguments)]
-    fn raise(&mut self, g: usize, since: usize, t: usize, kind: FaultKind, score: f64, z: f64, exclude: bool) {
+    fn open_fault(&mut self, g: usize, since: usize, t: usize, kind: FaultKind, ev: Evidence, exclude: bool) {
+        self.drift_threshold.discard(g);
+        self.burst_threshold.discard(g);
         if let Some(o) = &self.gyros[g].open {
             if o.kind == kind {
                 if let Some(o) = self.gyros[g].open.as_mut() {
@@ -716,8 +687,9 @@ impl Detector {
             kind,
             start: since,
             detected_at: t,
-            score,
-            peak_z: z,
+            score: ev.score,
+            peak_z: ev.z,
+            threshold: ev.threshold,
             excluded: exclude,
             excluded_from: exclude.then_some(since),
             quiet: 0,
@@ -758,6 +730,7 @@ impl Detector {
             detected_at: o.detected_at,
             score: o.score,
             peak_z: o.peak_z,
+            threshold: o.threshold,
             excluded: o.excluded,
             excluded_from: o.excluded_from,
         });

@@ -109,6 +109,56 @@ impl Window {
     }
 }
 
+/// The last `len` values and their median (a sorted copy kept beside the queue: `O(len)`
+/// per value, cheap for the short windows of the detectors).
+#[derive(Debug, Clone)]
+pub struct MedianWindow {
+    len: usize,
+    queue: std::collections::VecDeque<f64>,
+    sorted: Vec<f64>,
+}
+
+impl MedianWindow {
+    /// A window of `len` values.
+    pub fn new(len: usize) -> Self {
+        let len = len.max(1);
+        MedianWindow { len, queue: Default::default(), sorted: Vec::with_capacity(len + 1) }
+    }
+
+    /// Takes a (finite) value.
+    pub fn push(&mut self, x: f64) {
+        self.queue.push_back(x);
+        let at = self.sorted.partition_point(|v| *v < x);
+        self.sorted.insert(at, x);
+        if self.queue.len() > self.len {
+            let old = self.queue.pop_front().expect("non-empty");
+            let at = self.sorted.partition_point(|v| *v < old);
+            self.sorted.remove(at);
+        }
+    }
+
+    /// Whether it holds `len` values.
+    pub fn is_full(&self) -> bool {
+        self.queue.len() == self.len
+    }
+
+    /// Forgets everything.
+    pub fn clear(&mut self) {
+        self.queue.clear();
+        self.sorted.clear();
+    }
+
+    /// Median of the values held (NaN when empty).
+    pub fn median(&self) -> f64 {
+        let n = self.sorted.len();
+        match n {
+            0 => f64::NAN,
+            _ if n % 2 == 1 => self.sorted[n / 2],
+            _ => 0.5 * (self.sorted[n / 2 - 1] + self.sorted[n / 2]),
+        }
+    }
+}
+
 /// A delay line of `guard` samples in front of a reference: what a reference learns is at
 /// least `guard` samples old, so a fault that starts now does not teach it at once.
 #[derive(Debug, Clone)]
@@ -157,5 +207,13 @@ mod tests {
         assert!((r.mean() - 2.0).abs() < 1e-15 && (r.var() - 1.0).abs() < 1e-15);
         r.push(3.0); // now exponential with weight 1/2
         assert!((r.mean() - 2.5).abs() < 1e-15);
+        let mut m = MedianWindow::new(3);
+        for x in [5.0, 1.0, 3.0, 3.0, 10.0, -1.0] {
+            m.push(x);
+        }
+        // the last three: 3, 10, -1
+        assert!(m.is_full() && m.median() == 3.0);
+        m.push(2.0);
+        assert_eq!(m.median(), 2.0);
     }
 }

@@ -49,7 +49,6 @@ fn kind_of(why: &str) -> &'static str {
 /// What the detection found, as annotations.
 pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
     let ts = |i: usize| series.boundary_ns(i);
-    let th = &d.thresholds;
     d.faults
         .iter()
         .map(|f| {
@@ -59,10 +58,10 @@ pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
                 FaultKind::Dropout => format!("{} missing samples", f.end - f.start),
                 FaultKind::BiasDrift => format!(
                     "deviation from the other gyros {:.1} sigma from its reference (threshold {:.1})",
-                    f.peak_z, th.drift_z
+                    f.peak_z, f.threshold
                 ),
                 FaultKind::NoiseBurst => {
-                    format!("noise variance {:.1} sigma above its history (threshold {:.1})", f.peak_z, th.burst_z)
+                    format!("noise scale {:.1} sigma above its history (threshold {:.1})", f.peak_z, f.threshold)
                 }
             };
             let action = match f.excluded_from {
