@@ -277,3 +277,19 @@ fn the_reference_fault_is_found_within_300_s() {
     assert_eq!(hit.end, 3600, "gyro 4 stays excluded to the end: {hit:?}");
     assert!(d.faults.iter().all(|f| f.gyro == 3), "{:?}", d.faults);
 }
+
+/// `fit_failure`: a window whose GARCH fit did not converge is annotated on that gyro over
+/// that window (the annotation of the estimation's own status).
+#[test]
+fn a_window_that_did_not_converge_is_annotated_fit_failure() {
+    let s = simulate(11, 1200.0, Profile::Static, Vec::new());
+    let mut f = run_rolling(&s, &RollingOptions::default());
+    assert!(gyrofuse::report::faults::from_fusion(&s, &f, false).is_empty());
+    let w = 3;
+    f.windows[w].gyros[2].converged = false;
+    let faults = gyrofuse::report::faults::from_fusion(&s, &f, false);
+    assert_eq!(faults.len(), 1, "{faults:?}");
+    let a = &faults[0];
+    assert_eq!((a.gyro.as_str(), a.kind.as_str()), ("gyro3", "fit_failure"));
+    assert_eq!((a.start_ns, a.end_ns), (s.boundary_ns(f.windows[w].start), s.boundary_ns(f.windows[w].end)));
+}
