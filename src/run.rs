@@ -81,6 +81,9 @@ pub struct JobSummary {
     pub seconds: f64,
     /// The terminal summary of the report (Table 3 and the verdict), when computed.
     pub summary: Option<String>,
+    /// What the user should know about this input (gaps, missing gyros, a recording
+    /// shorter than a window): the report's notes.
+    pub warnings: Vec<String>,
 }
 
 /// Why a job failed.
@@ -95,6 +98,14 @@ pub enum RunError {
     /// The calibration file is unreadable.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
+    /// Fewer than two gyros: nothing to fuse.
+    #[error("{}: only {} gyro ({}); fusing needs at least two", path.display(), gyros.len(), gyros.join(", "))]
+    TooFewGyros {
+        /// The input.
+        path: PathBuf,
+        /// The gyros found.
+        gyros: Vec<String>,
+    },
 }
 
 /// The manifest of a complete output folder.
@@ -204,6 +215,20 @@ pub fn run_job(
     let p = opts.pipeline;
     let out = opts.out_dir.join(name);
     let calibration = calibration_for(input, p)?;
+    // one run at a time per output: a second run on the same folder waits, then finds the
+    // output up to date (the lock goes with the process, even a killed one)
+    let _claim = claim(opts.out_dir, name)?;
+    // leftovers of killed runs of this input are incomplete (or superseded) by
+    // construction, and no other run works on it while we hold the claim: remove them
+    if let Ok(entries) = std::fs::read_dir(opts.out_dir) {
+        let (partial, superseded) = (format!(".{name}.partial-"), format!(".{name}.old-"));
+        for e in entries.flatten() {
+            let fname = e.file_name().to_string_lossy().into_owned();
+            if fname.starts_with(&partial) || fname.starts_with(&superseded) {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
     if !opts.force && up_to_date(&out, input, p, calibration.as_ref(), opts.format) {
         return Ok(JobSummary {
             out,
@@ -214,6 +239,7 @@ pub fn run_job(
             faults: 0,
             seconds: t0.elapsed().as_secs_f64(),
             summary: None,
+            warnings: Vec::new(),
         });
     }
     let (size, modified) = stat(input)?;
@@ -283,6 +309,9 @@ pub fn run_job(
     drop(tx);
     let hash = hash.expect("hash task ran")?;
     let Ingested { series, stats, info, .. } = ingested.expect("ingest ran")?;
+    if series.gyros.len() < 2 {
+        return Err(RunError::TooFewGyros { path: input.to_path_buf(), gyros: series.gyros.clone() });
+    }
     let (detection, masked) = match detection {
         Some((d, m)) => (Some(d), Some(m)),
         None => (None, None),
@@ -304,13 +333,27 @@ pub fn run_job(
     drop(masked);
     let fusion = fusions.iter().find(|f| f.method == p.fusion.method).expect("the run's method is computed");
     let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    if !stats.gaps.is_empty() {
-        notes.push(format!("{} gaps split the recording into {} segments", stats.gaps.len(), series.segments.len()));
+    if let Some(&(a, b)) = stats.gaps.iter().max_by_key(|(a, b)| b - a) {
+        notes.push(format!(
+            "{} gaps split the recording into {} segments (longest {:.1} s from {}); no window spans a gap",
+            stats.gaps.len(),
+            series.segments.len(),
+            (b - a) as f64 * 1e-9,
+            io::csv::format_timestamp(a)
+        ));
     }
     for (g, n) in series.gyros.iter().zip(&stats.nan_samples) {
-        if *n > 0 {
+        if *n > 0 && *n == stats.input_samples {
+            notes.push(format!("{g}: every input sample is missing; fused without it"));
+        } else if *n > 0 {
             notes.push(format!("{g}: {n} missing input samples"));
         }
+    }
+    if p.detect.enabled && p.detect.drift_and_burst && series.gyros.len() < 3 {
+        notes.push(format!(
+            "only {} gyros: the bias_drift and noise_burst tests need three to isolate a fault and did not run",
+            series.gyros.len()
+        ));
     }
     if rolling_needed && fusions.iter().all(|f| f.windows.is_empty()) {
         notes.push(format!(
@@ -347,19 +390,6 @@ pub fn run_job(
 
     // write everything under a temporary folder, then move it into place
     std::fs::create_dir_all(opts.out_dir).map_err(|e| IoError::new(opts.out_dir, e))?;
-    // leftovers of killed runs of this input are incomplete by construction: remove them
-    if let Ok(entries) = std::fs::read_dir(opts.out_dir) {
-        let prefix = format!(".{name}.partial-");
-        for e in entries.flatten() {
-            let fname = e.file_name().to_string_lossy().into_owned();
-            let Some(pid) = fname.strip_prefix(&prefix) else { continue };
-            // a folder of another run still alive is not ours to remove
-            let alive = pid != std::process::id().to_string() && Path::new("/proc").join(pid).exists();
-            if !alive {
-                let _ = std::fs::remove_dir_all(e.path());
-            }
-        }
-    }
     let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
     let guard = TmpDir(tmp.clone());
@@ -410,11 +440,15 @@ pub fn run_job(
     let mpath = tmp.join("manifest.json");
     std::fs::write(&mpath, serde_json::to_string_pretty(&manifest).expect("manifest serialises"))
         .map_err(|e| IoError::new(&mpath, e))?;
+    // an older output is moved aside (hidden, so never taken for complete), not deleted
+    // before the new one is in place
+    let old = opts.out_dir.join(format!(".{name}.old-{}", std::process::id()));
     if out.exists() {
-        std::fs::remove_dir_all(&out).map_err(|e| IoError::new(&out, e))?;
+        std::fs::rename(&out, &old).map_err(|e| IoError::new(&out, e))?;
     }
     std::fs::rename(&tmp, &out).map_err(|e| IoError::new(&out, e))?;
     sync_dir(opts.out_dir);
+    let _ = std::fs::remove_dir_all(&old);
     std::mem::forget(guard);
     Ok(JobSummary {
         out,
@@ -425,6 +459,7 @@ pub fn run_job(
         faults: rep.faults.len(),
         seconds: t0.elapsed().as_secs_f64(),
         summary: Some(report::summary::summary(&rep)),
+        warnings: rep.notes.clone(),
     })
 }
 
@@ -456,6 +491,22 @@ fn fuse_methods(
         .collect();
     let span_methods = [Method::KalmanRw, Method::KalmanMarkov, Method::StaticOlc];
     (fusions, methods.iter().any(|m| span_methods.contains(m)).then_some(params))
+}
+
+/// Takes the exclusive claim on output `name` in `out_dir` (an advisory lock on
+/// `.name.lock`, released when the returned file is dropped or the process dies), waiting
+/// for another run that holds it.
+fn claim(out_dir: &Path, name: &str) -> Result<File, IoError> {
+    std::fs::create_dir_all(out_dir).map_err(|e| IoError::new(out_dir, e))?;
+    let path = out_dir.join(format!(".{name}.lock"));
+    let f = std::fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .map_err(|e| IoError::new(&path, e))?;
+    f.lock().map_err(|e| IoError::new(&path, e))?;
+    Ok(f)
 }
 
 /// Writes a file and flushes it to disk (so that a renamed folder never holds empty files

@@ -161,12 +161,19 @@ pub fn run(args: Args) -> Result<ExitCode> {
                         s.seconds,
                         s.out.display()
                     ),
-                    Ok(Err(e)) => format!("FAILED {}: {e}", input.display()),
+                    // the error names the file
+                    Ok(Err(e)) => format!("FAILED {e}"),
                     Err(_) => format!("FAILED {}: internal error (panic); please report it", input.display()),
                 };
                 let failed = !matches!(r, Ok(Ok(_)));
                 if !args.quiet || failed {
                     mp.suspend(|| eprintln!("{line}"));
+                }
+                // warnings go to the log even when quiet: nobody watches a nightly run
+                if let Ok(Ok(s)) = &r {
+                    for w in &s.warnings {
+                        mp.suspend(|| eprintln!("warning: {}: {w}", input.display()));
+                    }
                 }
                 if let (Ok(Ok(s)), false) = (&r, args.quiet) {
                     if let Some(text) = &s.summary {
