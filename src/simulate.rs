@@ -478,7 +478,7 @@ impl Simulation {
             acc_n += 1;
             self.k += 1;
             // once per second: the GARCH-like variance multipliers move on
-            if self.k % per_second == 0 {
+            if self.k.is_multiple_of(per_second) {
                 let upd = |mult: f64, sum: f64, cnt: f64| {
                     let u2 = sum * sum / cnt.max(1.0);
                     ((1.0 - alpha - beta) + alpha * u2 * mult + beta * mult).clamp(0.05, 50.0)

@@ -69,7 +69,7 @@ impl Window {
         self.sum_sq += x * x;
         self.pushes += 1;
         // refresh the sums now and then: no drift of rounding errors over a day
-        if self.pushes % 4096 == 0 {
+        if self.pushes.is_multiple_of(4096) {
             self.sum = self.buf.iter().sum();
             self.sum_sq = self.buf.iter().map(|v| v * v).sum();
         }
