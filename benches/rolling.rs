@@ -16,6 +16,10 @@ use gyrofuse::fusion::rolling::{estimate_windows, fuse, RollingOptions};
 use gyrofuse::series::ModelSeries;
 use gyrofuse::simulate::{SimConfig, Simulation};
 
+/// The Python reference stack (arch + a scipy DCC) on the same kind of windows, one thread
+/// (`../shared/reference/README.md`).
+const PYTHON_WINDOWS_PER_S: f64 = 2.36;
+
 fn series(hours: f64) -> ModelSeries {
     let cfg = SimConfig {
         seed: 21,
@@ -58,9 +62,10 @@ fn main() {
         let fitted =
             f.windows.iter().filter(|w| matches!(w.outcome, gyrofuse::fusion::rolling::Outcome::Fitted)).count();
         println!(
-            "rolling, 6 gyros, window 360, step 30, {threads} thread(s): {n} windows in {secs:.3} s = {:.0} windows/s ({:.0} per thread); weights and filtering {fuse_secs:.3} s; {fitted} fitted",
+            "rolling, 6 gyros, window 360, step 30, {threads} thread(s): {n} windows in {secs:.3} s = {:.0} windows/s ({:.0} per thread, {:.0}x the Python reference's {PYTHON_WINDOWS_PER_S} per thread); weights and filtering {fuse_secs:.3} s; {fitted} fitted",
             n as f64 / secs,
-            n as f64 / secs / threads as f64
+            n as f64 / secs / threads as f64,
+            n as f64 / secs / threads as f64 / PYTHON_WINDOWS_PER_S
         );
     }
     let hours = std::env::var("GYROFUSE_BENCH_HOURS").unwrap_or_else(|_| "24".into());

@@ -1,0 +1,103 @@
+//! Scale benchmark (`cargo bench --bench scale`): the whole `gyrofuse run` as a user runs it.
+//!
+//! 1. 24 h of 6 gyros at 200 Hz (17.28 M rows), Parquet and MCAP, at a 1 Hz and a 10 Hz
+//!    model rate, on 1 and 2 threads: wall time and the peak memory of the process; the
+//!    same on the 1 h file, to show the memory is flat in the recording's length.
+//! 2. A fleet night: 50 recordings of 1 h in one `run`, on 1 and 2 threads.
+//!
+//! The recordings are those of `benches/ingest.rs` under `target/bench-data/` (run that
+//! first). `GYROFUSE_BENCH_PARTS=1` or `2` runs one part only.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::Instant;
+
+const BIN: &str = env!("CARGO_BIN_EXE_gyrofuse");
+
+/// Runs a command; returns (seconds, peak RSS of that process in MB).
+fn timed(cmd: &mut Command) -> (f64, f64) {
+    let t = Instant::now();
+    let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let pid = child.id() as libc::pid_t;
+    let mut status = 0;
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: waits for our own child and fills structs we own; the Child is not waited on
+    // again (it is forgotten below)
+    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
+    let secs = t.elapsed().as_secs_f64();
+    assert_eq!(r, pid, "wait4");
+    assert!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0, "{cmd:?} failed");
+    std::mem::forget(child);
+    (secs, usage.ru_maxrss as f64 / 1024.0)
+}
+
+fn data(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-data").join(name)
+}
+
+fn run_args<'a>(input: &'a [String], out: &'a Path, threads: usize, pipeline: Option<&'a Path>) -> Command {
+    let mut c = Command::new(BIN);
+    c.arg("run").args(input).args(["--out", out.to_str().unwrap(), "--force", "--quiet"]);
+    c.args(["--threads", &threads.to_string()]);
+    if let Some(p) = pipeline {
+        c.args(["--pipeline", p.to_str().unwrap()]);
+    }
+    c
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list" || a == "--test") {
+        return;
+    }
+    let parts = std::env::var("GYROFUSE_BENCH_PARTS").unwrap_or_else(|_| "1,2".into());
+    let tmp = std::env::temp_dir().join(format!("gyrofuse-bench-scale-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let ten_hz = tmp.join("10hz.toml");
+    std::fs::write(&ten_hz, "[resample]\nmodel_rate_hz = 10.0\n").unwrap();
+    let out = tmp.join("out");
+    if parts.contains('1') {
+        println!("{:<30} {:>6} {:>8} {:>9} {:>9}", "recording", "model", "threads", "wall s", "peak MB");
+        for file in
+            ["array6_200hz_1h.parquet", "array6_200hz_24h.parquet", "array6_200hz_1h.mcap", "array6_200hz_24h.mcap"]
+        {
+            let path = data(file);
+            if !path.exists() {
+                println!("{} is missing: run `cargo bench --bench ingest` first", path.display());
+                return;
+            }
+            let input = vec![path.to_str().unwrap().to_string()];
+            for (rate, pipeline) in [("1 Hz", None), ("10 Hz", Some(ten_hz.as_path()))] {
+                for threads in [1, 2] {
+                    let (s, mb) = timed(&mut run_args(&input, &out, threads, pipeline));
+                    println!("{file:<30} {rate:>6} {threads:>8} {s:>9.2} {mb:>9.0}");
+                }
+            }
+        }
+    }
+    if parts.contains('2') {
+        // a fleet night: 50 one-hour recordings (links to one file under 50 names)
+        let night = tmp.join("night");
+        std::fs::create_dir_all(&night).unwrap();
+        let src = data("array6_200hz_1h.parquet");
+        let cal = data("array6_200hz_1h.calibration.toml");
+        for i in 0..50 {
+            let p = night.join(format!("unit{i:02}.parquet"));
+            std::fs::hard_link(&src, &p).or_else(|_| std::fs::copy(&src, &p).map(|_| ())).unwrap();
+            std::fs::copy(&cal, night.join(format!("unit{i:02}.calibration.toml"))).unwrap();
+        }
+        let input = vec![night.to_str().unwrap().to_string()];
+        let mut one = 0.0;
+        for threads in [1, 2] {
+            let (s, mb) = timed(&mut run_args(&input, &out, threads, None));
+            if threads == 1 {
+                one = s;
+            }
+            println!(
+                "fleet night, 50 x 1 h at 200 Hz, {threads} thread(s): {s:.1} s ({:.2} s per recording, speed-up {:.2}), peak {mb:.0} MB",
+                s / 50.0,
+                one / s
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}
