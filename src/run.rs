@@ -320,15 +320,11 @@ pub fn run_job(
     let fused_on = masked.as_ref().unwrap_or(&series);
     let estimates = rolling::assemble(fused_on, &ropts, rx.into_iter().collect());
     let mut notes = info.notes.clone();
-    let (mut fusions, baselines) = fuse_methods(fused_on, p, &ropts, &estimates, &methods, &mut notes);
-    drop(estimates);
     let figures_from = report::rolling_source(&methods, p.fusion.method);
-    for f in fusions.iter_mut() {
-        if f.method == p.fusion.method {
-            f.set_usable(fused_on);
-        } else {
-            f.slim(Some(f.method) == figures_from);
-        }
+    let (mut fusions, baselines) = fuse_methods(fused_on, p, &ropts, &estimates, &methods, figures_from, &mut notes);
+    drop(estimates);
+    for f in fusions.iter_mut().filter(|f| f.method == p.fusion.method) {
+        f.set_usable(fused_on);
     }
     drop(masked);
     let fusion = fusions.iter().find(|f| f.method == p.fusion.method).expect("the run's method is computed");
@@ -471,22 +467,31 @@ fn fuse_methods(
     ropts: &RollingOptions,
     estimates: &[rolling::WindowEstimate],
     methods: &[Method],
+    figures_from: Option<Method>,
     notes: &mut Vec<String>,
 ) -> (Vec<Fusion>, Option<BaselineParameters>) {
     // the calibration span's figures (an Allan analysis of one window per gyro: cheap)
     let params = baseline::parameters(series, &p.baselines);
     let fusions = methods
         .iter()
-        .map(|&m| match m {
-            Method::Dcc | Method::Ccc => {
-                let correlation = if m == Method::Dcc { Correlation::Dynamic } else { Correlation::Constant };
-                rolling::fuse(series, &RollingOptions { correlation, ..ropts.clone() }, estimates)
+        .map(|&m| {
+            let mut f = match m {
+                Method::Dcc | Method::Ccc => {
+                    let correlation = if m == Method::Dcc { Correlation::Dynamic } else { Correlation::Constant };
+                    rolling::fuse(series, &RollingOptions { correlation, ..ropts.clone() }, estimates)
+                }
+                other => {
+                    let run = baseline::run(other, series, &params);
+                    notes.extend(run.notes);
+                    run.fusion
+                }
+            };
+            // a compared method keeps only what the comparison reads, at once: the peak
+            // memory holds one method's weights at a time, not all of them
+            if m != p.fusion.method {
+                f.slim(Some(m) == figures_from);
             }
-            other => {
-                let run = baseline::run(other, series, &params);
-                notes.extend(run.notes);
-                run.fusion
-            }
+            f
         })
         .collect();
     let span_methods = [Method::KalmanRw, Method::KalmanMarkov, Method::StaticOlc];

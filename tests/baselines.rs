@@ -86,16 +86,17 @@ fn ccc_holds_one_correlation_per_window_while_dcc_moves() {
     let (mut dcc_moves, mut blocks) = (0, 0);
     for k in (360..3600).step_by(30) {
         blocks += 1;
-        let spread = |c: &Vec<Vec<f64>>| {
+        // the figures' series are stored as f32: a constant is constant to its resolution
+        let spread = |c: &Vec<Vec<f32>>| {
             (0..npairs)
                 .map(|p| {
                     let v = &c[p][k..k + 30];
-                    v.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
-                        - v.iter().cloned().fold(f64::INFINITY, f64::min)
+                    v.iter().map(|&x| x as f64).fold(f64::NEG_INFINITY, f64::max)
+                        - v.iter().map(|&x| x as f64).fold(f64::INFINITY, f64::min)
                 })
                 .fold(0.0, f64::max)
         };
-        assert!(spread(&cc.corr) < 1e-12, "CCC correlation moves within block {k}");
+        assert!(spread(&cc.corr) < 1e-6, "CCC correlation moves within block {k}");
         dcc_moves += (spread(&cd.corr) > 1e-4) as usize;
         // correlations are correlations
         assert!((0..npairs).all(|p| cc.corr[p][k].abs() <= 1.0 && cd.corr[p][k].abs() <= 1.0));

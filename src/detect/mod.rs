@@ -274,9 +274,17 @@ pub struct Detection {
 }
 
 impl Detection {
-    /// `series` with every excluded sample set missing (what the fusion sees).
+    /// `series` with every excluded sample set missing (what the fusion sees: the rates;
+    /// the temperatures stay with the original series, which the report reads).
     pub fn masked(&self, series: &ModelSeries) -> ModelSeries {
-        let mut out = series.clone();
+        let mut out = ModelSeries {
+            gyros: series.gyros.clone(),
+            rate_hz: series.rate_hz,
+            timestamps: series.timestamps.clone(),
+            rates: series.rates.clone(),
+            segments: series.segments.clone(),
+            temperatures: Vec::new(),
+        };
         for (g, col) in out.rates.iter_mut().enumerate() {
             for (t, v) in col.iter_mut().enumerate() {
                 if self.excluded[g].get(t).copied().unwrap_or(false) {

@@ -252,9 +252,9 @@ impl Fusion {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Conditional {
     /// Per gyro: `sqrt(h_ii,t|t-1)`, deg/s.
-    pub sd: Vec<Vec<f64>>,
+    pub sd: Vec<Vec<f32>>,
     /// Per pair `(i, j)`, `i < j`, in [`pairs`] order: `R_ij,t|t-1`.
-    pub corr: Vec<Vec<f64>>,
+    pub corr: Vec<Vec<f32>>,
 }
 
 /// The gyro pairs `(i, j)`, `i < j`, in the order of [`Conditional::corr`].
@@ -553,7 +553,7 @@ pub fn fuse(series: &ModelSeries, opts: &RollingOptions, estimates: &[WindowEsti
     fusion.windows.reserve(estimates.len());
     let npairs = n * n.saturating_sub(1) / 2;
     fusion.conditional =
-        Some(Conditional { sd: vec![vec![f64::NAN; rows]; n], corr: vec![vec![f64::NAN; rows]; npairs] });
+        Some(Conditional { sd: vec![vec![f32::NAN; rows]; n], corr: vec![vec![f32::NAN; rows]; npairs] });
     for seg in &series.segments {
         for t in seg.start..(seg.start + opts.window).min(seg.end) {
             fusion.set_average(series, t, Mode::Warmup);
@@ -784,9 +784,9 @@ fn weigh_row(
         let n = f.weights.len();
         for (i, &gi) in m.included.iter().enumerate() {
             let si = cov[i * k + i].sqrt();
-            c.sd[gi][t] = si;
+            c.sd[gi][t] = si as f32;
             for (j, &gj) in m.included.iter().enumerate().skip(i + 1) {
-                c.corr[pair_index(n, gi, gj)][t] = cov[i * k + j] / (si * cov[j * k + j].sqrt());
+                c.corr[pair_index(n, gi, gj)][t] = (cov[i * k + j] / (si * cov[j * k + j].sqrt())) as f32;
             }
         }
     }

@@ -102,11 +102,12 @@ fn short(v: f64) -> f64 {
     (v * scale).round() / scale
 }
 
-fn trace(name: &str, y: &[f64], buckets: &[Option<(usize, usize)>]) -> Trace {
+fn trace<T: Copy + Into<f64>>(name: &str, y: &[T], buckets: &[Option<(usize, usize)>]) -> Trace {
     let mut t = Trace { name: name.to_string(), min: Vec::new(), max: Vec::new(), mean: Vec::new() };
     for b in buckets {
-        let vals: Vec<f64> =
-            b.map(|(a, b)| y[a..b].iter().copied().filter(|v| v.is_finite()).collect()).unwrap_or_default();
+        let vals: Vec<f64> = b
+            .map(|(a, b)| y[a..b].iter().map(|&v| v.into()).filter(|v: &f64| v.is_finite()).collect())
+            .unwrap_or_default();
         if vals.is_empty() {
             t.min.push(None);
             t.max.push(None);
