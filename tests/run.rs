@@ -20,6 +20,14 @@ fn run(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_gyrofuse")).args(args).output().expect("binary runs")
 }
 
+/// No hidden entry in an output folder but the claims (`.name.lock`).
+fn no_leftovers(out: &Path) -> bool {
+    std::fs::read_dir(out).unwrap().all(|e| {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        !name.starts_with('.') || name.ends_with(".lock")
+    })
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -376,8 +384,8 @@ fn outputs_are_byte_identical_for_one_and_two_threads_and_reruns_resume() {
     assert!(o.status.success() && !stderr(&o).contains("up to date"), "{}", stderr(&o));
     let o = run(&["run", input.to_str().unwrap(), "--out", o1.to_str().unwrap(), "--force"]);
     assert!(o.status.success() && !stderr(&o).contains("up to date"));
-    // no temporary folders remain
-    assert!(std::fs::read_dir(&o1).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().starts_with('.')));
+    // no temporary folders remain (only the claims, `.name.lock`)
+    assert!(no_leftovers(&o1));
     // the MCAP results carry the three topics, the report and the run metadata
     let mcap_path = o2.join("array6_1h/array6_1h.mcap");
     let msgs = gyrofuse::io::mcap::raw_messages(&mcap_path).unwrap();
@@ -421,7 +429,7 @@ fn a_failing_input_does_not_stop_the_others() {
     assert!(e.contains("garbage.mcap") && e.contains("2 of 3 inputs failed"), "{e}");
     assert!(out.join("array6_1h/manifest.json").exists());
     assert!(!out.join("nocal").exists() && !out.join("garbage").exists());
-    assert!(std::fs::read_dir(&out).unwrap().all(|e| !e.unwrap().file_name().to_string_lossy().starts_with('.')));
+    assert!(no_leftovers(&out));
     // configuration errors: exit code 2
     let bad = d.join("bad.toml");
     std::fs::write(&bad, "[rolling]\nwindoww = 100\n").unwrap();
