@@ -294,9 +294,7 @@ pub fn run_job(
             if p.detect.enabled {
                 let mut d = detector.take().unwrap_or_else(|| new_detector(&g.series));
                 d.push(&g.series);
-                let found = d.finish();
-                let masked = found.masked(&g.series);
-                detection = Some((found, masked));
+                detection = Some(d.finish_masked(&g.series));
             }
             if rolling_needed {
                 let fused_on = detection.as_ref().map_or(&g.series, |d| &d.1);

@@ -293,3 +293,36 @@ fn a_window_that_did_not_converge_is_annotated_fit_failure() {
     assert_eq!((a.gyro.as_str(), a.kind.as_str()), ("gyro3", "fit_failure"));
     assert_eq!((a.start_ns, a.end_ns), (s.boundary_ns(f.windows[w].start), s.boundary_ns(f.windows[w].end)));
 }
+
+/// The streaming path (rows pushed in pieces, the masked copy grown as they become final,
+/// completed at the end) gives the same faults and the same masked series as one pass.
+#[test]
+fn streaming_detection_equals_the_whole_series_pass() {
+    let faults =
+        vec![fault(1, SimFault::Stuck, 700.0, Some(200.0)), fault(4, SimFault::NoiseBurst { gain: 6.0 }, 2500.0, None)];
+    let s = simulate(5, 3600.0, Profile::Static, faults);
+    let opts = DetectOptions::default();
+    let whole = Detector::run(&opts, &s);
+    let want = whole.masked(&s);
+    let mut d = Detector::new(&opts, s.gyros.len(), s.rate_hz);
+    for end in (0..s.len()).step_by(317).skip(1).chain([s.len()]) {
+        let part = ModelSeries {
+            gyros: s.gyros.clone(),
+            rate_hz: s.rate_hz,
+            timestamps: s.timestamps[..end].to_vec(),
+            rates: s.rates.iter().map(|r| r[..end].to_vec()).collect(),
+            segments: vec![Segment { start: 0, end }],
+            temperatures: Vec::new(),
+        };
+        d.push(&part);
+        let _ = d.masked(&part);
+    }
+    let (found, got) = d.finish_masked(&s);
+    assert_eq!(format!("{:?}", found.faults), format!("{:?}", whole.faults)); // NaN statistics of the exact tests
+    assert!(whole.faults.iter().any(|f| f.gyro == 1) && whole.faults.iter().any(|f| f.gyro == 4), "{:?}", whole.faults);
+    assert_eq!(got.timestamps, want.timestamps);
+    assert_eq!(got.segments, want.segments);
+    for (a, b) in got.rates.iter().zip(&want.rates) {
+        assert!(a.iter().zip(b).all(|(x, y)| x == y || (x.is_nan() && y.is_nan())));
+    }
+}

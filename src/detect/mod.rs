@@ -490,6 +490,27 @@ impl Detector {
         Detection { faults: self.faults, excluded: self.excluded, thresholds: th, degraded_rows: self.degraded_rows }
     }
 
+    /// [`Detector::finish`], with `series` (the one pushed) with every excluded sample set
+    /// missing: the detector's own copy from [`Detector::masked`], completed, so that a
+    /// long recording is not held a third time.
+    pub fn finish_masked(mut self, series: &ModelSeries) -> (Detection, ModelSeries) {
+        let grown = self.masked.take();
+        let found = self.finish();
+        let Some(mut m) = grown else {
+            let m = found.masked(series);
+            return (found, m);
+        };
+        // rows copied earlier were final then: only the rest is added
+        for t in m.timestamps.len()..series.len() {
+            m.timestamps.push(series.timestamps[t]);
+            for (g, col) in m.rates.iter_mut().enumerate() {
+                col.push(if found.excluded[g][t] { f64::NAN } else { series.rates[g][t] });
+            }
+        }
+        m.segments = series.segments.clone();
+        (found, m)
+    }
+
     /// Runs the detection over a whole series.
     pub fn run(opts: &DetectOptions, series: &ModelSeries) -> Detection {
         let mut d = Detector::new(opts, series.gyros.len(), series.rate_hz);
