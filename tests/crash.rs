@@ -213,6 +213,7 @@ fn a_read_only_or_full_output_disk_gives_a_clear_error() {
         assert_ne!(o.status.code(), Some(99), "tmpfs mount failed: {err}");
         assert!(out.contains("exit=1"), "{out}{err}");
         assert!(err.contains(cause) && err.contains("out"), "names the path and the cause: {err}");
+        assert!(err.contains("FAILED") && err.contains("night1.parquet"), "names the input too: {err}");
         assert!(!err.contains("panicked"), "{err}");
         // nothing that looks complete: only hidden claims (and no partial folders)
         let left: Vec<&str> = out.lines().filter(|l| !l.starts_with("exit=")).collect();

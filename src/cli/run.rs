@@ -161,8 +161,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
                         s.seconds,
                         s.out.display()
                     ),
-                    // the error names the file
-                    Ok(Err(e)) => format!("FAILED {e}"),
+                    // name the input once: most errors start with it, an output error
+                    // names the output file
+                    Ok(Err(e)) if e.to_string().starts_with(&input.display().to_string()) => format!("FAILED {e}"),
+                    Ok(Err(e)) => format!("FAILED {}: {e}", input.display()),
                     Err(_) => format!("FAILED {}: internal error (panic); please report it", input.display()),
                 };
                 let failed = !matches!(r, Ok(Ok(_)));
