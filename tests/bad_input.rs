@@ -469,3 +469,21 @@ fn pipeline_errors_name_the_file_and_the_key() {
         assert!(!out.exists(), "nothing is written for a bad configuration");
     }
 }
+
+/// A length inside a record that claims more than the record holds (found by the fuzz
+/// target `mcap`: the parser allocated 1.5 GB for a Metadata string) is refused at once.
+#[test]
+fn mcap_with_a_length_past_its_record() {
+    let d = tmpdir("mcap-len");
+    let src = good(&d, "src.parquet", 900);
+    let mcap = d.join("src.mcap");
+    assert!(gyrofuse(&["convert", s(&src), s(&mcap)]).status.success());
+    let mut bytes = std::fs::read(&mcap).unwrap();
+    // the converter's metadata record holds "converted_from": "<file name>"
+    let key = b"converted_from";
+    let at = bytes.windows(key.len()).position(|w| w == key).expect("a metadata record") + key.len();
+    bytes[at..at + 4].copy_from_slice(&1_568_487_477u32.to_le_bytes());
+    let bad = d.join("length.mcap");
+    std::fs::write(&bad, &bytes).unwrap();
+    refused(&d, &bad, &[], &["runs past the record's end"]);
+}

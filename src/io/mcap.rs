@@ -6,6 +6,7 @@
 //! the first two seconds of log time (or 20,000 messages): a topic that first appears later
 //! is reported and ignored unless listed in [`McapOptions::topics`].
 
+use std::borrow::Cow;
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
 use std::io::{BufReader, BufWriter};
@@ -44,34 +45,116 @@ pub const RECORD_LIMIT: usize = 256 << 20;
 /// Streams the messages of an MCAP file in file order.
 pub struct McapMessages {
     path: PathBuf,
-    inner: mcap::io::MessageReader<BufReader<File>>,
+    source: BufReader<File>,
+    reader: mcap::sans_io::LinearReader,
+    channels: mcap::read::ChannelAccumulator<'static>,
+    past_data_end: bool,
+    done: bool,
 }
 
 impl McapMessages {
     /// Opens `path` for streaming.
     ///
-    /// No record or decompressed chunk may exceed [`RECORD_LIMIT`], and chunks are checked
-    /// against their CRC before use: a corrupted length field then gives an error instead of
-    /// a huge allocation, and a corrupted chunk an error instead of garbage.
+    /// No record or decompressed chunk may exceed [`RECORD_LIMIT`], every length inside a
+    /// record must stay within it ([`super::mcap_records`]), and chunks are checked against
+    /// their CRC before use: a corrupted length field then gives an error instead of a huge
+    /// allocation, and a corrupted chunk an error instead of garbage. The file is read to
+    /// its end magic (a file cut in its summary is refused too).
     pub fn open(path: &Path) -> IoResult<Self> {
         let file = File::open(path).map_err(|e| IoError::new(path, e))?;
         let options = mcap::sans_io::LinearReaderOptions::default()
             .with_record_length_limit(RECORD_LIMIT)
             .with_prevalidate_chunk_crcs(true);
-        let inner = mcap::io::MessageReader::new_with_options(BufReader::with_capacity(1 << 20, file), options);
-        Ok(McapMessages { path: path.to_path_buf(), inner })
+        Ok(McapMessages {
+            path: path.to_path_buf(),
+            source: BufReader::with_capacity(1 << 20, file),
+            reader: mcap::sans_io::LinearReader::new_with_options(options),
+            channels: Default::default(),
+            past_data_end: false,
+            done: false,
+        })
+    }
+
+    fn next_message(&mut self) -> Option<IoResult<Message<'static>>> {
+        use mcap::records::{op, Record};
+        use mcap::sans_io::LinearReadEvent;
+        use std::io::Read;
+        loop {
+            let event = match self.reader.next_event()? {
+                Ok(e) => e,
+                Err(e) => return Some(Err(corrupt(&self.path, e))),
+            };
+            let (opcode, data) = match event {
+                LinearReadEvent::ReadRequest(need) => {
+                    let read = loop {
+                        match self.source.read(self.reader.insert(need)) {
+                            Ok(n) => break n,
+                            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+                            Err(e) => return Some(Err(IoError::new(&self.path, e))),
+                        }
+                    };
+                    self.reader.notify_read(read);
+                    continue;
+                }
+                LinearReadEvent::Record { opcode, data } => (opcode, data),
+            };
+            if let Err(e) = super::mcap_records::check_lengths(opcode, data) {
+                return Some(Err(corrupt(&self.path, format!("record 0x{opcode:02x}: {e}"))));
+            }
+            if opcode == op::DATA_END {
+                // the summary follows: its records repeat what the data section had
+                self.past_data_end = true;
+                continue;
+            }
+            let record = match mcap::parse_record(opcode, data) {
+                Ok(r) => r,
+                Err(e) => return Some(Err(corrupt(&self.path, e))),
+            };
+            if self.past_data_end {
+                if matches!(record, Record::Message { .. }) {
+                    return Some(Err(corrupt(&self.path, "a message after the data end record")));
+                }
+                continue;
+            }
+            let added = match record {
+                Record::Schema { header, data } => self.channels.add_schema(header, Cow::Owned(data.into_owned())),
+                Record::Channel(channel) => self.channels.add_channel(channel),
+                Record::Message { header, data } => {
+                    let Some(channel) = self.channels.get(header.channel_id) else {
+                        let e = mcap::McapError::UnknownChannel(header.sequence, header.channel_id);
+                        return Some(Err(corrupt(&self.path, e)));
+                    };
+                    return Some(Ok(Message {
+                        channel,
+                        sequence: header.sequence,
+                        log_time: header.log_time,
+                        publish_time: header.publish_time,
+                        data: Cow::Owned(data.into_owned()),
+                    }));
+                }
+                _ => Ok(()),
+            };
+            if let Err(e) = added {
+                return Some(Err(corrupt(&self.path, e)));
+            }
+        }
     }
 }
 
 impl Iterator for McapMessages {
     type Item = IoResult<Message<'static>>;
     fn next(&mut self) -> Option<Self::Item> {
-        // a panic inside the decoder on hostile input becomes an error about this file
-        let next = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.inner.next()));
-        match next {
-            Ok(r) => r.map(|r| r.map_err(|e| corrupt(&self.path, e))),
-            Err(_) => Some(Err(corrupt(&self.path, "the MCAP decoder failed on this data (corrupt file)"))),
+        if self.done {
+            return None;
         }
+        // a panic inside the decoder on hostile input becomes an error about this file
+        let next = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.next_message()));
+        let next = next
+            .unwrap_or_else(|_| Some(Err(corrupt(&self.path, "the MCAP decoder failed on this data (corrupt file)"))));
+        if !matches!(next, Some(Ok(_))) {
+            self.done = true;
+        }
+        next
     }
 }
 

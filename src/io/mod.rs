@@ -12,6 +12,7 @@ pub mod columns;
 pub mod csv;
 pub mod error;
 pub mod mcap;
+pub mod mcap_records;
 pub mod order;
 pub mod parquet;
 pub mod ros2;
