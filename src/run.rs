@@ -382,8 +382,8 @@ pub fn run_job(
         ("input_hash".to_string(), hash.clone()),
     ];
 
-    // write everything under a temporary folder, then move it into place
-    std::fs::create_dir_all(opts.out_dir).map_err(|e| IoError::new(opts.out_dir, e))?;
+    // write everything under a temporary folder (in the output folder `claim` made), then
+    // move it into place
     let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
     let guard = TmpDir(tmp.clone());

@@ -4,6 +4,8 @@
 //! still processed. Inputs the tool can use despite a problem (a gap, a missing gyro, a
 //! short recording, a gyro at the rail) are processed, with a warning that says what it did.
 
+mod common;
+
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -40,20 +42,7 @@ fn s(p: &Path) -> &str {
 /// A good 1 Hz six-gyro recording of `seconds` (rates, deg/s).
 fn good(dir: &Path, name: &str, seconds: u32) -> PathBuf {
     let p = dir.join(name);
-    let o = gyrofuse(&[
-        "simulate",
-        "-o",
-        s(&p),
-        "--force",
-        "--output-rates",
-        "--rate",
-        "10",
-        "--average",
-        "1",
-        "--duration",
-        &seconds.to_string(),
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::simulate_rates(&p, seconds, &[]);
     p
 }
 

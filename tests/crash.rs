@@ -4,6 +4,8 @@
 //! The disk cases mount a small tmpfs in a private mount namespace (`unshare -rm`, no
 //! root needed), so the test sees exactly what a user with such a disk would.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -32,23 +34,8 @@ fn inputs(dir: &Path) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     for seed in 1..=4 {
         let p = d.join(format!("night{seed}.parquet"));
-        let o = gyrofuse(&[
-            "simulate",
-            "-o",
-            s(&p),
-            "--output-rates",
-            "--rate",
-            "10",
-            "--average",
-            "1",
-            "--duration",
-            "1800",
-            "--seed",
-            &seed.to_string(),
-            "--fault",
-            "2:noise_burst:5@1200",
-        ]);
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let seed = seed.to_string();
+        common::simulate_rates(&p, 1800, &["--seed", &seed, "--fault", "2:noise_burst:5@1200"]);
     }
     d
 }

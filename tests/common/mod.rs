@@ -7,6 +7,18 @@ use std::path::PathBuf;
 
 use serde_json::Value;
 
+/// Writes a simulated recording of 1 Hz rates (10 Hz block-averaged) with `gyrofuse
+/// simulate`, `seconds` long, with `extra` arguments (seed, faults).
+pub fn simulate_rates(path: &std::path::Path, seconds: u32, extra: &[&str]) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_gyrofuse"))
+        .args(["simulate", "-o", path.to_str().unwrap(), "--force", "--output-rates", "--rate", "10"])
+        .args(["--average", "1", "--duration", &seconds.to_string()])
+        .args(extra)
+        .output()
+        .expect("binary runs");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
 /// `../shared` beside the repository (CI keeps a copy there too).
 pub fn shared_dir() -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared");
