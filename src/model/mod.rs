@@ -15,6 +15,7 @@ pub mod dcc;
 pub mod engle_sheppard;
 pub mod error;
 pub mod garch;
+mod lanes;
 pub(crate) mod linalg;
 pub mod mean;
 mod ols;

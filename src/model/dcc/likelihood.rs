@@ -11,16 +11,19 @@
 //! and the derivatives of `Q_t` follow their own recursions (`d2Q/da2 = 0`). The
 //! objective is `nll = 1/2 sum_t (f_t - z_t'z_t)`, i.e. minus METHOD.md's `L_C`.
 //!
-//! Speed: the kernels run on fixed-size `[[f64; N]; N]` matrices, so that the compiler
+//! Speed: the kernels run on fixed-size `[[F4; N]; N]` matrices, so that the compiler
 //! unrolls the n x n loops and keeps them free of bounds checks (4-8x faster than the same
-//! code on slices). Arrays of a size without its own kernel are padded to the next one
+//! code on slices), with four consecutive steps in the lanes of each entry
+//! ([`crate::model::lanes`]): once `Q_t` is known, a step's algebra does not depend on
+//! the other steps. Triangular factors and symmetric products only touch the triangle
+//! they need. Arrays of a size without its own kernel are padded to the next one
 //! with series that are identically zero and uncorrelated (`z = 0`, `Qbar = I` on the
 //! padding): their block of `R_t` is the identity, so the likelihood and its derivatives
 //! are exactly those of the real series.
 
 use super::DccStartup;
 use crate::model::error::ModelError;
-use crate::model::garch::likelihood::LogSum;
+use crate::model::lanes::{avx2_dispatch, LaneLogSum, F4, LANES};
 use crate::model::optimize::Objective;
 
 /// Kernel sizes; an array of n series uses the smallest that is >= n.
@@ -137,8 +140,9 @@ fn load<const N: usize>(flat: &[f64]) -> Mat<N> {
     m
 }
 
-fn rows<const N: usize>(z: &[f64]) -> impl Iterator<Item = &[f64; N]> {
-    z.chunks_exact(N).map(|r| r.try_into().expect("row of width N"))
+/// The steps of a T x N row-major panel.
+fn steps<const N: usize>(z: &[f64]) -> &[[f64; N]] {
+    z.as_chunks::<N>().0
 }
 
 /// `Q_1` and `dQ_1/da` (`dQ_1/db = 0`).
@@ -159,20 +163,120 @@ fn initial<const N: usize>(qbar: &Mat<N>, startup: DccStartup, a: f64) -> (Mat<N
     }
 }
 
-/// In-place Cholesky (lower triangle); false unless positive definite.
+/// `N x N` matrices of four time steps, one per lane.
+type Mat4<const N: usize> = [[F4; N]; N];
+
+/// The running state of the `Q_t` recursion and, for [`vgh_kernel`], its derivatives.
+struct Recursion<const N: usize> {
+    qbar: Mat<N>,
+    a: f64,
+    b: f64,
+    q: Mat<N>,
+    /// `dQ/da`, `dQ/db`, `d2Q/dadb`, `d2Q/db2` (`d2Q/da2 = 0`).
+    d: [Mat<N>; 4],
+}
+
+impl<const N: usize> Recursion<N> {
+    #[inline(always)]
+    fn new(qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> Self {
+        let qbar: Mat<N> = load(qbar);
+        let (q, dqa) = initial(&qbar, startup, a);
+        let zero = [[0.0; N]; N];
+        Recursion { qbar, a, b, q, d: [dqa, zero, zero, zero] }
+    }
+
+    /// `Q <- (1 - a - b) Qbar + a z z' + b Q` (derivatives too with `derivatives`): second
+    /// derivatives use `dQ_t`, `dQ/db` uses `Q_t`.
+    #[inline(always)]
+    fn advance(&mut self, z: &[f64; N], derivatives: bool) {
+        let (a, b) = (self.a, self.b);
+        let c = 1.0 - a - b;
+        for i in 0..N {
+            for j in i..N {
+                let zz = z[i] * z[j];
+                let qb = self.qbar[i][j];
+                if derivatives {
+                    let [da, db, dab, dbb] = &mut self.d;
+                    let ab = da[i][j] + b * dab[i][j];
+                    let bb = 2.0 * db[i][j] + b * dbb[i][j];
+                    let na = -qb + zz + b * da[i][j];
+                    let nb = -qb + self.q[i][j] + b * db[i][j];
+                    (dab[i][j], dab[j][i]) = (ab, ab);
+                    (dbb[i][j], dbb[j][i]) = (bb, bb);
+                    (da[i][j], da[j][i]) = (na, na);
+                    (db[i][j], db[j][i]) = (nb, nb);
+                }
+                let v = c * qb + a * zz + b * self.q[i][j];
+                self.q[i][j] = v;
+                self.q[j][i] = v;
+            }
+        }
+    }
+}
+
+/// Four consecutive steps gathered into lanes: `z_t` and `Q_t` (with `derivatives`, also
+/// the derivatives of `Q_t`). Lanes past the end hold `z = 0`, `Q = I` and zero
+/// derivatives, which add exactly nothing to the likelihood or its derivatives.
 #[inline(always)]
-fn cholesky<const N: usize>(a: &mut Mat<N>) -> bool {
+fn gather<const N: usize>(
+    rec: &mut Recursion<N>,
+    steps: &[[f64; N]],
+    z: &mut [F4; N],
+    q: &mut Mat4<N>,
+    mut d: Option<&mut [Mat4<N>; 4]>,
+) {
+    let derivatives = d.is_some();
+    for lane in 0..LANES {
+        match steps.get(lane) {
+            Some(zt) => {
+                for i in 0..N {
+                    z[i].0[lane] = zt[i];
+                    for j in 0..N {
+                        q[i][j].0[lane] = rec.q[i][j];
+                    }
+                }
+                if let Some(d) = d.as_deref_mut() {
+                    for (dl, dr) in d.iter_mut().zip(&rec.d) {
+                        for i in 0..N {
+                            for j in 0..N {
+                                dl[i][j].0[lane] = dr[i][j];
+                            }
+                        }
+                    }
+                }
+                rec.advance(zt, derivatives);
+            }
+            None => {
+                for i in 0..N {
+                    z[i].0[lane] = 0.0;
+                    for j in 0..N {
+                        q[i][j].0[lane] = if i == j { 1.0 } else { 0.0 };
+                        for dl in d.iter_mut().flat_map(|d| d.iter_mut()) {
+                            dl[i][j].0[lane] = 0.0;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// In-place Cholesky (lower triangle) of every lane; false unless all are positive
+/// definite. Returns the reciprocals of the diagonal.
+#[inline(always)]
+fn cholesky<const N: usize>(a: &mut Mat4<N>, inv_diag: &mut [F4; N]) -> bool {
     for j in 0..N {
         let mut d = a[j][j];
         for k in 0..j {
             d -= a[j][k] * a[j][k];
         }
-        if !(d > 0.0) {
+        if !d.all_positive() {
             return false;
         }
         let d = d.sqrt();
         a[j][j] = d;
-        let inv = 1.0 / d;
+        let inv = F4::ONE / d;
+        inv_diag[j] = inv;
         for i in j + 1..N {
             let mut s = a[i][j];
             for k in 0..j {
@@ -184,10 +288,10 @@ fn cholesky<const N: usize>(a: &mut Mat<N>) -> bool {
     true
 }
 
-/// `ln|R_t|` terms (through the product `prod L_ii^2 / q_ii`) and `x_t` for one step.
+/// `|R_t| = prod L_ii^2 / q_ii` and `x_t = z_t sqrt(q_ii)` for the four steps.
 #[inline(always)]
-fn det_and_x<const N: usize>(l: &Mat<N>, q: &Mat<N>, z: &[f64; N], x: &mut [f64; N]) -> f64 {
-    let mut det = 1.0;
+fn det_and_x<const N: usize>(l: &Mat4<N>, q: &Mat4<N>, z: &[F4; N], x: &mut [F4; N]) -> F4 {
+    let mut det = F4::ONE;
     for i in 0..N {
         let qii = q[i][i];
         det *= l[i][i] * l[i][i] / qii;
@@ -196,49 +300,72 @@ fn det_and_x<const N: usize>(l: &Mat<N>, q: &Mat<N>, z: &[f64; N], x: &mut [f64;
     det
 }
 
-/// `Q <- (1 - a - b) Qbar + a z z' + b Q` on the upper triangle, mirrored.
+/// `<A, B>` of two symmetric matrices from their upper triangles.
 #[inline(always)]
-fn advance<const N: usize>(q: &mut Mat<N>, qbar: &Mat<N>, z: &[f64; N], a: f64, b: f64) {
-    let c = 1.0 - a - b;
+fn sym_dot<const N: usize>(a: &Mat4<N>, b: &Mat4<N>) -> F4 {
+    let mut diag = F4::ZERO;
+    let mut off = F4::ZERO;
     for i in 0..N {
-        for j in i..N {
-            let v = c * qbar[i][j] + a * z[i] * z[j] + b * q[i][j];
-            q[i][j] = v;
-            q[j][i] = v;
+        diag += a[i][i] * b[i][i];
+        for j in i + 1..N {
+            off += a[i][j] * b[i][j];
         }
     }
+    diag + off * 2.0
 }
 
-/// `sum_t (ln|R_t| + z_t'R_t^-1 z_t)`; infinite if some `Q_t` is not positive definite.
-fn value_kernel<const N: usize>(z: &[f64], qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> f64 {
-    let qbar: Mat<N> = load(qbar);
-    let (mut q, _) = initial(&qbar, startup, a);
-    let mut logdet = LogSum::default();
-    let mut quad = 0.0;
-    let mut x = [0.0; N];
-    for zt in rows::<N>(z) {
+fn lane_sum(v: F4) -> f64 {
+    v.0.iter().sum()
+}
+
+avx2_dispatch! {
+    /// `sum_t (ln|R_t| + z_t'R_t^-1 z_t)`; infinite if some `Q_t` is not positive definite.
+    fn value_kernel = value_lanes(z: &[f64], qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> f64
+}
+
+#[inline(always)]
+fn value_lanes<const N: usize>(z: &[f64], qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> f64 {
+    let mut rec = Recursion::<N>::new(qbar, startup, a, b);
+    let mut logdet = LaneLogSum::default();
+    let mut quad = F4::ZERO;
+    let (mut zl, mut q) = ([F4::ZERO; N], [[F4::ZERO; N]; N]);
+    let (mut x, mut inv) = ([F4::ZERO; N], [F4::ZERO; N]);
+    for block in steps::<N>(z).chunks(LANES) {
+        gather(&mut rec, block, &mut zl, &mut q, None);
         let mut l = q;
-        if !cholesky(&mut l) {
+        if !cholesky(&mut l, &mut inv) {
             return f64::INFINITY;
         }
-        logdet.add(det_and_x(&l, &q, zt, &mut x));
+        logdet.add(det_and_x(&l, &q, &zl, &mut x));
         // |L^-1 x|^2
         for i in 0..N {
             let mut s = x[i];
             for k in 0..i {
                 s -= l[i][k] * x[k];
             }
-            x[i] = s / l[i][i];
+            x[i] = s * inv[i];
             quad += x[i] * x[i];
         }
-        advance(&mut q, &qbar, zt, a, b);
     }
-    logdet.total() + quad
+    lane_sum(logdet.totals() + quad)
 }
 
-/// `sum_t f_t`, its gradient and Hessian `(aa, ab, bb)` in (a, b); per-step scores of the
-/// log-likelihood (`-1/2 df_t`) into `scores` when given.
-fn vgh_kernel<const N: usize>(
+avx2_dispatch! {
+    /// `sum_t f_t`, its gradient and Hessian `(aa, ab, bb)` in (a, b), four steps at a
+    /// time; the per-step scores of the log-likelihood (`-1/2 df_t`) into `scores` when
+    /// given. `None` if some `Q_t` is not positive definite.
+    fn vgh_kernel = vgh_lanes(
+        z: &[f64],
+        qbar: &[f64],
+        startup: DccStartup,
+        a: f64,
+        b: f64,
+        scores: Option<&mut Vec<f64>>
+    ) -> Option<(f64, [f64; 2], [f64; 3])>
+}
+
+#[inline(always)]
+fn vgh_lanes<const N: usize>(
     z: &[f64],
     qbar: &[f64],
     startup: DccStartup,
@@ -246,41 +373,41 @@ fn vgh_kernel<const N: usize>(
     b: f64,
     mut scores: Option<&mut Vec<f64>>,
 ) -> Option<(f64, [f64; 2], [f64; 3])> {
-    let qbar: Mat<N> = load(qbar);
-    let (mut q, dqa0) = initial(&qbar, startup, a);
-    let mut dq = [dqa0, [[0.0; N]; N]];
-    let mut d2q_ab = [[0.0; N]; N];
-    let mut d2q_bb = [[0.0; N]; N];
+    let mut rec = Recursion::<N>::new(qbar, startup, a, b);
     if let Some(s) = scores.as_mut() {
         s.clear();
     }
-    let mut logdet = LogSum::default();
-    let mut quad = 0.0;
-    let mut gr = [0.0; 2];
-    let mut he = [0.0; 3];
-    let mut x = [0.0; N];
-    for zt in rows::<N>(z) {
+    let zero = [[F4::ZERO; N]; N];
+    let (mut zl, mut q, mut dq) = ([F4::ZERO; N], zero, [zero; 4]);
+    let (mut x, mut inv) = ([F4::ZERO; N], [F4::ZERO; N]);
+    let mut logdet = LaneLogSum::default();
+    let mut quad = F4::ZERO;
+    let mut gr = [F4::ZERO; 2];
+    let mut he = [F4::ZERO; 3];
+    for block in steps::<N>(z).chunks(LANES) {
+        gather(&mut rec, block, &mut zl, &mut q, Some(&mut dq));
         let mut l = q;
-        if !cholesky(&mut l) {
+        if !cholesky(&mut l, &mut inv) {
             return None;
         }
-        logdet.add(det_and_x(&l, &q, zt, &mut x));
-        // P = L^-T L^-1
-        let mut li = [[0.0; N]; N];
+        logdet.add(det_and_x(&l, &q, &zl, &mut x));
+        // Li = L^-1 (lower triangle)
+        let mut li = zero;
         for j in 0..N {
-            li[j][j] = 1.0 / l[j][j];
+            li[j][j] = inv[j];
             for i in j + 1..N {
-                let mut s = 0.0;
+                let mut s = F4::ZERO;
                 for k in j..i {
                     s += l[i][k] * li[k][j];
                 }
-                li[i][j] = -s / l[i][i];
+                li[i][j] = -s * inv[i];
             }
         }
-        let mut p = [[0.0; N]; N];
+        // P = Li' Li (upper triangle, mirrored)
+        let mut p = zero;
         for i in 0..N {
             for j in i..N {
-                let mut s = 0.0;
+                let mut s = F4::ZERO;
                 for k in j..N {
                     s += li[k][i] * li[k][j];
                 }
@@ -288,51 +415,45 @@ fn vgh_kernel<const N: usize>(
                 p[j][i] = s;
             }
         }
-        let mut v = [0.0; N];
+        let mut v = [F4::ZERO; N];
         for i in 0..N {
-            let mut s = 0.0;
+            let mut s = F4::ZERO;
             for j in 0..N {
                 s += p[i][j] * x[j];
             }
             v[i] = s;
             quad += x[i] * s;
         }
-        // G = P - v v' + diag((v_i x_i - 1)/q_ii)
-        let mut g = [[0.0; N]; N];
+        // G = P - v v' + diag((v_i x_i - 1)/q_ii), upper triangle
+        let mut g = zero;
         for i in 0..N {
-            for j in 0..N {
+            for j in i..N {
                 g[i][j] = p[i][j] - v[i] * v[j];
             }
             g[i][i] += (v[i] * x[i] - 1.0) / q[i][i];
         }
-        let mut gt = [0.0; 2];
-        for k in 0..2 {
-            let mut s = 0.0;
-            for i in 0..N {
-                for j in 0..N {
-                    s += g[i][j] * dq[k][i][j];
-                }
-            }
-            gt[k] = s;
-            gr[k] += s;
-        }
+        let [dqa, dqb, d2ab, d2bb] = &dq;
+        let gt = [sym_dot(&g, dqa), sym_dot(&g, dqb)];
+        gr[0] += gt[0];
+        gr[1] += gt[1];
         if let Some(s) = scores.as_mut() {
-            s.push(-0.5 * gt[0]);
-            s.push(-0.5 * gt[1]);
+            for lane in 0..block.len() {
+                s.push(-0.5 * gt[0].0[lane]);
+                s.push(-0.5 * gt[1].0[lane]);
+            }
         }
-        // pieces of dG_k: M_k = L^-1 dQ_k L^-T (so tr(P dQb P dQa) = <M_a, M_b>),
+        // pieces of dG_k: M_k = Li dQ_k Li' (so tr(P dQb P dQa) = <M_a, M_b>),
         // y_k = dQ_k v, dv_k = P dx_k - P y_k, and the derivative of the diagonal term
-        let mut m = [[[0.0; N]; N]; 2];
-        let mut y = [[0.0; N]; 2];
-        let mut dv = [[0.0; N]; 2];
-        let mut dd = [[0.0; N]; 2];
-        for k in 0..2 {
-            let d = &dq[k];
-            let mut t1 = [[0.0; N]; N];
+        let mut m = [zero; 2];
+        let mut y = [[F4::ZERO; N]; 2];
+        let mut dv = [[F4::ZERO; N]; 2];
+        let mut dd = [[F4::ZERO; N]; 2];
+        for (k, d) in [dqa, dqb].into_iter().enumerate() {
+            let mut t1 = zero;
             for i in 0..N {
                 for j in 0..N {
-                    let mut s = 0.0;
-                    for r in 0..N {
+                    let mut s = F4::ZERO;
+                    for r in 0..=i {
                         s += li[i][r] * d[r][j];
                     }
                     t1[i][j] = s;
@@ -340,26 +461,25 @@ fn vgh_kernel<const N: usize>(
             }
             for i in 0..N {
                 for j in i..N {
-                    let mut s = 0.0;
-                    for r in 0..N {
+                    let mut s = F4::ZERO;
+                    for r in 0..=j {
                         s += t1[i][r] * li[j][r];
                     }
                     m[k][i][j] = s;
-                    m[k][j][i] = s;
                 }
             }
-            let mut u = [0.0; N];
+            let mut u = [F4::ZERO; N];
             for i in 0..N {
-                let mut s = 0.0;
+                let mut s = F4::ZERO;
                 for j in 0..N {
                     s += d[i][j] * v[j];
                 }
                 y[k][i] = s;
                 // P dx - P y = P (dx - y), dx_i = x_i dq_ii / (2 q_ii)
-                u[i] = x[i] * d[i][i] / (2.0 * q[i][i]);
+                u[i] = x[i] * d[i][i] / (q[i][i] * 2.0);
             }
             for i in 0..N {
-                let mut s = 0.0;
+                let mut s = F4::ZERO;
                 for j in 0..N {
                     s += p[i][j] * (u[j] - y[k][j]);
                 }
@@ -371,53 +491,21 @@ fn vgh_kernel<const N: usize>(
             }
         }
         // <dG_kb, dQ_ka> = -tr(P dQb P dQa) - 2 v' dQa dv_b + sum_i dd_b,i dQa_ii
-        let cross = |ka: usize, kb: usize| -> f64 {
-            let mut tr = 0.0;
-            let mut vq = 0.0;
-            let mut diag = 0.0;
+        let cross = |ka: usize, kb: usize| -> F4 {
+            let mut vq = F4::ZERO;
+            let mut diag = F4::ZERO;
+            let da = if ka == 0 { dqa } else { dqb };
             for i in 0..N {
-                for j in 0..N {
-                    tr += m[ka][i][j] * m[kb][i][j];
-                }
                 vq += y[ka][i] * dv[kb][i];
-                diag += dd[kb][i] * dq[ka][i][i];
+                diag += dd[kb][i] * da[i][i];
             }
-            -tr - 2.0 * vq + diag
+            -sym_dot(&m[ka], &m[kb]) - vq * 2.0 + diag
         };
-        let (mut g_ab, mut g_bb) = (0.0, 0.0);
-        for i in 0..N {
-            for j in 0..N {
-                g_ab += g[i][j] * d2q_ab[i][j];
-                g_bb += g[i][j] * d2q_bb[i][j];
-            }
-        }
         he[0] += cross(0, 0);
-        he[1] += cross(0, 1) + g_ab;
-        he[2] += cross(1, 1) + g_bb;
-        // advance Q and its derivatives to t + 1: second derivatives use dQ_t, dQ/db uses Q_t
-        let c = 1.0 - a - b;
-        for i in 0..N {
-            for j in i..N {
-                let zz = zt[i] * zt[j];
-                let ab = dq[0][i][j] + b * d2q_ab[i][j];
-                let bb = 2.0 * dq[1][i][j] + b * d2q_bb[i][j];
-                let da = -qbar[i][j] + zz + b * dq[0][i][j];
-                let db = -qbar[i][j] + q[i][j] + b * dq[1][i][j];
-                let qn = c * qbar[i][j] + a * zz + b * q[i][j];
-                d2q_ab[i][j] = ab;
-                d2q_ab[j][i] = ab;
-                d2q_bb[i][j] = bb;
-                d2q_bb[j][i] = bb;
-                dq[0][i][j] = da;
-                dq[0][j][i] = da;
-                dq[1][i][j] = db;
-                dq[1][j][i] = db;
-                q[i][j] = qn;
-                q[j][i] = qn;
-            }
-        }
+        he[1] += cross(0, 1) + sym_dot(&g, d2ab);
+        he[2] += cross(1, 1) + sym_dot(&g, d2bb);
     }
-    Some((logdet.total() + quad, gr, he))
+    Some((lane_sum(logdet.totals() + quad), gr.map(lane_sum), he.map(lane_sum)))
 }
 
 #[cfg(test)]

@@ -54,6 +54,9 @@ pub fn two_step_std_errors(garch: &[GarchFit], dcc: &DccFit) -> Result<DccStdErr
     if dcc.scores.is_empty() {
         return Err(ModelError::InvalidInput("the DCC fit kept no scores: fit it with `std_errors: true`".into()));
     }
+    if garch.iter().any(|g| g.internal.scores.len() != g.internal.x.len() * g.internal.theta.len()) {
+        return Err(ModelError::InvalidInput("a GARCH fit kept no scores: fit it with `std_errors: true`".into()));
+    }
     if garch.iter().any(|g| g.internal.x.len() != t_len) || dcc.scores.len() != 2 * t_len {
         return Err(ModelError::InvalidInput("GARCH and DCC fits cover different samples".into()));
     }

@@ -5,7 +5,9 @@ use nalgebra::DMatrix;
 use super::likelihood::{backcast, GarchObjective};
 use super::{GarchParams, GarchSpec, MAX_PERSISTENCE};
 use crate::model::error::{check_finite, ModelError};
-use crate::model::optimize::{self, Constraints, LinearConstraint, Objective, Options, StopReason};
+use crate::model::optimize::{
+    self, Constraints, LaneObjective, LinearConstraint, Objective, Options, StopReason, LANES,
+};
 
 /// Where the optimiser starts.
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -184,15 +186,19 @@ pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, M
             starts.extend(cold_starts(&mut obj, spec));
         }
     }
-    let best = optimize::multi_start(&mut obj, &cons, &starts, opt);
+    let best = optimize::multi_start_lanes(&mut obj, &cons, None, &starts, opt);
     let (best, runs) = best.ok_or(ModelError::InvalidInput("no starting point gave a finite likelihood".into()))?;
     let theta = best.x.clone();
     let k = spec.n_params();
-    let mut grad = vec![0.0; k];
-    let mut hess = vec![0.0; k * k];
-    obj.scores = Some(Vec::new());
-    let nll = obj.value_grad_hess(&theta, &mut grad, &mut hess);
-    let scores = obj.scores.take().unwrap_or_default();
+    // the per-observation scores cost one more pass: only for standard errors
+    let (nll, hess, scores) = if opts.std_errors {
+        let (mut grad, mut hess) = (vec![0.0; k], vec![0.0; k * k]);
+        obj.scores = Some(Vec::new());
+        let nll = obj.value_grad_hess(&theta, &mut grad, &mut hess);
+        (nll, hess, obj.scores.take().unwrap_or_default())
+    } else {
+        (best.value, best.hessian.clone(), Vec::new())
+    };
 
     // data units: mu = centre + s mu_s, omega = s^2 omega_s, loglik shifts by -T ln s
     let jac: Vec<f64> = (0..k)
@@ -266,7 +272,7 @@ fn cold_starts(obj: &mut GarchObjective, spec: &GarchSpec) -> Vec<Vec<f64>> {
     }
     grid.extend_from_slice(&[(0.1, 0.1), (0.3, 0.3), (0.05, 0.05), (0.02, 0.995)]);
     let m0 = spec.mean.has_mu() as usize;
-    let mut scored: Vec<(f64, bool, Vec<f64>)> = grid
+    let points: Vec<Vec<f64>> = grid
         .iter()
         .map(|&(a, pers)| {
             let mut t = vec![0.0; spec.n_params()];
@@ -277,9 +283,16 @@ fn cold_starts(obj: &mut GarchObjective, spec: &GarchSpec) -> Vec<Vec<f64>> {
             for j in 0..spec.p {
                 t[m0 + 1 + spec.q + j] = (pers - a) / spec.p as f64;
             }
-            (obj.value(&t), pers <= 0.3, t)
+            t
         })
         .collect();
+    let mut values = vec![0.0; points.len()];
+    for (chunk, out) in points.chunks(LANES).zip(values.chunks_mut(LANES)) {
+        let xs: Vec<&[f64]> = chunk.iter().map(Vec::as_slice).collect();
+        obj.values(&xs, out);
+    }
+    let mut scored: Vec<(f64, bool, Vec<f64>)> =
+        grid.iter().zip(values).zip(points).map(|((&(_, pers), v), t)| (v, pers <= 0.3, t)).collect();
     scored.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut chosen: Vec<Vec<f64>> = scored.iter().take(3).map(|s| s.2.clone()).collect();
     if let Some(low) = scored.iter().find(|s| s.1) {

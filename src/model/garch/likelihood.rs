@@ -13,7 +13,8 @@
 //! with `c_t` and `C_t` the direct terms. Exact Hessians let Newton's method converge in a
 //! handful of iterations, which is what makes a warm-started fit take microseconds.
 
-use crate::model::optimize::Objective;
+use crate::model::lanes::{avx2_dispatch, LaneLogSum, F4};
+use crate::model::optimize::{LaneObjective, Objective};
 
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
 
@@ -85,6 +86,24 @@ fn sq(v: f64) -> f64 {
     v * v
 }
 
+/// Lane `lane` of kernel results into a gradient and a full row-major Hessian; the value.
+fn unpack<const N: usize>(
+    lane: usize,
+    f: &F4,
+    g: &[F4; N],
+    hs: &[[F4; N]; N],
+    grad: &mut [f64],
+    hess: &mut [f64],
+) -> f64 {
+    for a in 0..N {
+        grad[a] = g[a].0[lane];
+        for b in 0..N {
+            hess[a * N + b] = if b >= a { hs[a][b].0[lane] } else { hs[b][a].0[lane] };
+        }
+    }
+    f.0[lane]
+}
+
 /// `sum ln h_t` with one logarithm per sixteen terms: the logarithm dominated the cost of the
 /// likelihood. Sixteen variances within the optimiser's bounds (1e-8 <= h <= ~1e4 on
 /// standardised data) multiply to well inside the range of f64; products that leave
@@ -127,24 +146,12 @@ impl Objective for GarchObjective<'_> {
     }
 
     fn value(&mut self, theta: &[f64]) -> f64 {
-        let (mu, omega, alpha, beta) = self.split(theta);
         if self.p == 1 && self.q == 1 {
-            // the hot path, without the lag loops
-            let (a, b) = (alpha[0], beta[0]);
-            let mut h = omega + (a + b) * self.backcast;
-            let mut quad = 0.0;
-            let mut logs = LogSum::default();
-            for &xt in self.x {
-                let r2 = sq(xt - mu);
-                if !(h > 0.0) {
-                    return f64::INFINITY;
-                }
-                logs.add(h);
-                quad += r2 / h;
-                h = omega + a * r2 + b * h;
-            }
-            return 0.5 * (logs.total() + quad + self.x.len() as f64 * LN_2PI);
+            let mut out = [0.0];
+            self.values(&[theta], &mut out);
+            return out[0];
         }
+        let (mu, _, _, _) = self.split(theta);
         let h = self.variances(theta);
         let mut ll = 0.0;
         for (t, &xt) in self.x.iter().enumerate() {
@@ -158,120 +165,210 @@ impl Objective for GarchObjective<'_> {
 
     fn value_grad_hess(&mut self, theta: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
         if self.p == 1 && self.q == 1 {
-            return if self.has_mu { self.vgh11::<4>(theta, grad, hess) } else { self.vgh11::<3>(theta, grad, hess) };
+            return if self.has_mu {
+                self.vgh11::<4>(&[theta], grad, hess)
+            } else {
+                self.vgh11::<3>(&[theta], grad, hess)
+            };
         }
         self.vgh_general(theta, grad, hess)
     }
 }
 
-impl GarchObjective<'_> {
-    /// GARCH(1,1) value, gradient and Hessian with the lag loops unrolled and fixed-size
-    /// state (`K = 4` with a mean, 3 without): the hot path of every rolling window.
-    fn vgh11<const K: usize>(&mut self, theta: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
-        let m0 = K - 3;
-        let has_mu = m0 == 1;
-        let mu = if has_mu { theta[0] } else { 0.0 };
-        let (omega, alpha, beta) = (theta[m0], theta[m0 + 1], theta[m0 + 2]);
-        let (ia, ib) = (m0 + 1, m0 + 2);
-        let bc = self.backcast;
-        let mut scores = self.scores.take();
-        if let Some(sc) = scores.as_mut() {
-            sc.clear();
-            sc.resize(self.x.len() * K, 0.0);
-        }
-        let mut g = [0.0; K];
-        let mut hs = [[0.0; K]; K];
-        let mut d = [0.0; K];
-        let mut sm = [[0.0; K]; K];
-        let mut h = 0.0;
-        let mut e_prev = 0.0;
-        let mut nll = 0.0;
-        let mut logs = LogSum::default();
-        for (t, &xt) in self.x.iter().enumerate() {
-            let mut dn = [0.0; K];
-            let mut sn = [[0.0; K]; K];
-            let hn;
-            if t == 0 {
-                hn = omega + (alpha + beta) * bc;
-                dn[m0] = 1.0;
-                dn[ia] = bc;
-                dn[ib] = bc;
+/// GARCH(1,1) evaluates four points in one pass; other orders one after the other.
+impl LaneObjective for GarchObjective<'_> {
+    fn values(&mut self, xs: &[&[f64]], out: &mut [f64]) {
+        if self.p == 1 && self.q == 1 {
+            let v = if self.has_mu {
+                value11::<4>(self.x, self.backcast, &gather(xs))
             } else {
-                let e2 = e_prev * e_prev;
-                hn = omega + alpha * e2 + beta * h;
-                for a in 0..K {
-                    dn[a] = beta * d[a];
-                }
-                dn[m0] += 1.0;
-                dn[ia] += e2;
-                dn[ib] += h;
-                for a in 0..K {
-                    for b in a..K {
-                        sn[a][b] = beta * sm[a][b];
-                    }
-                }
-                for a in 0..K {
-                    if a <= ib {
-                        sn[a][ib] += d[a];
-                    }
-                }
-                sn[ib][ib] += d[ib];
-                if has_mu {
-                    dn[0] += -2.0 * alpha * e_prev;
-                    sn[0][0] += 2.0 * alpha;
-                    sn[0][ia] += -2.0 * e_prev;
-                }
-            }
-            h = hn;
-            d = dn;
-            sm = sn;
-            if !(h > 0.0) {
-                self.scores = scores;
-                return f64::INFINITY;
-            }
-            let r = xt - mu;
-            let r2 = r * r;
-            let inv_h = 1.0 / h;
-            logs.add(h);
-            nll += 0.5 * (LN_2PI + r2 * inv_h);
-            let a1 = (1.0 - r2 * inv_h) * inv_h;
-            let a2 = 2.0 * r2 * inv_h * inv_h * inv_h - inv_h * inv_h;
-            let mut gt = [0.0; K];
-            for a in 0..K {
-                gt[a] = 0.5 * a1 * d[a];
-            }
-            if has_mu {
-                gt[0] -= r * inv_h;
-            }
-            for a in 0..K {
-                g[a] += gt[a];
-            }
-            if let Some(sc) = scores.as_mut() {
-                for a in 0..K {
-                    sc[t * K + a] = -gt[a];
-                }
-            }
-            for a in 0..K {
-                for b in a..K {
-                    hs[a][b] += 0.5 * (a1 * sm[a][b] + a2 * d[a] * d[b]);
-                }
-            }
-            if has_mu {
-                hs[0][0] += inv_h + 2.0 * r * inv_h * inv_h * d[0];
-                for b in 1..K {
-                    hs[0][b] += r * inv_h * inv_h * d[b];
-                }
-            }
-            e_prev = r;
+                value11::<3>(self.x, self.backcast, &gather(xs))
+            };
+            out.copy_from_slice(&v.0[..xs.len()]);
+            return;
         }
-        for a in 0..K {
-            grad[a] = g[a];
-            for b in 0..K {
-                hess[a * K + b] = if b >= a { hs[a][b] } else { hs[b][a] };
+        for (o, x) in out.iter_mut().zip(xs) {
+            *o = self.value(x);
+        }
+    }
+
+    fn values_grads_hessians(&mut self, xs: &[&[f64]], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]) {
+        if self.p == 1 && self.q == 1 {
+            if self.has_mu {
+                self.vgh11_into::<4>(xs, f, g, h);
+            } else {
+                self.vgh11_into::<3>(xs, f, g, h);
+            }
+            return;
+        }
+        for (i, x) in xs.iter().enumerate() {
+            f[i] = self.value_grad_hess(x, &mut g[i], &mut h[i]);
+        }
+    }
+}
+
+/// Lane `i` of entry `k` = `xs[i][k]`.
+fn gather<const N: usize>(xs: &[&[f64]]) -> [F4; N] {
+    std::array::from_fn(|k| F4::gather(xs, k))
+}
+
+avx2_dispatch! {
+    /// GARCH(1,1) negative log-likelihood at four points (`theta`: `[mu], omega, alpha,
+    /// beta` per lane, `N = 4` with a mean, 3 without); infinite where a variance is not
+    /// positive.
+    fn value11 = value11_lanes(x: &[f64], bc: f64, theta: &[F4; N]) -> F4
+}
+
+#[inline(always)]
+fn value11_lanes<const N: usize>(x: &[f64], bc: f64, theta: &[F4; N]) -> F4 {
+    let m0 = N - 3;
+    let mu = if m0 == 1 { theta[0] } else { F4::ZERO };
+    let (omega, alpha, beta) = (theta[m0], theta[m0 + 1], theta[m0 + 2]);
+    let mut h = omega + (alpha + beta) * bc;
+    let mut hmin = h;
+    let mut quad = F4::ZERO;
+    let mut logs = LaneLogSum::default();
+    for &xt in x {
+        let r = F4::splat(xt) - mu;
+        let r2 = r * r;
+        hmin = hmin.min(h);
+        logs.add(h);
+        quad += r2 / h;
+        h = omega + alpha * r2 + beta * h;
+    }
+    let total = (logs.totals() + quad + x.len() as f64 * LN_2PI) * 0.5;
+    F4(std::array::from_fn(|i| if hmin.0[i] > 0.0 { total.0[i] } else { f64::INFINITY }))
+}
+
+/// Per lane: negative log-likelihood, gradient, Hessian (upper triangle).
+type Derivatives<const N: usize> = (F4, [F4; N], [[F4; N]; N]);
+
+avx2_dispatch! {
+    /// GARCH(1,1) value, gradient and Hessian at four points (as [`value11`]); the scores
+    /// of lane 0 into `scores` when given.
+    fn vgh11_kernel = vgh11_lanes(x: &[f64], bc: f64, theta: &[F4; N], scores: Option<&mut Vec<f64>>) -> Derivatives<N>
+}
+
+/// The derivative recursions of the module docs for GARCH(1,1), lag loops unrolled, on
+/// four points at once: the hot path of every rolling window.
+#[inline(always)]
+fn vgh11_lanes<const N: usize>(
+    x: &[f64],
+    bc: f64,
+    theta: &[F4; N],
+    mut scores: Option<&mut Vec<f64>>,
+) -> Derivatives<N> {
+    let m0 = N - 3;
+    let has_mu = m0 == 1;
+    let mu = if has_mu { theta[0] } else { F4::ZERO };
+    let (omega, alpha, beta) = (theta[m0], theta[m0 + 1], theta[m0 + 2]);
+    let (ia, ib) = (m0 + 1, m0 + 2);
+    if let Some(sc) = scores.as_mut() {
+        sc.clear();
+        sc.resize(x.len() * N, 0.0);
+    }
+    let zero = F4::ZERO;
+    let mut g = [zero; N];
+    let mut hs = [[zero; N]; N];
+    let mut d = [zero; N];
+    let mut sm = [[zero; N]; N];
+    let mut h = zero;
+    let mut hmin = F4::splat(f64::INFINITY);
+    let mut e_prev = zero;
+    let mut nll = zero;
+    let mut logs = LaneLogSum::default();
+    for (t, &xt) in x.iter().enumerate() {
+        let mut dn = [zero; N];
+        let mut sn = [[zero; N]; N];
+        let hn;
+        if t == 0 {
+            hn = omega + (alpha + beta) * bc;
+            dn[m0] = F4::ONE;
+            dn[ia] = F4::splat(bc);
+            dn[ib] = F4::splat(bc);
+        } else {
+            let e2 = e_prev * e_prev;
+            hn = omega + alpha * e2 + beta * h;
+            for a in 0..N {
+                dn[a] = beta * d[a];
+            }
+            dn[m0] += F4::ONE;
+            dn[ia] += e2;
+            dn[ib] += h;
+            for a in 0..N {
+                for b in a..N {
+                    sn[a][b] = beta * sm[a][b];
+                }
+            }
+            for a in 0..=ib {
+                sn[a][ib] += d[a];
+            }
+            sn[ib][ib] += d[ib];
+            if has_mu {
+                dn[0] += alpha * -2.0 * e_prev;
+                sn[0][0] += alpha * 2.0;
+                sn[0][ia] += e_prev * -2.0;
             }
         }
+        h = hn;
+        d = dn;
+        sm = sn;
+        hmin = hmin.min(h);
+        let r = F4::splat(xt) - mu;
+        let r2 = r * r;
+        let inv_h = F4::ONE / h;
+        logs.add(h);
+        nll += (r2 * inv_h + LN_2PI) * 0.5;
+        let a1 = (F4::ONE - r2 * inv_h) * inv_h;
+        let a2 = r2 * 2.0 * inv_h * inv_h * inv_h - inv_h * inv_h;
+        let mut gt = [zero; N];
+        for a in 0..N {
+            gt[a] = a1 * 0.5 * d[a];
+        }
+        if has_mu {
+            gt[0] -= r * inv_h;
+        }
+        for a in 0..N {
+            g[a] += gt[a];
+        }
+        if let Some(sc) = scores.as_mut() {
+            for a in 0..N {
+                sc[t * N + a] = -gt[a].0[0];
+            }
+        }
+        for a in 0..N {
+            for b in a..N {
+                hs[a][b] += (a1 * sm[a][b] + a2 * d[a] * d[b]) * 0.5;
+            }
+        }
+        if has_mu {
+            hs[0][0] += inv_h + r * 2.0 * inv_h * inv_h * d[0];
+            for b in 1..N {
+                hs[0][b] += r * inv_h * inv_h * d[b];
+            }
+        }
+        e_prev = r;
+    }
+    let total = nll + logs.totals() * 0.5;
+    let total = F4(std::array::from_fn(|i| if hmin.0[i] > 0.0 { total.0[i] } else { f64::INFINITY }));
+    (total, g, hs)
+}
+
+impl GarchObjective<'_> {
+    /// GARCH(1,1) at `xs[0]` (`K = 4` with a mean, 3 without), scores included when asked.
+    fn vgh11<const K: usize>(&mut self, xs: &[&[f64]], grad: &mut [f64], hess: &mut [f64]) -> f64 {
+        let mut scores = self.scores.take();
+        let (f, g, hs) = vgh11_kernel::<K>(self.x, self.backcast, &gather(xs), scores.as_mut());
         self.scores = scores;
-        nll + 0.5 * logs.total()
+        unpack(0, &f, &g, &hs, grad, hess)
+    }
+
+    /// GARCH(1,1) at every point of `xs`.
+    fn vgh11_into<const K: usize>(&mut self, xs: &[&[f64]], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]) {
+        let (fl, gl, hl) = vgh11_kernel::<K>(self.x, self.backcast, &gather(xs), None);
+        for i in 0..xs.len() {
+            f[i] = unpack(i, &fl, &gl, &hl, &mut g[i], &mut h[i]);
+        }
     }
 
     /// Any orders: ring buffers of the last `p` variances and their derivatives.

@@ -10,9 +10,20 @@
 //! constraint stops there and adds it, and an Armijo backtracking line search keeps each
 //! step a descent. The Hessian is shifted towards positive definiteness when it is not.
 //!
+//! Each run is a state machine ([`run`]) fed with evaluations, so that several runs from
+//! different starts can also advance side by side, their points evaluated in one pass
+//! over the data ([`multi_start_lanes`]).
+//!
 //! The optimiser knows nothing about statistics; it minimises what it is given.
 
-use nalgebra::{DMatrix, DVector};
+mod active_set;
+mod lanes;
+mod run;
+
+pub use lanes::{multi_start_lanes, LaneObjective, LANES};
+
+use active_set::dot;
+use run::{Need, Run};
 
 /// What the optimiser needs from a problem: the value, and value with gradient and Hessian.
 pub trait Objective {
@@ -95,54 +106,6 @@ pub struct Outcome {
     pub hessian: Vec<f64>,
 }
 
-/// Constraint rows `a . x <= c` gathered from bounds and linear constraints.
-struct Rows {
-    a: Vec<Vec<f64>>,
-    c: Vec<f64>,
-    /// `Some(i)` for a bound on parameter `i` (so that it can be snapped exactly).
-    bound_of: Vec<Option<usize>>,
-}
-
-impl Rows {
-    fn new(cons: &Constraints, n: usize) -> Rows {
-        let mut rows = Rows { a: Vec::new(), c: Vec::new(), bound_of: Vec::new() };
-        for i in 0..n {
-            if cons.lower[i].is_finite() {
-                let mut a = vec![0.0; n];
-                a[i] = -1.0;
-                rows.a.push(a);
-                rows.c.push(-cons.lower[i]);
-                rows.bound_of.push(Some(i));
-            }
-            if cons.upper[i].is_finite() {
-                let mut a = vec![0.0; n];
-                a[i] = 1.0;
-                rows.a.push(a);
-                rows.c.push(cons.upper[i]);
-                rows.bound_of.push(Some(i));
-            }
-        }
-        for lc in &cons.linear {
-            rows.a.push(lc.coeffs.clone());
-            rows.c.push(lc.upper);
-            rows.bound_of.push(None);
-        }
-        rows
-    }
-
-    fn slack(&self, k: usize, x: &[f64]) -> f64 {
-        self.c[k] - dot(&self.a[k], x)
-    }
-
-    fn is_active(&self, k: usize, x: &[f64]) -> bool {
-        self.slack(k, x) <= 1e-12 * (1.0 + self.c[k].abs())
-    }
-}
-
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
-}
-
 /// Moves `x` into the feasible region: clamps to the box, then scales back along each
 /// violated linear constraint towards the box's lower corner. Good enough for the
 /// simple regions used here (a simplex-like cap on non-negative parameters).
@@ -196,7 +159,7 @@ pub fn multi_start_from<O: Objective>(
     for s in starts {
         // only a finished optimum may cut other runs short
         let rival = best.as_ref().filter(|b| matches!(b.reason, StopReason::Converged) || b.decrement < 1e-8);
-        let out = run(obj, cons, s, opts, rival);
+        let out = drive(obj, Run::new(cons, s, opts), rival);
         // an abandoned run was heading for the best one's optimum or a worse one
         if out.value.is_finite()
             && out.reason != StopReason::Abandoned
@@ -210,213 +173,26 @@ pub fn multi_start_from<O: Objective>(
 
 /// Minimises `obj` from the feasible point `x0` (made feasible first if it is not).
 pub fn minimize<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options) -> Outcome {
-    run(obj, cons, x0, opts, None)
+    drive(obj, Run::new(cons, x0, opts), None)
 }
 
-fn run<O: Objective>(obj: &mut O, cons: &Constraints, x0: &[f64], opts: Options, rival: Option<&Outcome>) -> Outcome {
+/// Runs `run` to its end, one objective call at a time.
+fn drive<O: Objective>(obj: &mut O, mut run: Run, rival: Option<&Outcome>) -> Outcome {
     let n = obj.dim();
-    let rows = Rows::new(cons, n);
-    let mut x = x0.to_vec();
-    make_feasible(&mut x, cons);
-    let mut g = vec![0.0; n];
-    let mut h = vec![0.0; n * n];
-    let mut f = obj.value_grad_hess(&x, &mut g, &mut h);
-    if !f.is_finite() || g.iter().any(|v| !v.is_finite()) {
-        return Outcome {
-            x,
-            value: f,
-            iterations: 0,
-            reason: StopReason::NonFiniteStart,
-            decrement: f64::NAN,
-            hessian: h,
-        };
-    }
-    let mut reason = StopReason::MaxIterations;
-    let mut iterations = 0;
-    let mut trial = vec![0.0; n];
-    let mut last_decrement = f64::NAN;
-    while iterations < opts.max_iterations {
-        iterations += 1;
-        let mut working: Vec<usize> = (0..rows.a.len()).filter(|&k| rows.is_active(k, &x)).collect();
-        let hfull = DMatrix::from_row_slice(n, n, &h);
-        let hfull = (&hfull + hfull.transpose()) * 0.5;
-        // Solve the equality-constrained Newton step, releasing wrong-signed multipliers.
-        // Newton direction on the working set; a constraint with a negative multiplier is
-        // released, but only if the new direction then really leaves it (multiplier
-        // estimates are approximate where the reduced Hessian had to be modified)
-        let mut pinned: Vec<usize> = Vec::new();
-        let d = loop {
-            let (d, lambda) = match newton_step(&hfull, &g, &rows, &working, n) {
-                Some(s) => s,
-                None => {
-                    // dependent working set: drop the last constraint and retry
-                    working.pop();
-                    continue;
-                }
-            };
-            let worst = lambda
-                .iter()
-                .enumerate()
-                .filter(|(i, l)| **l < -1e-12 && !pinned.contains(&working[*i]))
-                .min_by(|a, b| a.1.partial_cmp(b.1).unwrap());
-            let Some((i, _)) = worst else { break d };
-            let k = working[i];
-            let mut without = working.clone();
-            without.remove(i);
-            match newton_step(&hfull, &g, &rows, &without, n) {
-                Some((d2, _)) if dot(&rows.a[k], &d2) <= 1e-14 * (1.0 + rows.c[k].abs()) => working = without,
-                _ => pinned.push(k),
+    let (mut g, mut h) = (vec![0.0; n], vec![0.0; n * n]);
+    loop {
+        match run.need() {
+            Need::ValueGradHess => {
+                let f = obj.value_grad_hess(run.point(), &mut g, &mut h);
+                run.feed_value_grad_hess(f, &g, &h, rival);
             }
-        };
-        let decrement = -dot(&g, &d);
-        last_decrement = decrement;
-        if !(decrement > opts.decrement_tol) {
-            reason = StopReason::Converged;
-            break;
-        }
-        if let Some(r) = rival {
-            let hopeless = f - 2.0 * decrement - 1e-9 > r.value;
-            let same_basin = x.iter().zip(&r.x).all(|(a, b)| (a - b).abs() <= 1e-2 * (1.0 + b.abs()));
-            if iterations > 2 && (hopeless || same_basin) {
-                reason = StopReason::Abandoned;
-                break;
+            Need::Value => {
+                let f = obj.value(run.point());
+                run.feed_value(f, rival);
             }
-        }
-        // Longest feasible step along d, capped at the full Newton step.
-        let mut alpha_max = 1.0;
-        let mut blocking = None;
-        for k in 0..rows.a.len() {
-            if working.contains(&k) {
-                continue;
-            }
-            let ad = dot(&rows.a[k], &d);
-            if ad > 0.0 {
-                let s = rows.slack(k, &x).max(0.0) / ad;
-                if s < alpha_max {
-                    alpha_max = s;
-                    blocking = Some(k);
-                }
-            }
-        }
-        let mut step = alpha_max;
-        let mut accepted = false;
-        for _ in 0..60 {
-            for i in 0..n {
-                trial[i] = x[i] + step * d[i];
-            }
-            if step == alpha_max {
-                if let Some(k) = blocking {
-                    snap(&mut trial, &rows, k);
-                }
-            }
-            let ft = obj.value(&trial);
-            if ft.is_finite() && ft <= f - 1e-4 * step * decrement {
-                accepted = true;
-                break;
-            }
-            step *= 0.5;
-        }
-        if !accepted || step <= 0.0 {
-            reason = StopReason::Stalled;
-            break;
-        }
-        // keep tiny rounding violations out of the iterate
-        for k in 0..rows.a.len() {
-            if rows.slack(k, &trial) < 0.0 {
-                snap(&mut trial, &rows, k);
-            }
-        }
-        let f_new = obj.value_grad_hess(&trial, &mut g, &mut h);
-        if !f_new.is_finite() {
-            reason = StopReason::Stalled;
-            break;
-        }
-        x.copy_from_slice(&trial);
-        f = f_new;
-    }
-    // the final Hessian/gradient belong to x already
-    Outcome { x, value: f, iterations, reason, decrement: last_decrement, hessian: h }
-}
-
-/// Places `x` exactly on constraint `k`.
-fn snap(x: &mut [f64], rows: &Rows, k: usize) {
-    match rows.bound_of[k] {
-        Some(i) => {
-            x[i] = if rows.a[k][i] < 0.0 { -rows.c[k] } else { rows.c[k] };
-        }
-        None => {
-            let a = &rows.a[k];
-            let excess = dot(a, x) - rows.c[k];
-            let aa = dot(a, a);
-            for (xi, ai) in x.iter_mut().zip(a) {
-                *xi -= excess * ai / aa;
-            }
+            Need::Done => return run.outcome(),
         }
     }
-}
-
-/// The Hessian itself when it is safely positive definite; otherwise the modified Newton
-/// matrix `V max(|lambda|, eps) V'` (eigenvalues reflected and floored), which keeps the
-/// curvature information along every direction instead of drowning it in a uniform shift.
-fn positive_definite_shift(h: &[f64], n: usize) -> DMatrix<f64> {
-    let base = DMatrix::from_row_slice(n, n, h);
-    let base = (&base + base.transpose()) * 0.5;
-    if base.iter().any(|v| !v.is_finite()) {
-        return DMatrix::identity(n, n);
-    }
-    let scale = (0..n).map(|i| base[(i, i)].abs()).fold(0.0, f64::max).max(1e-12);
-    if let Some(ch) = base.clone().cholesky() {
-        let l = ch.l();
-        let min_pivot = (0..n).map(|i| l[(i, i)]).fold(f64::INFINITY, f64::min);
-        if min_pivot * min_pivot > 1e-12 * scale {
-            return base;
-        }
-    }
-    let eig = base.symmetric_eigen();
-    let top = eig.eigenvalues.iter().fold(0.0f64, |m, l| m.max(l.abs())).max(1e-12);
-    let floored = eig.eigenvalues.map(|l| l.abs().max(1e-8 * top));
-    &eig.eigenvectors * DMatrix::from_diagonal(&floored) * eig.eigenvectors.transpose()
-}
-
-/// Newton step on the working set by the null-space method: with `Z` an orthonormal basis
-/// of the directions that keep the active constraints, `d = -Z Hr^-1 Z'g` with the reduced
-/// Hessian `Hr = Z'HZ` (made positive definite only if it is not: the curvature across the
-/// active constraints does not matter), and multipliers from `A'lambda = -(g + H d)`.
-/// Modifying the full Hessian instead distorts the free directions whenever the problem
-/// would like to cross a bound, and Newton's method then crawls.
-fn newton_step(h: &DMatrix<f64>, g: &[f64], rows: &Rows, working: &[usize], n: usize) -> Option<(Vec<f64>, Vec<f64>)> {
-    let m = working.len();
-    let gv = DVector::from_column_slice(g);
-    if m == 0 {
-        let hm = positive_definite_shift(h.as_slice(), n);
-        let d = hm.cholesky()?.solve(&(-&gv));
-        return d.iter().all(|v| v.is_finite()).then(|| (d.iter().copied().collect(), Vec::new()));
-    }
-    let a = DMatrix::from_fn(m, n, |r, c| rows.a[working[r]][c]);
-    // projector onto the null space of A, and its eigenvectors with eigenvalue 1
-    let aat = &a * a.transpose();
-    let aat_inv = aat.clone().try_inverse()?;
-    let proj = DMatrix::identity(n, n) - a.transpose() * &aat_inv * &a;
-    let eig = proj.symmetric_eigen();
-    let keep: Vec<usize> = (0..n).filter(|&i| eig.eigenvalues[i] > 0.5).collect();
-    let d = if keep.is_empty() {
-        DVector::zeros(n)
-    } else {
-        let z = DMatrix::from_fn(n, keep.len(), |r, c| eig.eigenvectors[(r, keep[c])]);
-        let hr = z.transpose() * h * &z;
-        let k = keep.len();
-        let hr = (&hr + hr.transpose()) * 0.5;
-        let hrm = positive_definite_shift(hr.transpose().as_slice(), k);
-        let step = hrm.cholesky()?.solve(&(-(z.transpose() * &gv)));
-        z * step
-    };
-    // A' lambda = -(g + H d)
-    let resid = -(&gv + h * &d);
-    let lambda = aat_inv * (&a * resid);
-    if d.iter().chain(lambda.iter()).any(|v| !v.is_finite()) {
-        return None;
-    }
-    Some((d.iter().copied().collect(), lambda.iter().copied().collect()))
 }
 
 #[cfg(test)]

@@ -1,0 +1,98 @@
+//! Several Newton runs side by side, their points evaluated together.
+//!
+//! A likelihood pass over a window costs the same for one parameter point as for four
+//! when its arithmetic runs in SIMD lanes ([`crate::model::lanes`]). The multi-start of a
+//! fit therefore advances up to [`LANES`] runs in lock step: each round, every active run
+//! says what it needs at its point, one pass evaluates them all, and each run takes its
+//! own next step. A finished run's lane goes to the next start. The runs are the same
+//! state machines as in [`super::minimize`], and as in [`super::multi_start`] only the
+//! optima of earlier starts may cut a run short (the first start always runs to its end);
+//! the interleaving is fixed by the starts, so the result depends on nothing else.
+
+use super::run::{Need, Run};
+use super::{Constraints, Objective, Options, Outcome, StopReason};
+
+/// Points evaluated together.
+pub const LANES: usize = crate::model::lanes::LANES;
+
+/// An [`Objective`] that can evaluate up to [`LANES`] points in one pass.
+pub trait LaneObjective: Objective {
+    /// The objective at each of `xs` (1 to [`LANES`] points) into `out[..xs.len()]`.
+    fn values(&mut self, xs: &[&[f64]], out: &mut [f64]);
+    /// Value, gradient and (row-major) Hessian at each of `xs`.
+    fn values_grads_hessians(&mut self, xs: &[&[f64]], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]);
+}
+
+/// The best of `first` and the finished runs, in start order (ties keep the earlier),
+/// abandoned runs left out; with `finished_only`, `None` unless that best is a finished
+/// optimum (the only kind that may cut other runs short).
+fn best<'a>(first: Option<&'a Outcome>, runs: &'a [Option<Outcome>], finished_only: bool) -> Option<&'a Outcome> {
+    let mut best: Option<&Outcome> = first.filter(|f| f.value.is_finite());
+    for out in runs.iter().flatten() {
+        if out.value.is_finite() && out.reason != StopReason::Abandoned && best.is_none_or(|b| out.value < b.value) {
+            best = Some(out);
+        }
+    }
+    if finished_only {
+        best.filter(|b| matches!(b.reason, StopReason::Converged) || b.decrement < 1e-8)
+    } else {
+        best
+    }
+}
+
+/// [`super::multi_start_from`] with up to [`LANES`] runs at a time: returns the best
+/// outcome and the number of runs made.
+pub fn multi_start_lanes<O: LaneObjective>(
+    obj: &mut O,
+    cons: &Constraints,
+    first: Option<Outcome>,
+    starts: &[Vec<f64>],
+    opts: Options,
+) -> Option<(Outcome, usize)> {
+    let n = obj.dim();
+    let mut done: Vec<Option<Outcome>> = (0..starts.len()).map(|_| None).collect();
+    let mut active: Vec<(usize, Run)> = Vec::with_capacity(LANES);
+    let mut next = 0;
+    let mut f = [0.0; LANES];
+    let mut g = vec![vec![0.0; n]; LANES];
+    let mut h = vec![vec![0.0; n * n]; LANES];
+    loop {
+        while active.len() < LANES && next < starts.len() {
+            active.push((next, Run::new(cons, &starts[next], opts)));
+            next += 1;
+        }
+        if active.is_empty() {
+            break;
+        }
+        let k = active.len();
+        let derivatives = active.iter().any(|(_, r)| r.need() == Need::ValueGradHess);
+        {
+            let points: Vec<&[f64]> = active.iter().map(|(_, r)| r.point()).collect();
+            if derivatives {
+                obj.values_grads_hessians(&points, &mut f[..k], &mut g[..k], &mut h[..k]);
+            } else {
+                obj.values(&points, &mut f[..k]);
+            }
+        }
+        for (i, (start, run)) in active.iter_mut().enumerate() {
+            // as in the sequential multi-start, only earlier starts may cut a run short
+            let rival = best(first.as_ref(), &done[..*start], true);
+            if derivatives {
+                run.feed_value_grad_hess(f[i], &g[i], &h[i], rival);
+            } else {
+                run.feed_value(f[i], rival);
+            }
+        }
+        let mut i = 0;
+        while i < active.len() {
+            if active[i].1.is_done() {
+                let (start, run) = active.remove(i);
+                done[start] = Some(run.outcome());
+            } else {
+                i += 1;
+            }
+        }
+    }
+    let winner = best(first.as_ref(), &done, false)?.clone();
+    Some((winner, starts.len()))
+}
