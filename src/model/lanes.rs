@@ -15,8 +15,6 @@
 
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 
-use crate::model::garch::likelihood::LogSum;
-
 /// Number of lanes.
 pub(crate) const LANES: usize = 4;
 
@@ -53,12 +51,7 @@ impl F4 {
     #[inline(always)]
     pub fn min(self, o: F4) -> F4 {
         let (a, b) = (self.0, o.0);
-        F4([
-            if a[0] < b[0] { a[0] } else { b[0] },
-            if a[1] < b[1] { a[1] } else { b[1] },
-            if a[2] < b[2] { a[2] } else { b[2] },
-            if a[3] < b[3] { a[3] } else { b[3] },
-        ])
+        F4(std::array::from_fn(|i| if a[i] < b[i] { a[i] } else { b[i] }))
     }
 
     /// Lane `i` of each of `points` (`points[i][k]` for every `i`), the last point repeated
@@ -70,21 +63,46 @@ impl F4 {
     }
 }
 
-/// `sum ln v` per lane, with one logarithm per sixteen values (see [`LogSum`]).
-#[derive(Default)]
-pub(crate) struct LaneLogSum([LogSum; LANES]);
+/// `sum ln v` per lane with one logarithm per sixteen values: the logarithm dominated the
+/// cost of the likelihoods. All lanes take their logarithm together, at the sixteenth
+/// value or as soon as the product of one of them leaves [1e-150, 1e150] (sixteen
+/// variances or determinants within the optimisers' bounds stay well inside the range of
+/// `f64`).
+pub(crate) struct LaneLogSum {
+    product: F4,
+    count: u32,
+    sum: F4,
+}
+
+impl Default for LaneLogSum {
+    fn default() -> Self {
+        LaneLogSum { product: F4::ONE, count: 0, sum: F4::ZERO }
+    }
+}
 
 impl LaneLogSum {
     #[inline(always)]
     pub fn add(&mut self, v: F4) {
-        for (s, v) in self.0.iter_mut().zip(v.0) {
-            s.add(v);
+        self.product = if self.count == 0 { v } else { self.product * v };
+        self.count += 1;
+        if self.count == 16 || !self.product.0.iter().all(|p| *p > 1e-150 && *p < 1e150) {
+            self.flush();
         }
+    }
+
+    #[inline(always)]
+    fn flush(&mut self) {
+        self.sum += F4(self.product.0.map(f64::ln));
+        self.count = 0;
     }
 
     /// The sums so far, per lane.
     pub fn totals(&self) -> F4 {
-        F4(std::array::from_fn(|i| self.0[i].total()))
+        if self.count > 0 {
+            self.sum + F4(self.product.0.map(f64::ln))
+        } else {
+            self.sum
+        }
     }
 }
 
@@ -95,7 +113,7 @@ macro_rules! lanewise {
             #[inline(always)]
             fn $method(self, o: F4) -> F4 {
                 let (a, b) = (self.0, o.0);
-                F4([a[0] $op b[0], a[1] $op b[1], a[2] $op b[2], a[3] $op b[3]])
+                F4(std::array::from_fn(|i| a[i] $op b[i]))
             }
         }
         impl $trait<f64> for F4 {
@@ -123,7 +141,7 @@ impl Div for F4 {
     #[inline(always)]
     fn div(self, o: F4) -> F4 {
         let (a, b) = (self.0, o.0);
-        F4([a[0] / b[0], a[1] / b[1], a[2] / b[2], a[3] / b[3]])
+        F4(std::array::from_fn(|i| a[i] / b[i]))
     }
 }
 

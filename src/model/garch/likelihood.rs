@@ -104,42 +104,6 @@ fn unpack<const N: usize>(
     f.0[lane]
 }
 
-/// `sum ln h_t` with one logarithm per sixteen terms: the logarithm dominated the cost of the
-/// likelihood. Sixteen variances within the optimiser's bounds (1e-8 <= h <= ~1e4 on
-/// standardised data) multiply to well inside the range of f64; products that leave
-/// [1e-150, 1e150] are flushed early all the same.
-#[derive(Default)]
-pub(crate) struct LogSum {
-    product: f64,
-    count: u32,
-    sum: f64,
-}
-
-impl LogSum {
-    #[inline]
-    pub fn add(&mut self, v: f64) {
-        if self.count == 0 {
-            self.product = v;
-        } else {
-            self.product *= v;
-        }
-        self.count += 1;
-        if self.count == 16 || !(self.product > 1e-150 && self.product < 1e150) {
-            self.sum += self.product.ln();
-            self.count = 0;
-        }
-    }
-
-    #[inline]
-    pub fn total(&self) -> f64 {
-        if self.count > 0 {
-            self.sum + self.product.ln()
-        } else {
-            self.sum
-        }
-    }
-}
-
 impl Objective for GarchObjective<'_> {
     fn dim(&self) -> usize {
         self.m0() + 1 + self.q + self.p

@@ -102,7 +102,8 @@ pub struct Outcome {
     pub reason: StopReason,
     /// The last Newton decrement `-g'd` (how much a further step was expected to gain).
     pub decrement: f64,
-    /// The Hessian at `x` (row-major), as the objective returned it.
+    /// The Hessian (row-major) as the objective returned it at the last point where
+    /// derivatives were evaluated: `x`, or the point one final Newton step before it.
     pub hessian: Vec<f64>,
 }
 

@@ -52,7 +52,15 @@ pub(super) struct Run {
     blocking: Option<usize>,
     tries: usize,
     trial: Vec<f64>,
+    /// This iteration's full Newton step ends the run if accepted (see [`FINAL_STEP`]).
+    last: bool,
 }
+
+/// A full Newton step from a point whose decrement is below this ends the run: Newton's
+/// quadratic convergence leaves about the decrement squared (<= 1e-12, the default
+/// tolerance) to gain, so the derivatives at the new point, which would only confirm it,
+/// are not evaluated.
+const FINAL_STEP: f64 = 1e-6;
 
 /// Halvings of the step before the line search gives up.
 const MAX_HALVINGS: usize = 60;
@@ -79,6 +87,7 @@ impl Run {
             blocking: None,
             tries: 0,
             trial: vec![0.0; n],
+            last: false,
         }
     }
 
@@ -142,6 +151,12 @@ impl Run {
                 if self.rows.slack(k, &self.trial) < 0.0 {
                     snap(&mut self.trial, &self.rows, k);
                 }
+            }
+            if self.last && self.step == 1.0 {
+                self.x.copy_from_slice(&self.trial);
+                self.f = ft;
+                self.phase = Phase::Done(StopReason::Converged);
+                return;
             }
             self.phase = Phase::Accept;
             return;
@@ -274,6 +289,7 @@ impl Run {
         self.blocking = blocking;
         self.step = alpha_max;
         self.tries = 0;
+        self.last = decrement < FINAL_STEP.max(self.opts.decrement_tol) && alpha_max == 1.0;
         self.set_trial();
         self.phase = Phase::Search;
     }
