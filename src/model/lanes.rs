@@ -63,46 +63,35 @@ impl F4 {
     }
 }
 
-/// `sum ln v` per lane with one logarithm per sixteen values: the logarithm dominated the
-/// cost of the likelihoods. All lanes take their logarithm together, at the sixteenth
-/// value or as soon as the product of one of them leaves [1e-150, 1e150] (sixteen
-/// variances or determinants within the optimisers' bounds stay well inside the range of
-/// `f64`).
+/// `sum ln v` per lane, as the logarithm of running products: the logarithm dominated
+/// the cost of the likelihoods. All lanes take their logarithm together, as soon as the
+/// product of one of them leaves [1e-150, 1e150] (variances and determinants within the
+/// optimisers' bounds take many steps to get there). A product of a few hundred factors
+/// carries a relative rounding error of about 1e-13, far below any tolerance here.
 pub(crate) struct LaneLogSum {
     product: F4,
-    count: u32,
     sum: F4,
 }
 
 impl Default for LaneLogSum {
     fn default() -> Self {
-        LaneLogSum { product: F4::ONE, count: 0, sum: F4::ZERO }
+        LaneLogSum { product: F4::ONE, sum: F4::ZERO }
     }
 }
 
 impl LaneLogSum {
     #[inline(always)]
     pub fn add(&mut self, v: F4) {
-        self.product = if self.count == 0 { v } else { self.product * v };
-        self.count += 1;
-        if self.count == 16 || !self.product.0.iter().all(|p| *p > 1e-150 && *p < 1e150) {
-            self.flush();
+        self.product *= v;
+        if !self.product.0.iter().all(|p| *p > 1e-150 && *p < 1e150) {
+            self.sum += F4(self.product.0.map(f64::ln));
+            self.product = F4::ONE;
         }
-    }
-
-    #[inline(always)]
-    fn flush(&mut self) {
-        self.sum += F4(self.product.0.map(f64::ln));
-        self.count = 0;
     }
 
     /// The sums so far, per lane.
     pub fn totals(&self) -> F4 {
-        if self.count > 0 {
-            self.sum + F4(self.product.0.map(f64::ln))
-        } else {
-            self.sum
-        }
+        self.sum + F4(self.product.0.map(f64::ln))
     }
 }
 
@@ -153,25 +142,25 @@ impl Neg for F4 {
     }
 }
 
-/// Defines `$name`, which runs the `#[inline(always)]` kernel `$kernel::<N>` compiled for
-/// AVX2 when the processor has it (checked once per call: `std` caches the answer), and
-/// as compiled for the baseline otherwise. Both give the same bits (see the module docs).
+/// Defines `$name`, which runs the `#[inline(always)]` kernel `$kernel` compiled for AVX2
+/// when the processor has it (checked once per call: `std` caches the answer), and as
+/// compiled for the baseline otherwise. Both give the same bits (see the module docs).
 macro_rules! avx2_dispatch {
-    ($(#[$doc:meta])* fn $name:ident = $kernel:ident ( $($arg:ident : $ty:ty),* ) -> $ret:ty) => {
+    ($(#[$doc:meta])* fn $name:ident<$(const $g:ident),*> = $kernel:ident ( $($arg:ident : $ty:ty),* ) -> $ret:ty) => {
         $(#[$doc])*
-        fn $name<const N: usize>($($arg: $ty),*) -> $ret {
+        fn $name<$(const $g: usize),*>($($arg: $ty),*) -> $ret {
             #[cfg(target_arch = "x86_64")]
             {
                 #[target_feature(enable = "avx2")]
-                fn avx2<const N: usize>($($arg: $ty),*) -> $ret {
-                    $kernel::<N>($($arg),*)
+                fn avx2<$(const $g: usize),*>($($arg: $ty),*) -> $ret {
+                    $kernel::<$($g),*>($($arg),*)
                 }
                 if std::arch::is_x86_feature_detected!("avx2") {
                     // SAFETY: the processor supports AVX2, checked just above
-                    return unsafe { avx2::<N>($($arg),*) };
+                    return unsafe { avx2::<$($g),*>($($arg),*) };
                 }
             }
-            $kernel::<N>($($arg),*)
+            $kernel::<$($g),*>($($arg),*)
         }
     };
 }

@@ -81,23 +81,24 @@ impl DccObjective {
     }
 }
 
-/// Runs `$call::<N>` for the objective's width.
+/// Runs `$call::<N, M>` for the objective's width `N` (`M = N (N + 1) / 2`, the entries
+/// of a triangle).
 macro_rules! dispatch {
     ($self:ident, $call:ident ( $($arg:expr),* )) => {
         match $self.width {
-            2 => $call::<2>($($arg),*),
-            3 => $call::<3>($($arg),*),
-            4 => $call::<4>($($arg),*),
-            5 => $call::<5>($($arg),*),
-            6 => $call::<6>($($arg),*),
-            7 => $call::<7>($($arg),*),
-            8 => $call::<8>($($arg),*),
-            10 => $call::<10>($($arg),*),
-            12 => $call::<12>($($arg),*),
-            16 => $call::<16>($($arg),*),
-            20 => $call::<20>($($arg),*),
-            24 => $call::<24>($($arg),*),
-            32 => $call::<32>($($arg),*),
+            2 => $call::<2, 3>($($arg),*),
+            3 => $call::<3, 6>($($arg),*),
+            4 => $call::<4, 10>($($arg),*),
+            5 => $call::<5, 15>($($arg),*),
+            6 => $call::<6, 21>($($arg),*),
+            7 => $call::<7, 28>($($arg),*),
+            8 => $call::<8, 36>($($arg),*),
+            10 => $call::<10, 55>($($arg),*),
+            12 => $call::<12, 78>($($arg),*),
+            16 => $call::<16, 136>($($arg),*),
+            20 => $call::<20, 210>($($arg),*),
+            24 => $call::<24, 300>($($arg),*),
+            32 => $call::<32, 528>($($arg),*),
             w => unreachable!("no DCC kernel of width {w}"),
         }
     };
@@ -130,14 +131,9 @@ impl Objective for DccObjective {
     }
 }
 
-type Mat<const N: usize> = [[f64; N]; N];
-
-fn load<const N: usize>(flat: &[f64]) -> Mat<N> {
-    let mut m = [[0.0; N]; N];
-    for i in 0..N {
-        m[i].copy_from_slice(&flat[i * N..(i + 1) * N]);
-    }
-    m
+/// Entry `(i, j)`, `j <= i`, of a lower triangle stored row by row.
+const fn tri(i: usize, j: usize) -> usize {
+    i * (i + 1) / 2 + j
 }
 
 /// The steps of a T x N row-major panel.
@@ -145,44 +141,51 @@ fn steps<const N: usize>(z: &[f64]) -> &[[f64; N]] {
     z.as_chunks::<N>().0
 }
 
-/// `Q_1` and `dQ_1/da` (`dQ_1/db = 0`).
-fn initial<const N: usize>(qbar: &Mat<N>, startup: DccStartup, a: f64) -> (Mat<N>, Mat<N>) {
-    match startup {
-        DccStartup::Qbar => (*qbar, [[0.0; N]; N]),
-        DccStartup::ZeroPadded => {
-            let mut q = *qbar;
-            let mut d = *qbar;
-            for i in 0..N {
-                for j in 0..N {
-                    q[i][j] *= 1.0 - a;
-                    d[i][j] = -d[i][j];
-                }
-            }
-            (q, d)
-        }
+/// `N x N` matrices of four time steps, one per lane. Only the lower triangle of the
+/// symmetric ones (`Q_t` and its derivatives) is filled; [`sym`] reads them.
+type Mat4<const N: usize> = [[F4; N]; N];
+
+/// Entry `(i, j)` of a symmetric matrix kept as its lower triangle.
+#[inline(always)]
+fn sym<const N: usize>(m: &Mat4<N>, i: usize, j: usize) -> F4 {
+    if j <= i {
+        m[i][j]
+    } else {
+        m[j][i]
     }
 }
 
-/// `N x N` matrices of four time steps, one per lane.
-type Mat4<const N: usize> = [[F4; N]; N];
-
-/// The running state of the `Q_t` recursion and, for [`vgh_kernel`], its derivatives.
-struct Recursion<const N: usize> {
-    qbar: Mat<N>,
+/// The running state of the `Q_t` recursion and, for [`vgh_kernel`], its derivatives, as
+/// flat lower triangles (`M = N (N + 1) / 2` entries): the update is then one vectorised
+/// loop per matrix.
+struct Recursion<const N: usize, const M: usize> {
+    qbar: [f64; M],
     a: f64,
     b: f64,
-    q: Mat<N>,
+    q: [f64; M],
     /// `dQ/da`, `dQ/db`, `d2Q/dadb`, `d2Q/db2` (`d2Q/da2 = 0`).
-    d: [Mat<N>; 4],
+    d: [[f64; M]; 4],
 }
 
-impl<const N: usize> Recursion<N> {
+impl<const N: usize, const M: usize> Recursion<N, M> {
+    /// `Q_1` and its derivatives (`dQ_1/da` only with [`DccStartup::ZeroPadded`]).
     #[inline(always)]
     fn new(qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> Self {
-        let qbar: Mat<N> = load(qbar);
-        let (q, dqa) = initial(&qbar, startup, a);
-        let zero = [[0.0; N]; N];
-        Recursion { qbar, a, b, q, d: [dqa, zero, zero, zero] }
+        debug_assert_eq!(M, N * (N + 1) / 2);
+        let mut lower = [0.0; M];
+        for i in 0..N {
+            for j in 0..=i {
+                lower[tri(i, j)] = qbar[i * N + j];
+            }
+        }
+        let mut rec = Recursion { qbar: lower, a, b, q: lower, d: [[0.0; M]; 4] };
+        if startup == DccStartup::ZeroPadded {
+            for e in 0..M {
+                rec.q[e] = lower[e] * (1.0 - a);
+                rec.d[0][e] = -lower[e];
+            }
+        }
+        rec
     }
 
     /// `Q <- (1 - a - b) Qbar + a z z' + b Q` (derivatives too with `derivatives`): second
@@ -191,35 +194,33 @@ impl<const N: usize> Recursion<N> {
     fn advance(&mut self, z: &[f64; N], derivatives: bool) {
         let (a, b) = (self.a, self.b);
         let c = 1.0 - a - b;
+        let mut zz = [0.0; M];
         for i in 0..N {
-            for j in i..N {
-                let zz = z[i] * z[j];
-                let qb = self.qbar[i][j];
-                if derivatives {
-                    let [da, db, dab, dbb] = &mut self.d;
-                    let ab = da[i][j] + b * dab[i][j];
-                    let bb = 2.0 * db[i][j] + b * dbb[i][j];
-                    let na = -qb + zz + b * da[i][j];
-                    let nb = -qb + self.q[i][j] + b * db[i][j];
-                    (dab[i][j], dab[j][i]) = (ab, ab);
-                    (dbb[i][j], dbb[j][i]) = (bb, bb);
-                    (da[i][j], da[j][i]) = (na, na);
-                    (db[i][j], db[j][i]) = (nb, nb);
-                }
-                let v = c * qb + a * zz + b * self.q[i][j];
-                self.q[i][j] = v;
-                self.q[j][i] = v;
+            for j in 0..=i {
+                zz[tri(i, j)] = z[i] * z[j];
             }
+        }
+        if derivatives {
+            let [da, db, dab, dbb] = &mut self.d;
+            for e in 0..M {
+                dab[e] = da[e] + b * dab[e];
+                dbb[e] = 2.0 * db[e] + b * dbb[e];
+                da[e] = (zz[e] - self.qbar[e]) + b * da[e];
+                db[e] = (self.q[e] - self.qbar[e]) + b * db[e];
+            }
+        }
+        for e in 0..M {
+            self.q[e] = c * self.qbar[e] + a * zz[e] + b * self.q[e];
         }
     }
 }
 
 /// Four consecutive steps gathered into lanes: `z_t` and `Q_t` (with `derivatives`, also
-/// the derivatives of `Q_t`). Lanes past the end hold `z = 0`, `Q = I` and zero
-/// derivatives, which add exactly nothing to the likelihood or its derivatives.
+/// the derivatives of `Q_t`), lower triangles. Lanes past the end hold `z = 0`, `Q = I`
+/// and zero derivatives, which add exactly nothing to the likelihood or its derivatives.
 #[inline(always)]
-fn gather<const N: usize>(
-    rec: &mut Recursion<N>,
+fn gather<const N: usize, const M: usize>(
+    rec: &mut Recursion<N, M>,
     steps: &[[f64; N]],
     z: &mut [F4; N],
     q: &mut Mat4<N>,
@@ -231,15 +232,15 @@ fn gather<const N: usize>(
             Some(zt) => {
                 for i in 0..N {
                     z[i].0[lane] = zt[i];
-                    for j in 0..N {
-                        q[i][j].0[lane] = rec.q[i][j];
+                    for j in 0..=i {
+                        q[i][j].0[lane] = rec.q[tri(i, j)];
                     }
                 }
                 if let Some(d) = d.as_deref_mut() {
                     for (dl, dr) in d.iter_mut().zip(&rec.d) {
                         for i in 0..N {
-                            for j in 0..N {
-                                dl[i][j].0[lane] = dr[i][j];
+                            for j in 0..=i {
+                                dl[i][j].0[lane] = dr[tri(i, j)];
                             }
                         }
                     }
@@ -249,7 +250,7 @@ fn gather<const N: usize>(
             None => {
                 for i in 0..N {
                     z[i].0[lane] = 0.0;
-                    for j in 0..N {
+                    for j in 0..=i {
                         q[i][j].0[lane] = if i == j { 1.0 } else { 0.0 };
                         for dl in d.iter_mut().flat_map(|d| d.iter_mut()) {
                             dl[i][j].0[lane] = 0.0;
@@ -288,26 +289,28 @@ fn cholesky<const N: usize>(a: &mut Mat4<N>, inv_diag: &mut [F4; N]) -> bool {
     true
 }
 
-/// `|R_t| = prod L_ii^2 / q_ii` and `x_t = z_t sqrt(q_ii)` for the four steps.
+/// `|R_t| = prod L_ii^2 / q_ii` and `x_t = z_t sqrt(q_ii)` for the four steps, with the
+/// `1 / q_ii` the derivatives use again.
 #[inline(always)]
-fn det_and_x<const N: usize>(l: &Mat4<N>, q: &Mat4<N>, z: &[F4; N], x: &mut [F4; N]) -> F4 {
+fn det_and_x<const N: usize>(l: &Mat4<N>, q: &Mat4<N>, z: &[F4; N], x: &mut [F4; N], inv_q: &mut [F4; N]) -> F4 {
     let mut det = F4::ONE;
     for i in 0..N {
         let qii = q[i][i];
-        det *= l[i][i] * l[i][i] / qii;
+        inv_q[i] = F4::ONE / qii;
+        det *= l[i][i] * l[i][i] * inv_q[i];
         x[i] = z[i] * qii.sqrt();
     }
     det
 }
 
-/// `<A, B>` of two symmetric matrices from their upper triangles.
+/// `<A, B>` of two symmetric matrices from their lower triangles.
 #[inline(always)]
 fn sym_dot<const N: usize>(a: &Mat4<N>, b: &Mat4<N>) -> F4 {
     let mut diag = F4::ZERO;
     let mut off = F4::ZERO;
     for i in 0..N {
         diag += a[i][i] * b[i][i];
-        for j in i + 1..N {
+        for j in 0..i {
             off += a[i][j] * b[i][j];
         }
     }
@@ -320,23 +323,23 @@ fn lane_sum(v: F4) -> f64 {
 
 avx2_dispatch! {
     /// `sum_t (ln|R_t| + z_t'R_t^-1 z_t)`; infinite if some `Q_t` is not positive definite.
-    fn value_kernel = value_lanes(z: &[f64], qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> f64
+    fn value_kernel<const N, const M> = value_lanes(z: &[f64], qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> f64
 }
 
 #[inline(always)]
-fn value_lanes<const N: usize>(z: &[f64], qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> f64 {
-    let mut rec = Recursion::<N>::new(qbar, startup, a, b);
+fn value_lanes<const N: usize, const M: usize>(z: &[f64], qbar: &[f64], startup: DccStartup, a: f64, b: f64) -> f64 {
+    let mut rec = Recursion::<N, M>::new(qbar, startup, a, b);
     let mut logdet = LaneLogSum::default();
     let mut quad = F4::ZERO;
     let (mut zl, mut q) = ([F4::ZERO; N], [[F4::ZERO; N]; N]);
-    let (mut x, mut inv) = ([F4::ZERO; N], [F4::ZERO; N]);
+    let (mut x, mut inv, mut inv_q) = ([F4::ZERO; N], [F4::ZERO; N], [F4::ZERO; N]);
     for block in steps::<N>(z).chunks(LANES) {
         gather(&mut rec, block, &mut zl, &mut q, None);
         let mut l = q;
         if !cholesky(&mut l, &mut inv) {
             return f64::INFINITY;
         }
-        logdet.add(det_and_x(&l, &q, &zl, &mut x));
+        logdet.add(det_and_x(&l, &q, &zl, &mut x, &mut inv_q));
         // |L^-1 x|^2
         for i in 0..N {
             let mut s = x[i];
@@ -354,7 +357,7 @@ avx2_dispatch! {
     /// `sum_t f_t`, its gradient and Hessian `(aa, ab, bb)` in (a, b), four steps at a
     /// time; the per-step scores of the log-likelihood (`-1/2 df_t`) into `scores` when
     /// given. `None` if some `Q_t` is not positive definite.
-    fn vgh_kernel = vgh_lanes(
+    fn vgh_kernel<const N, const M> = vgh_lanes(
         z: &[f64],
         qbar: &[f64],
         startup: DccStartup,
@@ -365,7 +368,7 @@ avx2_dispatch! {
 }
 
 #[inline(always)]
-fn vgh_lanes<const N: usize>(
+fn vgh_lanes<const N: usize, const M: usize>(
     z: &[f64],
     qbar: &[f64],
     startup: DccStartup,
@@ -373,13 +376,13 @@ fn vgh_lanes<const N: usize>(
     b: f64,
     mut scores: Option<&mut Vec<f64>>,
 ) -> Option<(f64, [f64; 2], [f64; 3])> {
-    let mut rec = Recursion::<N>::new(qbar, startup, a, b);
+    let mut rec = Recursion::<N, M>::new(qbar, startup, a, b);
     if let Some(s) = scores.as_mut() {
         s.clear();
     }
     let zero = [[F4::ZERO; N]; N];
     let (mut zl, mut q, mut dq) = ([F4::ZERO; N], zero, [zero; 4]);
-    let (mut x, mut inv) = ([F4::ZERO; N], [F4::ZERO; N]);
+    let (mut x, mut inv, mut inv_q) = ([F4::ZERO; N], [F4::ZERO; N], [F4::ZERO; N]);
     let mut logdet = LaneLogSum::default();
     let mut quad = F4::ZERO;
     let mut gr = [F4::ZERO; 2];
@@ -390,7 +393,7 @@ fn vgh_lanes<const N: usize>(
         if !cholesky(&mut l, &mut inv) {
             return None;
         }
-        logdet.add(det_and_x(&l, &q, &zl, &mut x));
+        logdet.add(det_and_x(&l, &q, &zl, &mut x, &mut inv_q));
         // Li = L^-1 (lower triangle)
         let mut li = zero;
         for j in 0..N {
@@ -424,13 +427,13 @@ fn vgh_lanes<const N: usize>(
             v[i] = s;
             quad += x[i] * s;
         }
-        // G = P - v v' + diag((v_i x_i - 1)/q_ii), upper triangle
+        // G = P - v v' + diag((v_i x_i - 1)/q_ii), lower triangle
         let mut g = zero;
         for i in 0..N {
-            for j in i..N {
+            for j in 0..=i {
                 g[i][j] = p[i][j] - v[i] * v[j];
             }
-            g[i][i] += (v[i] * x[i] - 1.0) / q[i][i];
+            g[i][i] += (v[i] * x[i] - 1.0) * inv_q[i];
         }
         let [dqa, dqb, d2ab, d2bb] = &dq;
         let gt = [sym_dot(&g, dqa), sym_dot(&g, dqb)];
@@ -454,7 +457,7 @@ fn vgh_lanes<const N: usize>(
                 for j in 0..N {
                     let mut s = F4::ZERO;
                     for r in 0..=i {
-                        s += li[i][r] * d[r][j];
+                        s += li[i][r] * sym(d, r, j);
                     }
                     t1[i][j] = s;
                 }
@@ -465,29 +468,30 @@ fn vgh_lanes<const N: usize>(
                     for r in 0..=j {
                         s += t1[i][r] * li[j][r];
                     }
-                    m[k][i][j] = s;
+                    m[k][j][i] = s; // lower triangle
                 }
             }
             let mut u = [F4::ZERO; N];
             for i in 0..N {
                 let mut s = F4::ZERO;
                 for j in 0..N {
-                    s += d[i][j] * v[j];
+                    s += sym(d, i, j) * v[j];
                 }
                 y[k][i] = s;
                 // P dx - P y = P (dx - y), dx_i = x_i dq_ii / (2 q_ii)
-                u[i] = x[i] * d[i][i] / (q[i][i] * 2.0);
+                u[i] = x[i] * d[i][i] * inv_q[i] * 0.5;
             }
+            let w: [F4; N] = std::array::from_fn(|j| u[j] - y[k][j]);
             for i in 0..N {
                 let mut s = F4::ZERO;
                 for j in 0..N {
-                    s += p[i][j] * (u[j] - y[k][j]);
+                    s += p[i][j] * w[j];
                 }
                 dv[k][i] = s;
             }
             for i in 0..N {
-                let qii = q[i][i];
-                dd[k][i] = (dv[k][i] * x[i] + v[i] * u[i]) / qii - (v[i] * x[i] - 1.0) * d[i][i] / (qii * qii);
+                let iq = inv_q[i];
+                dd[k][i] = (dv[k][i] * x[i] + v[i] * u[i] - (v[i] * x[i] - 1.0) * d[i][i] * iq) * iq;
             }
         }
         // <dG_kb, dQ_ka> = -tr(P dQb P dQa) - 2 v' dQa dv_b + sum_i dd_b,i dQa_ii

@@ -180,7 +180,7 @@ avx2_dispatch! {
     /// GARCH(1,1) negative log-likelihood at four points (`theta`: `[mu], omega, alpha,
     /// beta` per lane, `N = 4` with a mean, 3 without); infinite where a variance is not
     /// positive.
-    fn value11 = value11_lanes(x: &[f64], bc: f64, theta: &[F4; N]) -> F4
+    fn value11<const N> = value11_lanes(x: &[f64], bc: f64, theta: &[F4; N]) -> F4
 }
 
 #[inline(always)]
@@ -210,7 +210,7 @@ type Derivatives<const N: usize> = (F4, [F4; N], [[F4; N]; N]);
 avx2_dispatch! {
     /// GARCH(1,1) value, gradient and Hessian at four points (as [`value11`]); the scores
     /// of lane 0 into `scores` when given.
-    fn vgh11_kernel = vgh11_lanes(x: &[f64], bc: f64, theta: &[F4; N], scores: Option<&mut Vec<f64>>) -> Derivatives<N>
+    fn vgh11_kernel<const N> = vgh11_lanes(x: &[f64], bc: f64, theta: &[F4; N], scores: Option<&mut Vec<f64>>) -> Derivatives<N>
 }
 
 /// The derivative recursions of the module docs for GARCH(1,1), lag loops unrolled, on
