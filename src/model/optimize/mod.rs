@@ -132,13 +132,15 @@ pub fn make_feasible(x: &mut [f64], cons: &Constraints) {
     }
 }
 
-/// Runs [`minimize`] from every start and keeps the best optimum. A run is abandoned as
-/// soon as it is evidently not going to beat the best so far: when even a generous
-/// extrapolation of its local model, `f - 2 (-g'd)`, stays above the best value (near a
-/// minimum the gain still to come is about half the decrement), or when it has come within
-/// 1e-2 of the best point, whose basin it is then in. This is a heuristic on a multimodal
-/// objective, not a bound; on the reference data it never changed an optimum. Returns the
-/// best outcome and the number of runs made.
+/// Runs [`minimize`] from every start and keeps the best optimum. From its second Newton
+/// step on, a run is abandoned as soon as it is evidently not going to beat the best so
+/// far: when even a generous extrapolation of its local model, `f - 2 (-g'd)`, stays
+/// above the best value (near a minimum the gain still to come is about half the
+/// decrement), or when it has come within 1e-2 of the best point, whose basin it is then
+/// in. This is a heuristic on a multimodal objective, not a bound; on the reference data,
+/// and on four simulated 6-hour arrays (17,000 GARCH and 2,800 DCC fits), it changed no
+/// optimum against letting every run take three steps first. Returns the best outcome and
+/// the number of runs made.
 pub fn multi_start<O: Objective>(
     obj: &mut O,
     cons: &Constraints,

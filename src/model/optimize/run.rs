@@ -263,7 +263,7 @@ impl Run {
         if let Some(r) = rival {
             let hopeless = self.f - 2.0 * decrement - 1e-9 > r.value;
             let same_basin = x.iter().zip(&r.x).all(|(a, b)| (a - b).abs() <= 1e-2 * (1.0 + b.abs()));
-            if self.iterations > 2 && (hopeless || same_basin) {
+            if self.iterations > 1 && (hopeless || same_basin) {
                 self.phase = Phase::Done(StopReason::Abandoned);
                 return;
             }
