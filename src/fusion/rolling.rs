@@ -641,6 +641,22 @@ fn estimate(
     let mut garch = Vec::new();
     let mut zs: Vec<Vec<f64>> = Vec::new();
     let mut failed: Vec<String> = Vec::new();
+    // gyros with every sample of the window, fitted side by side
+    let mut usable = Vec::new();
+    let mut fit_opts = Vec::new();
+    for g in 0..n {
+        let y = &series.rates[g][s..e];
+        if y.iter().all(|v| v.is_finite()) {
+            let warm = prev.and_then(|p| p.included.iter().position(|&k| k == g).map(|i| p.garch[i].0.clone()));
+            let start = match warm {
+                Some(p) => Start::WarmAndCold(p),
+                None => Start::Cold,
+            };
+            usable.push(y);
+            fit_opts.push(FitOptions { start, std_errors: false, ..FitOptions::default() });
+        }
+    }
+    let mut fitted = garch::fit_many(&usable, &opts.garch, &fit_opts).into_iter();
     for g in 0..n {
         let y = &series.rates[g][s..e];
         if let Some(i) = y.iter().position(|v| !v.is_finite()) {
@@ -652,12 +668,7 @@ fn estimate(
             });
             continue;
         }
-        let warm = prev.and_then(|p| p.included.iter().position(|&k| k == g).map(|i| p.garch[i].0.clone()));
-        let start = match warm {
-            Some(p) => Start::WarmAndCold(p),
-            None => Start::Cold,
-        };
-        match garch::fit(y, &opts.garch, &FitOptions { start, std_errors: false, ..FitOptions::default() }) {
+        match fitted.next().expect("one fit per usable gyro") {
             Ok(fit) => {
                 let converged = fit.status.is_converged();
                 if !converged {

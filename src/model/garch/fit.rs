@@ -2,7 +2,7 @@
 
 use nalgebra::DMatrix;
 
-use super::likelihood::{backcast, GarchObjective};
+use super::likelihood::{backcast, GarchObjective, GarchPanel};
 use super::{GarchParams, GarchSpec, MAX_PERSISTENCE};
 use crate::model::error::{check_finite, ModelError};
 use crate::model::optimize::{
@@ -145,102 +145,170 @@ pub fn min_samples(spec: &GarchSpec) -> usize {
 
 /// Fits `spec` to the series `y` (its original units).
 pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, ModelError> {
-    check_finite(y)?;
-    if spec.q == 0 && spec.p > 0 {
-        return Err(ModelError::InvalidInput("a GARCH with beta terms needs at least one alpha (q >= 1)".into()));
-    }
-    let base = spec.mean.innovations_base(y);
-    let needed = min_samples(spec);
-    if base.len() < needed {
-        return Err(ModelError::TooFewSamples { what: "GARCH fit", needed, got: base.len() });
-    }
-    let has_mu = spec.mean.has_mu();
-    let n = base.len() as f64;
-    let centre = if has_mu { base.iter().sum::<f64>() / n } else { 0.0 };
-    let scale = (base.iter().map(|v| (v - centre) * (v - centre)).sum::<f64>() / n).sqrt();
-    let max_abs = base.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    if !(scale > 1e-12 * max_abs) || !(scale > 1e-280) {
-        return Err(ModelError::ConstantSeries { series: 0, std: scale });
-    }
-    let x: Vec<f64> = base.iter().map(|v| (v - centre) / scale).collect();
-    let bc = backcast(&x);
-    let cons = constraints(spec);
-    let mut obj = GarchObjective { x: &x, backcast: bc, has_mu, q: spec.q, p: spec.p, scores: None };
-    let opt = Options { max_iterations: opts.max_iterations, ..Options::default() };
+    fit_many(&[y], spec, std::slice::from_ref(opts)).pop().expect("one fit per series")
+}
 
-    let to_std = |w: &GarchParams| {
-        let mut t = w.to_theta(has_mu);
-        let m0 = has_mu as usize;
-        if has_mu {
-            t[0] = (t[0] - centre) / scale;
-        }
-        t[m0] /= scale * scale;
-        t
-    };
-    let mut starts: Vec<Vec<f64>> = Vec::new();
-    match &opts.start {
-        Start::Cold => starts.extend(cold_starts(&mut obj, spec)),
-        Start::Warm(w) => starts.push(to_std(w)),
-        Start::WarmAndCold(w) => {
-            starts.push(to_std(w));
-            starts.extend(cold_starts(&mut obj, spec));
-        }
-    }
-    let best = optimize::multi_start_lanes(&mut obj, &cons, None, &starts, opt);
-    let (best, runs) = best.ok_or(ModelError::InvalidInput("no starting point gave a finite likelihood".into()))?;
-    let theta = best.x.clone();
-    let k = spec.n_params();
-    // the per-observation scores cost one more pass: only for standard errors
-    let (nll, hess, scores) = if opts.std_errors {
-        let (mut grad, mut hess) = (vec![0.0; k], vec![0.0; k * k]);
-        obj.scores = Some(Vec::new());
-        let nll = obj.value_grad_hess(&theta, &mut grad, &mut hess);
-        (nll, hess, obj.scores.take().unwrap_or_default())
-    } else {
-        (best.value, best.hessian.clone(), Vec::new())
-    };
-
-    // data units: mu = centre + s mu_s, omega = s^2 omega_s, loglik shifts by -T ln s
-    let jac: Vec<f64> = (0..k)
-        .map(|i| {
-            if has_mu && i == 0 {
-                scale
-            } else if i == has_mu as usize {
-                scale * scale
-            } else {
-                1.0
+/// Fits `spec` to each of `ys` with the options of the same index, as [`fit`] would one
+/// after the other; series of one length (the gyros of a window) share the likelihood
+/// passes of their multi-starts (see [`crate::model::optimize::multi_start_lanes`]).
+pub fn fit_many(ys: &[&[f64]], spec: &GarchSpec, opts: &[FitOptions]) -> Vec<Result<GarchFit, ModelError>> {
+    let prepared: Vec<Result<Problem, ModelError>> = ys.iter().map(|y| Problem::new(y, spec)).collect();
+    let mut results: Vec<Option<Result<GarchFit, ModelError>>> = (0..ys.len()).map(|_| None).collect();
+    // problems of one length run together
+    let mut lengths: Vec<usize> = prepared.iter().flatten().map(|p| p.x.len()).collect();
+    lengths.sort_unstable();
+    lengths.dedup();
+    for len in lengths {
+        let members: Vec<usize> =
+            (0..ys.len()).filter(|&i| prepared[i].as_ref().is_ok_and(|p| p.x.len() == len)).collect();
+        let problems: Vec<&Problem> = members.iter().map(|&i| prepared[i].as_ref().expect("filtered")).collect();
+        let mut panel = GarchPanel { objs: problems.iter().map(|p| p.objective(spec)).collect() };
+        let mut starts: Vec<(usize, Vec<f64>)> = Vec::new();
+        for (k, (p, &i)) in problems.iter().zip(&members).enumerate() {
+            let mut own = match &opts[i].start {
+                Start::Cold => Vec::new(),
+                Start::Warm(w) | Start::WarmAndCold(w) => vec![p.to_std(w)],
+            };
+            if !matches!(opts[i].start, Start::Warm(_)) {
+                own.extend(cold_starts(&mut panel, k, spec));
             }
+            starts.extend(own.into_iter().map(|s| (k, s)));
+        }
+        let opt = Options { max_iterations: opts[members[0]].max_iterations, ..Options::default() };
+        let bests = optimize::multi_start_lanes(&mut panel, &constraints(spec), problems.len(), &starts, opt);
+        for ((k, best), &i) in bests.into_iter().enumerate().zip(&members) {
+            let fit = best
+                .ok_or(ModelError::InvalidInput("no starting point gave a finite likelihood".into()))
+                .map(|(best, runs)| problems[k].finish(&mut panel.objs[k], spec, &opts[i], best, runs));
+            results[i] = Some(fit);
+        }
+    }
+    prepared
+        .into_iter()
+        .zip(results)
+        .map(|(p, r)| match (p, r) {
+            (Err(e), _) => Err(e),
+            (Ok(_), Some(r)) => r,
+            (Ok(_), None) => unreachable!("every prepared series is fitted"),
         })
-        .collect();
-    let mut theta_data: Vec<f64> = theta.iter().zip(&jac).map(|(t, j)| t * j).collect();
-    if has_mu {
-        theta_data[0] += centre;
-    }
-    let (se_robust, se_classic) = if opts.std_errors {
-        match std_errors(&hess, &scores, k) {
-            Some((r, c)) => {
-                let r: Vec<f64> = r.iter().zip(&jac).map(|(v, j)| v * j).collect();
-                let c: Vec<f64> = c.iter().zip(&jac).map(|(v, j)| v * j).collect();
-                (Some(GarchParams::from_theta(&r, spec)), Some(GarchParams::from_theta(&c, spec)))
-            }
-            None => (None, None),
+        .collect()
+}
+
+/// One series made ready for estimation: checked, and standardised (the optimiser works
+/// on unit-variance data whatever the units).
+struct Problem {
+    has_mu: bool,
+    centre: f64,
+    scale: f64,
+    /// `(base - centre) / scale`.
+    x: Vec<f64>,
+    /// Backcast of `x`.
+    backcast: f64,
+}
+
+impl Problem {
+    fn new(y: &[f64], spec: &GarchSpec) -> Result<Problem, ModelError> {
+        check_finite(y)?;
+        if spec.q == 0 && spec.p > 0 {
+            return Err(ModelError::InvalidInput("a GARCH with beta terms needs at least one alpha (q >= 1)".into()));
         }
-    } else {
-        (None, None)
-    };
-    Ok(GarchFit {
-        spec: *spec,
-        params: GarchParams::from_theta(&theta_data, spec),
-        loglik: -nll - n * scale.ln(),
-        std_err_robust: se_robust,
-        std_err_classic: se_classic,
-        iterations: best.iterations,
-        runs,
-        status: FitStatus::from_outcome(best.reason, best.decrement),
-        n_obs: base.len(),
-        backcast: bc * scale * scale,
-        internal: Standardised { x, backcast: bc, theta, hessian: hess, scores },
-    })
+        let base = spec.mean.innovations_base(y);
+        let needed = min_samples(spec);
+        if base.len() < needed {
+            return Err(ModelError::TooFewSamples { what: "GARCH fit", needed, got: base.len() });
+        }
+        let has_mu = spec.mean.has_mu();
+        let n = base.len() as f64;
+        let centre = if has_mu { base.iter().sum::<f64>() / n } else { 0.0 };
+        let scale = (base.iter().map(|v| (v - centre) * (v - centre)).sum::<f64>() / n).sqrt();
+        let max_abs = base.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if !(scale > 1e-12 * max_abs) || !(scale > 1e-280) {
+            return Err(ModelError::ConstantSeries { series: 0, std: scale });
+        }
+        let x: Vec<f64> = base.iter().map(|v| (v - centre) / scale).collect();
+        let backcast = backcast(&x);
+        Ok(Problem { has_mu, centre, scale, x, backcast })
+    }
+
+    fn objective(&self, spec: &GarchSpec) -> GarchObjective<'_> {
+        GarchObjective { x: &self.x, backcast: self.backcast, has_mu: self.has_mu, q: spec.q, p: spec.p, scores: None }
+    }
+
+    /// Data-unit parameters in standardised units.
+    fn to_std(&self, w: &GarchParams) -> Vec<f64> {
+        let mut t = w.to_theta(self.has_mu);
+        let m0 = self.has_mu as usize;
+        if self.has_mu {
+            t[0] = (t[0] - self.centre) / self.scale;
+        }
+        t[m0] /= self.scale * self.scale;
+        t
+    }
+
+    /// The fit from the winning run: back to data units, standard errors if asked.
+    fn finish(
+        &self,
+        obj: &mut GarchObjective,
+        spec: &GarchSpec,
+        opts: &FitOptions,
+        best: optimize::Outcome,
+        runs: usize,
+    ) -> GarchFit {
+        let (has_mu, centre, scale) = (self.has_mu, self.centre, self.scale);
+        let n = self.x.len() as f64;
+        let theta = best.x.clone();
+        let k = spec.n_params();
+        // the per-observation scores cost one more pass: only for standard errors
+        let (nll, hess, scores) = if opts.std_errors {
+            let (mut grad, mut hess) = (vec![0.0; k], vec![0.0; k * k]);
+            obj.scores = Some(Vec::new());
+            let nll = obj.value_grad_hess(&theta, &mut grad, &mut hess);
+            (nll, hess, obj.scores.take().unwrap_or_default())
+        } else {
+            (best.value, best.hessian.clone(), Vec::new())
+        };
+        // data units: mu = centre + s mu_s, omega = s^2 omega_s, loglik shifts by -T ln s
+        let jac: Vec<f64> = (0..k)
+            .map(|i| {
+                if has_mu && i == 0 {
+                    scale
+                } else if i == has_mu as usize {
+                    scale * scale
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let mut theta_data: Vec<f64> = theta.iter().zip(&jac).map(|(t, j)| t * j).collect();
+        if has_mu {
+            theta_data[0] += centre;
+        }
+        let (se_robust, se_classic) = if opts.std_errors {
+            match std_errors(&hess, &scores, k) {
+                Some((r, c)) => {
+                    let r: Vec<f64> = r.iter().zip(&jac).map(|(v, j)| v * j).collect();
+                    let c: Vec<f64> = c.iter().zip(&jac).map(|(v, j)| v * j).collect();
+                    (Some(GarchParams::from_theta(&r, spec)), Some(GarchParams::from_theta(&c, spec)))
+                }
+                None => (None, None),
+            }
+        } else {
+            (None, None)
+        };
+        GarchFit {
+            spec: *spec,
+            params: GarchParams::from_theta(&theta_data, spec),
+            loglik: -nll - n * scale.ln(),
+            std_err_robust: se_robust,
+            std_err_classic: se_classic,
+            iterations: best.iterations,
+            runs,
+            status: FitStatus::from_outcome(best.reason, best.decrement),
+            n_obs: self.x.len(),
+            backcast: self.backcast * scale * scale,
+            internal: Standardised { x: self.x.clone(), backcast: self.backcast, theta, hessian: hess, scores },
+        }
+    }
 }
 
 /// Feasible region in standardised units (the data have unit variance there).
@@ -263,7 +331,7 @@ pub(crate) fn constraints(spec: &GarchSpec) -> Constraints {
 /// 0.2} x persistence in {0.5, 0.7, 0.9, 0.98}) plus low-persistence and near-integrated
 /// points, ranked by likelihood; the best three and the best low-persistence one are kept
 /// (the likelihood can have a second mode with beta ~ 0).
-fn cold_starts(obj: &mut GarchObjective, spec: &GarchSpec) -> Vec<Vec<f64>> {
+fn cold_starts(panel: &mut GarchPanel, problem: usize, spec: &GarchSpec) -> Vec<Vec<f64>> {
     let mut grid: Vec<(f64, f64)> = Vec::new();
     for &a in &[0.01, 0.05, 0.1, 0.2] {
         for &pers in &[0.5, 0.7, 0.9, 0.98] {
@@ -288,8 +356,8 @@ fn cold_starts(obj: &mut GarchObjective, spec: &GarchSpec) -> Vec<Vec<f64>> {
         .collect();
     let mut values = vec![0.0; points.len()];
     for (chunk, out) in points.chunks(LANES).zip(values.chunks_mut(LANES)) {
-        let xs: Vec<&[f64]> = chunk.iter().map(Vec::as_slice).collect();
-        obj.values(&xs, out);
+        let xs: Vec<(usize, &[f64])> = chunk.iter().map(|p| (problem, p.as_slice())).collect();
+        panel.values(&xs, out);
     }
     let mut scored: Vec<(f64, bool, Vec<f64>)> =
         grid.iter().zip(values).zip(points).map(|((&(_, pers), v), t)| (v, pers <= 0.3, t)).collect();

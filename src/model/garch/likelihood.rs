@@ -13,7 +13,7 @@
 //! with `c_t` and `C_t` the direct terms. Exact Hessians let Newton's method converge in a
 //! handful of iterations, which is what makes a warm-started fit take microseconds.
 
-use crate::model::lanes::{avx2_dispatch, LaneLogSum, F4};
+use crate::model::lanes::{avx2_dispatch, LaneLogSum, F4, LANES};
 use crate::model::optimize::{LaneObjective, Objective};
 
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
@@ -111,9 +111,8 @@ impl Objective for GarchObjective<'_> {
 
     fn value(&mut self, theta: &[f64]) -> f64 {
         if self.p == 1 && self.q == 1 {
-            let mut out = [0.0];
-            self.values(&[theta], &mut out);
-            return out[0];
+            let v = if self.has_mu { self.value11::<4>(&[theta]) } else { self.value11::<3>(&[theta]) };
+            return v.0[0];
         }
         let (mu, _, _, _) = self.split(theta);
         let h = self.variances(theta);
@@ -139,35 +138,64 @@ impl Objective for GarchObjective<'_> {
     }
 }
 
-/// GARCH(1,1) evaluates four points in one pass; other orders one after the other.
-impl LaneObjective for GarchObjective<'_> {
-    fn values(&mut self, xs: &[&[f64]], out: &mut [f64]) {
-        if self.p == 1 && self.q == 1 {
-            let v = if self.has_mu {
-                value11::<4>(self.x, self.backcast, &gather(xs))
+/// The GARCH likelihoods of several series of one length (the gyros of a window), for
+/// [`multi_start_lanes`](crate::model::optimize::multi_start_lanes): GARCH(1,1) evaluates
+/// four points, of any of the series, in one pass; other orders one point at a time.
+pub(crate) struct GarchPanel<'a> {
+    /// One objective per series; all of one spec and, for GARCH(1,1), one length.
+    pub objs: Vec<GarchObjective<'a>>,
+}
+
+impl LaneObjective for GarchPanel<'_> {
+    fn dim(&self) -> usize {
+        self.objs[0].dim()
+    }
+
+    fn values(&mut self, xs: &[(usize, &[f64])], out: &mut [f64]) {
+        let o = &self.objs[0];
+        if o.p == 1 && o.q == 1 {
+            let (data, bc, theta) = self.lanes(xs);
+            let v = if o.has_mu {
+                value11::<4>(&data, bc, &gather(&theta))
             } else {
-                value11::<3>(self.x, self.backcast, &gather(xs))
+                value11::<3>(&data, bc, &gather(&theta))
             };
             out.copy_from_slice(&v.0[..xs.len()]);
             return;
         }
-        for (o, x) in out.iter_mut().zip(xs) {
-            *o = self.value(x);
+        for (o, &(p, x)) in out.iter_mut().zip(xs) {
+            *o = self.objs[p].value(x);
         }
     }
 
-    fn values_grads_hessians(&mut self, xs: &[&[f64]], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]) {
-        if self.p == 1 && self.q == 1 {
-            if self.has_mu {
-                self.vgh11_into::<4>(xs, f, g, h);
+    fn values_grads_hessians(&mut self, xs: &[(usize, &[f64])], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]) {
+        let o = &self.objs[0];
+        if o.p == 1 && o.q == 1 {
+            let has_mu = o.has_mu;
+            let (data, bc, theta) = self.lanes(xs);
+            if has_mu {
+                let out = vgh11_kernel::<4>(&data, bc, &gather(&theta), None);
+                (0..xs.len()).for_each(|i| f[i] = unpack(i, &out.0, &out.1, &out.2, &mut g[i], &mut h[i]));
             } else {
-                self.vgh11_into::<3>(xs, f, g, h);
+                let out = vgh11_kernel::<3>(&data, bc, &gather(&theta), None);
+                (0..xs.len()).for_each(|i| f[i] = unpack(i, &out.0, &out.1, &out.2, &mut g[i], &mut h[i]));
             }
             return;
         }
-        for (i, x) in xs.iter().enumerate() {
-            f[i] = self.value_grad_hess(x, &mut g[i], &mut h[i]);
+        for (i, &(p, x)) in xs.iter().enumerate() {
+            f[i] = self.objs[p].value_grad_hess(x, &mut g[i], &mut h[i]);
         }
+    }
+}
+
+impl GarchPanel<'_> {
+    /// Per lane: the series, its backcast and the point (the last repeated into lanes
+    /// without a point).
+    fn lanes<'s>(&'s self, xs: &[(usize, &'s [f64])]) -> ([&'s [f64]; LANES], F4, Vec<&'s [f64]>) {
+        let last = xs.len() - 1;
+        let data = std::array::from_fn(|i| self.objs[xs[i.min(last)].0].x);
+        let bc = F4(std::array::from_fn(|i| self.objs[xs[i.min(last)].0].backcast));
+        (data, bc, xs.iter().map(|x| x.1).collect())
     }
 }
 
@@ -180,11 +208,13 @@ avx2_dispatch! {
     /// GARCH(1,1) negative log-likelihood at four points (`theta`: `[mu], omega, alpha,
     /// beta` per lane, `N = 4` with a mean, 3 without); infinite where a variance is not
     /// positive.
-    fn value11<const N> = value11_lanes(x: &[f64], bc: f64, theta: &[F4; N]) -> F4
+    fn value11<const N> = value11_lanes(x: &[&[f64]; LANES], bc: F4, theta: &[F4; N]) -> F4
 }
 
 #[inline(always)]
-fn value11_lanes<const N: usize>(x: &[f64], bc: f64, theta: &[F4; N]) -> F4 {
+fn value11_lanes<const N: usize>(x: &[&[f64]; LANES], bc: F4, theta: &[F4; N]) -> F4 {
+    let len = x[0].len();
+    let x: [&[f64]; LANES] = std::array::from_fn(|i| &x[i][..len]);
     let m0 = N - 3;
     let mu = if m0 == 1 { theta[0] } else { F4::ZERO };
     let (omega, alpha, beta) = (theta[m0], theta[m0 + 1], theta[m0 + 2]);
@@ -192,15 +222,15 @@ fn value11_lanes<const N: usize>(x: &[f64], bc: f64, theta: &[F4; N]) -> F4 {
     let mut hmin = h;
     let mut quad = F4::ZERO;
     let mut logs = LaneLogSum::default();
-    for &xt in x {
-        let r = F4::splat(xt) - mu;
+    for t in 0..len {
+        let r = F4(std::array::from_fn(|i| x[i][t])) - mu;
         let r2 = r * r;
         hmin = hmin.min(h);
         logs.add(h);
         quad += r2 / h;
         h = omega + alpha * r2 + beta * h;
     }
-    let total = (logs.totals() + quad + x.len() as f64 * LN_2PI) * 0.5;
+    let total = (logs.totals() + quad + len as f64 * LN_2PI) * 0.5;
     F4(std::array::from_fn(|i| if hmin.0[i] > 0.0 { total.0[i] } else { f64::INFINITY }))
 }
 
@@ -210,18 +240,25 @@ type Derivatives<const N: usize> = (F4, [F4; N], [[F4; N]; N]);
 avx2_dispatch! {
     /// GARCH(1,1) value, gradient and Hessian at four points (as [`value11`]); the scores
     /// of lane 0 into `scores` when given.
-    fn vgh11_kernel<const N> = vgh11_lanes(x: &[f64], bc: f64, theta: &[F4; N], scores: Option<&mut Vec<f64>>) -> Derivatives<N>
+    fn vgh11_kernel<const N> = vgh11_lanes(
+        x: &[&[f64]; LANES],
+        bc: F4,
+        theta: &[F4; N],
+        scores: Option<&mut Vec<f64>>
+    ) -> Derivatives<N>
 }
 
 /// The derivative recursions of the module docs for GARCH(1,1), lag loops unrolled, on
 /// four points at once: the hot path of every rolling window.
 #[inline(always)]
 fn vgh11_lanes<const N: usize>(
-    x: &[f64],
-    bc: f64,
+    x: &[&[f64]; LANES],
+    bc: F4,
     theta: &[F4; N],
     mut scores: Option<&mut Vec<f64>>,
 ) -> Derivatives<N> {
+    let len = x[0].len();
+    let x: [&[f64]; LANES] = std::array::from_fn(|i| &x[i][..len]);
     let m0 = N - 3;
     let has_mu = m0 == 1;
     let mu = if has_mu { theta[0] } else { F4::ZERO };
@@ -229,7 +266,7 @@ fn vgh11_lanes<const N: usize>(
     let (ia, ib) = (m0 + 1, m0 + 2);
     if let Some(sc) = scores.as_mut() {
         sc.clear();
-        sc.resize(x.len() * N, 0.0);
+        sc.resize(len * N, 0.0);
     }
     let zero = F4::ZERO;
     let mut g = [zero; N];
@@ -241,15 +278,15 @@ fn vgh11_lanes<const N: usize>(
     let mut e_prev = zero;
     let mut nll = zero;
     let mut logs = LaneLogSum::default();
-    for (t, &xt) in x.iter().enumerate() {
+    for t in 0..len {
         let mut dn = [zero; N];
         let mut sn = [[zero; N]; N];
         let hn;
         if t == 0 {
             hn = omega + (alpha + beta) * bc;
             dn[m0] = F4::ONE;
-            dn[ia] = F4::splat(bc);
-            dn[ib] = F4::splat(bc);
+            dn[ia] = bc;
+            dn[ib] = bc;
         } else {
             let e2 = e_prev * e_prev;
             hn = omega + alpha * e2 + beta * h;
@@ -278,7 +315,7 @@ fn vgh11_lanes<const N: usize>(
         d = dn;
         sm = sn;
         hmin = hmin.min(h);
-        let r = F4::splat(xt) - mu;
+        let r = F4(std::array::from_fn(|i| x[i][t])) - mu;
         let r2 = r * r;
         let inv_h = F4::ONE / h;
         logs.add(h);
@@ -322,17 +359,15 @@ impl GarchObjective<'_> {
     /// GARCH(1,1) at `xs[0]` (`K = 4` with a mean, 3 without), scores included when asked.
     fn vgh11<const K: usize>(&mut self, xs: &[&[f64]], grad: &mut [f64], hess: &mut [f64]) -> f64 {
         let mut scores = self.scores.take();
-        let (f, g, hs) = vgh11_kernel::<K>(self.x, self.backcast, &gather(xs), scores.as_mut());
+        let data = [self.x; LANES];
+        let (f, g, hs) = vgh11_kernel::<K>(&data, F4::splat(self.backcast), &gather(xs), scores.as_mut());
         self.scores = scores;
         unpack(0, &f, &g, &hs, grad, hess)
     }
 
-    /// GARCH(1,1) at every point of `xs`.
-    fn vgh11_into<const K: usize>(&mut self, xs: &[&[f64]], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]) {
-        let (fl, gl, hl) = vgh11_kernel::<K>(self.x, self.backcast, &gather(xs), None);
-        for i in 0..xs.len() {
-            f[i] = unpack(i, &fl, &gl, &hl, &mut g[i], &mut h[i]);
-        }
+    /// GARCH(1,1) value at `xs[0]`.
+    fn value11<const K: usize>(&self, xs: &[&[f64]]) -> F4 {
+        value11::<K>(&[self.x; LANES], F4::splat(self.backcast), &gather(xs))
     }
 
     /// Any orders: ring buffers of the last `p` variances and their derivatives.

@@ -20,7 +20,7 @@ mod fit;
 pub mod likelihood;
 
 pub use filter::{GarchFiltered, GarchRecursion};
-pub use fit::{fit, FitOptions, FitStatus, GarchFit, Start};
+pub use fit::{fit, fit_many, FitOptions, FitStatus, GarchFit, Start};
 
 use crate::model::mean::MeanModel;
 

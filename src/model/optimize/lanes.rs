@@ -4,31 +4,37 @@
 //! when its arithmetic runs in SIMD lanes ([`crate::model::lanes`]). The multi-start of a
 //! fit therefore advances up to [`LANES`] runs in lock step: each round, every active run
 //! says what it needs at its point, one pass evaluates them all, and each run takes its
-//! own next step. A finished run's lane goes to the next start. The runs are the same
+//! own next step. A finished run's lane goes to the next start, which may belong to
+//! another problem with the same parameters (the next gyro of a window). The runs are the same
 //! state machines as in [`super::minimize`], and as in [`super::multi_start`] only the
 //! optima of earlier starts may cut a run short (the first start always runs to its end);
 //! the interleaving is fixed by the starts, so the result depends on nothing else.
 
 use super::run::{Need, Run};
-use super::{Constraints, Objective, Options, Outcome, StopReason};
+use super::{Constraints, Options, Outcome, StopReason};
 
 /// Points evaluated together.
 pub const LANES: usize = crate::model::lanes::LANES;
 
-/// An [`Objective`] that can evaluate up to [`LANES`] points in one pass.
-pub trait LaneObjective: Objective {
-    /// The objective at each of `xs` (1 to [`LANES`] points) into `out[..xs.len()]`.
-    fn values(&mut self, xs: &[&[f64]], out: &mut [f64]);
-    /// Value, gradient and (row-major) Hessian at each of `xs`.
-    fn values_grads_hessians(&mut self, xs: &[&[f64]], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]);
+/// Objectives that evaluate up to [`LANES`] points in one pass, each point of one of
+/// several problems (e.g. the GARCH likelihoods of the gyros of a window), all of
+/// dimension [`LaneObjective::dim`].
+pub trait LaneObjective {
+    /// Number of parameters.
+    fn dim(&self) -> usize;
+    /// The objective at each `(problem, point)` of `xs` (1 to [`LANES`]) into
+    /// `out[..xs.len()]`.
+    fn values(&mut self, xs: &[(usize, &[f64])], out: &mut [f64]);
+    /// Value, gradient and (row-major) Hessian at each `(problem, point)` of `xs`.
+    fn values_grads_hessians(&mut self, xs: &[(usize, &[f64])], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]);
 }
 
-/// The best of `first` and the finished runs, in start order (ties keep the earlier),
-/// abandoned runs left out; with `finished_only`, `None` unless that best is a finished
+/// The best finished run of `problem` among `runs` (start order, ties keep the earlier,
+/// abandoned runs left out); with `finished_only`, `None` unless that best is a finished
 /// optimum (the only kind that may cut other runs short).
-fn best<'a>(first: Option<&'a Outcome>, runs: &'a [Option<Outcome>], finished_only: bool) -> Option<&'a Outcome> {
-    let mut best: Option<&Outcome> = first.filter(|f| f.value.is_finite());
-    for out in runs.iter().flatten() {
+fn best(runs: &[(usize, Option<Outcome>)], problem: usize, finished_only: bool) -> Option<&Outcome> {
+    let mut best: Option<&Outcome> = None;
+    for out in runs.iter().filter(|r| r.0 == problem).filter_map(|r| r.1.as_ref()) {
         if out.value.is_finite() && out.reason != StopReason::Abandoned && best.is_none_or(|b| out.value < b.value) {
             best = Some(out);
         }
@@ -40,17 +46,19 @@ fn best<'a>(first: Option<&'a Outcome>, runs: &'a [Option<Outcome>], finished_on
     }
 }
 
-/// [`super::multi_start_from`] with up to [`LANES`] runs at a time: returns the best
-/// outcome and the number of runs made.
+/// [`super::multi_start`] for `problems` problems at once, up to [`LANES`] runs at a
+/// time: `starts` are `(problem, start)`, each problem's in its own order. Returns, per
+/// problem, the best outcome and the number of runs made (`None` if no start gave a
+/// finite value).
 pub fn multi_start_lanes<O: LaneObjective>(
     obj: &mut O,
     cons: &Constraints,
-    first: Option<Outcome>,
-    starts: &[Vec<f64>],
+    problems: usize,
+    starts: &[(usize, Vec<f64>)],
     opts: Options,
-) -> Option<(Outcome, usize)> {
+) -> Vec<Option<(Outcome, usize)>> {
     let n = obj.dim();
-    let mut done: Vec<Option<Outcome>> = (0..starts.len()).map(|_| None).collect();
+    let mut done: Vec<(usize, Option<Outcome>)> = starts.iter().map(|s| (s.0, None)).collect();
     let mut active: Vec<(usize, Run)> = Vec::with_capacity(LANES);
     let mut next = 0;
     let mut f = [0.0; LANES];
@@ -58,7 +66,7 @@ pub fn multi_start_lanes<O: LaneObjective>(
     let mut h = vec![vec![0.0; n * n]; LANES];
     loop {
         while active.len() < LANES && next < starts.len() {
-            active.push((next, Run::new(cons, &starts[next], opts)));
+            active.push((next, Run::new(cons, &starts[next].1, opts)));
             next += 1;
         }
         if active.is_empty() {
@@ -67,7 +75,7 @@ pub fn multi_start_lanes<O: LaneObjective>(
         let k = active.len();
         let derivatives = active.iter().any(|(_, r)| r.need() == Need::ValueGradHess);
         {
-            let points: Vec<&[f64]> = active.iter().map(|(_, r)| r.point()).collect();
+            let points: Vec<(usize, &[f64])> = active.iter().map(|(i, r)| (starts[*i].0, r.point())).collect();
             if derivatives {
                 obj.values_grads_hessians(&points, &mut f[..k], &mut g[..k], &mut h[..k]);
             } else {
@@ -75,8 +83,9 @@ pub fn multi_start_lanes<O: LaneObjective>(
             }
         }
         for (i, (start, run)) in active.iter_mut().enumerate() {
-            // as in the sequential multi-start, only earlier starts may cut a run short
-            let rival = best(first.as_ref(), &done[..*start], true);
+            // as in the sequential multi-start, only earlier starts of the same problem
+            // may cut a run short
+            let rival = best(&done[..*start], starts[*start].0, true);
             if derivatives {
                 run.feed_value_grad_hess(f[i], &g[i], &h[i], rival);
             } else {
@@ -87,12 +96,16 @@ pub fn multi_start_lanes<O: LaneObjective>(
         while i < active.len() {
             if active[i].1.is_done() {
                 let (start, run) = active.remove(i);
-                done[start] = Some(run.outcome());
+                done[start].1 = Some(run.outcome());
             } else {
                 i += 1;
             }
         }
     }
-    let winner = best(first.as_ref(), &done, false)?.clone();
-    Some((winner, starts.len()))
+    (0..problems)
+        .map(|p| {
+            let runs = starts.iter().filter(|s| s.0 == p).count();
+            best(&done, p, false).map(|b| (b.clone(), runs))
+        })
+        .collect()
 }

@@ -263,7 +263,9 @@ impl Run {
         if let Some(r) = rival {
             let hopeless = self.f - 2.0 * decrement - 1e-9 > r.value;
             let same_basin = x.iter().zip(&r.x).all(|(a, b)| (a - b).abs() <= 1e-2 * (1.0 + b.abs()));
-            if self.iterations > 1 && (hopeless || same_basin) {
+            // a run gets as many steps as the rival took before it may be judged (so that
+            // nothing depends on whether it started before or after the rival finished)
+            if self.iterations > r.iterations.max(1) && (hopeless || same_basin) {
                 self.phase = Phase::Done(StopReason::Abandoned);
                 return;
             }
