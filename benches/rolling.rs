@@ -1,5 +1,8 @@
 //! Rolling-window benchmark (`cargo bench --bench rolling`).
 //!
+//! 0. The reference's own 108 windows (`../shared/reference/paper_like_seed1`, the
+//!    windows behind the Python figure of 2.36 windows/s), one thread: windows per second
+//!    and the log-likelihood of every window against the reference's.
 //! 1. Windows per second of the rolling estimation (6 gyros, window 360, step 30) on a
 //!    simulated 6-hour, 1-Hz recording, with 1 and 2 threads.
 //! 2. The whole `gyrofuse run` on the 24-hour, 200-Hz recording of `benches/ingest.rs`
@@ -12,8 +15,11 @@ use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+
 use gyrofuse::fusion::rolling::{estimate_windows, fuse, RollingOptions};
-use gyrofuse::series::ModelSeries;
+use gyrofuse::series::{ModelSeries, Segment};
 use gyrofuse::simulate::{SimConfig, Simulation};
 
 /// The Python reference stack (arch + a scipy DCC) on the same kind of windows, one thread
@@ -44,10 +50,65 @@ fn timed(cmd: &mut Command) -> (f64, f64) {
     (secs, usage.ru_maxrss as f64 / 1024.0)
 }
 
+/// Part 0: the reference's windows, timed (best of five, one thread) and checked.
+fn reference_windows() {
+    if !std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference").is_dir() {
+        println!("reference windows: ../shared/reference is missing, skipped");
+        return;
+    }
+    let series = ModelSeries {
+        gyros: (1..=6).map(|i| format!("gyro{i}")).collect(),
+        rate_hz: 1.0,
+        timestamps: (0..3600).map(|k| k * 1_000_000_000).collect(),
+        rates: common::paper_rates(),
+        segments: vec![Segment { start: 0, end: 3600 }],
+        temperatures: Vec::new(),
+    };
+    let opts = RollingOptions::default();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let mut best = f64::INFINITY;
+    let mut est = Vec::new();
+    for _ in 0..5 {
+        let t = Instant::now();
+        est = pool.install(|| estimate_windows(&series, &opts));
+        best = best.min(t.elapsed().as_secs_f64());
+    }
+    let f = fuse(&series, &opts, &est);
+    let refj = common::reference();
+    let rw = refj["rolling_fusion"]["windows"].as_array().unwrap();
+    assert_eq!(f.windows.len(), rw.len(), "the reference's window plan");
+    let (mut fits, mut reached, mut better, mut worst) = (0, 0, 0, f64::INFINITY);
+    let (mut dcc_same, mut dcc_reached) = (0, 0);
+    for (w, r) in f.windows.iter().zip(rw) {
+        let lls = common::f64s(&r["garch_loglik"]);
+        let mut window_better = false;
+        for (g, ll) in w.gyros.iter().zip(&lls) {
+            fits += 1;
+            reached += (g.loglik >= ll - 1e-5) as usize;
+            better += (g.loglik > ll + 1e-6) as usize;
+            window_better |= g.loglik > ll + 1e-6;
+            worst = worst.min(g.loglik - ll);
+        }
+        if !window_better {
+            dcc_same += 1;
+            dcc_reached += (w.dcc_loglik >= r["dcc_corr_loglik"].as_f64().unwrap() - 1e-6) as usize;
+        }
+    }
+    let n = f.windows.len() as f64;
+    println!(
+        "reference windows (paper_like_seed1, {} windows, 1 thread, best of 5): {:.4} s = {:.0} windows/s = {:.0}x the Python reference's {PYTHON_WINDOWS_PER_S} on these windows; GARCH log-likelihood >= reference - 1e-5 in {reached} of {fits} fits ({better} better by > 1e-6, smallest difference {worst:+.2e}); DCC >= reference - 1e-6 in {dcc_reached} of the {dcc_same} windows with the reference's stage-1 optimum",
+        f.windows.len(),
+        best,
+        n / best,
+        n / best / PYTHON_WINDOWS_PER_S
+    );
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--list" || a == "--test") {
         return;
     }
+    reference_windows();
     let s = series(6.0);
     let opts = RollingOptions::default();
     for threads in [1, 2] {

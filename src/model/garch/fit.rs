@@ -6,7 +6,7 @@ use super::likelihood::{backcast, GarchObjective, GarchPanel};
 use super::{GarchParams, GarchSpec, MAX_PERSISTENCE};
 use crate::model::error::{check_finite, ModelError};
 use crate::model::optimize::{
-    self, Constraints, LaneObjective, LinearConstraint, Objective, Options, StopReason, LANES,
+    self, AbandonAfter, Constraints, LaneObjective, LinearConstraint, Objective, Options, StopReason, LANES,
 };
 
 /// Where the optimiser starts.
@@ -174,7 +174,12 @@ pub fn fit_many(ys: &[&[f64]], spec: &GarchSpec, opts: &[FitOptions]) -> Vec<Res
             }
             starts.extend(own.into_iter().map(|s| (k, s)));
         }
-        let opt = Options { max_iterations: opts[members[0]].max_iterations, ..Options::default() };
+        // the gyros' runs share lanes in an order that depends on when others finish
+        let opt = Options {
+            max_iterations: opts[members[0]].max_iterations,
+            abandon_after: AbandonAfter::RivalSteps,
+            ..Options::default()
+        };
         let bests = optimize::multi_start_lanes(&mut panel, &constraints(spec), problems.len(), &starts, opt);
         for ((k, best), &i) in bests.into_iter().enumerate().zip(&members) {
             let fit = best

@@ -62,12 +62,26 @@ pub struct Options {
     pub max_iterations: usize,
     /// Stop when the Newton decrement `-g'd` on the working set is below this.
     pub decrement_tol: f64,
+    /// When a run of a multi-start may be abandoned for a better optimum found before.
+    pub abandon_after: AbandonAfter,
 }
 
 impl Default for Options {
     fn default() -> Self {
-        Options { max_iterations: 200, decrement_tol: 1e-12 }
+        Options { max_iterations: 200, decrement_tol: 1e-12, abandon_after: AbandonAfter::Steps(1) }
     }
+}
+
+/// When a run of a multi-start may be abandoned (see [`multi_start`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AbandonAfter {
+    /// After more than this many Newton steps of its own.
+    Steps(usize),
+    /// After more Newton steps than the rival took: runs advanced side by side
+    /// ([`multi_start_lanes`]) then end the same whether they started before or after the
+    /// rival finished. (Judged earlier, packed GARCH runs lost optima the runs that had
+    /// started beside the rival found.)
+    RivalSteps,
 }
 
 /// Why the optimiser stopped.
@@ -132,9 +146,9 @@ pub fn make_feasible(x: &mut [f64], cons: &Constraints) {
     }
 }
 
-/// Runs [`minimize`] from every start and keeps the best optimum. From its second Newton
-/// step on, a run is abandoned as soon as it is evidently not going to beat the best so
-/// far: when even a generous extrapolation of its local model, `f - 2 (-g'd)`, stays
+/// Runs [`minimize`] from every start and keeps the best optimum. After the steps that
+/// [`Options::abandon_after`] allows (by default, from its second Newton step on), a run
+/// is abandoned as soon as it is evidently not going to beat the best so far: when even a generous extrapolation of its local model, `f - 2 (-g'd)`, stays
 /// above the best value (near a minimum the gain still to come is about half the
 /// decrement), or when it has come within 1e-2 of the best point, whose basin it is then
 /// in. This is a heuristic on a multimodal objective, not a bound; on the reference data,

@@ -7,7 +7,7 @@
 use nalgebra::DMatrix;
 
 use super::active_set::{dot, newton_step, snap, Rows};
-use super::{make_feasible, Constraints, Options, Outcome, StopReason};
+use super::{make_feasible, AbandonAfter, Constraints, Options, Outcome, StopReason};
 
 /// The evaluation a run needs next.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -263,9 +263,11 @@ impl Run {
         if let Some(r) = rival {
             let hopeless = self.f - 2.0 * decrement - 1e-9 > r.value;
             let same_basin = x.iter().zip(&r.x).all(|(a, b)| (a - b).abs() <= 1e-2 * (1.0 + b.abs()));
-            // a run gets as many steps as the rival took before it may be judged (so that
-            // nothing depends on whether it started before or after the rival finished)
-            if self.iterations > r.iterations.max(1) && (hopeless || same_basin) {
+            let judged = match self.opts.abandon_after {
+                AbandonAfter::Steps(k) => self.iterations > k,
+                AbandonAfter::RivalSteps => self.iterations > r.iterations.max(1),
+            };
+            if judged && (hopeless || same_basin) {
                 self.phase = Phase::Done(StopReason::Abandoned);
                 return;
             }
