@@ -113,9 +113,13 @@ fn main() {
     let opts = RollingOptions::default();
     for threads in [1, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        let t = Instant::now();
-        let est = pool.install(|| estimate_windows(&s, &opts));
-        let secs = t.elapsed().as_secs_f64();
+        // best of three: the machine's other load only ever adds time
+        let (mut secs, mut est) = (f64::INFINITY, Vec::new());
+        for _ in 0..3 {
+            let t = Instant::now();
+            est = pool.install(|| estimate_windows(&s, &opts));
+            secs = secs.min(t.elapsed().as_secs_f64());
+        }
         let n = est.len();
         let t2 = Instant::now();
         let f = fuse(&s, &opts, &est);
@@ -123,7 +127,7 @@ fn main() {
         let fitted =
             f.windows.iter().filter(|w| matches!(w.outcome, gyrofuse::fusion::rolling::Outcome::Fitted)).count();
         println!(
-            "rolling, 6 gyros, window 360, step 30, {threads} thread(s): {n} windows in {secs:.3} s = {:.0} windows/s ({:.0} per thread, {:.0}x the Python reference's {PYTHON_WINDOWS_PER_S} per thread); weights and filtering {fuse_secs:.3} s; {fitted} fitted",
+            "rolling, 6 gyros, window 360, step 30, {threads} thread(s), best of 3: {n} windows in {secs:.3} s = {:.0} windows/s ({:.0} per thread, {:.0}x the Python reference's {PYTHON_WINDOWS_PER_S} per thread); weights and filtering {fuse_secs:.3} s; {fitted} fitted",
             n as f64 / secs,
             n as f64 / secs / threads as f64,
             n as f64 / secs / threads as f64 / PYTHON_WINDOWS_PER_S

@@ -262,28 +262,28 @@ fn gather<const N: usize, const M: usize>(
     }
 }
 
-/// In-place Cholesky (lower triangle) of every lane; false unless all are positive
-/// definite. Returns the reciprocals of the diagonal.
+/// Cholesky factor `l` (lower triangle) of the lower triangle of `a`, every lane; false
+/// unless all are positive definite. Also the reciprocals of the diagonal.
 #[inline(always)]
-fn cholesky<const N: usize>(a: &mut Mat4<N>, inv_diag: &mut [F4; N]) -> bool {
+fn cholesky<const N: usize>(a: &Mat4<N>, l: &mut Mat4<N>, inv_diag: &mut [F4; N]) -> bool {
     for j in 0..N {
         let mut d = a[j][j];
         for k in 0..j {
-            d -= a[j][k] * a[j][k];
+            d -= l[j][k] * l[j][k];
         }
         if !d.all_positive() {
             return false;
         }
         let d = d.sqrt();
-        a[j][j] = d;
+        l[j][j] = d;
         let inv = F4::ONE / d;
         inv_diag[j] = inv;
         for i in j + 1..N {
             let mut s = a[i][j];
             for k in 0..j {
-                s -= a[i][k] * a[j][k];
+                s -= l[i][k] * l[j][k];
             }
-            a[i][j] = s * inv;
+            l[i][j] = s * inv;
         }
     }
     true
@@ -333,10 +333,10 @@ fn value_lanes<const N: usize, const M: usize>(z: &[f64], qbar: &[f64], startup:
     let mut quad = F4::ZERO;
     let (mut zl, mut q) = ([F4::ZERO; N], [[F4::ZERO; N]; N]);
     let (mut x, mut inv, mut inv_q) = ([F4::ZERO; N], [F4::ZERO; N], [F4::ZERO; N]);
+    let mut l = q;
     for block in steps::<N>(z).chunks(LANES) {
         gather(&mut rec, block, &mut zl, &mut q, None);
-        let mut l = q;
-        if !cholesky(&mut l, &mut inv) {
+        if !cholesky(&q, &mut l, &mut inv) {
             return f64::INFINITY;
         }
         logdet.add(det_and_x(&l, &q, &zl, &mut x, &mut inv_q));
@@ -387,15 +387,16 @@ fn vgh_lanes<const N: usize, const M: usize>(
     let mut quad = F4::ZERO;
     let mut gr = [F4::ZERO; 2];
     let mut he = [F4::ZERO; 3];
+    // per-block work space: every entry a block reads is written in that block first
+    let (mut l, mut li, mut p, mut g, mut t1, mut m) = (zero, zero, zero, zero, zero, [zero; 2]);
+    let (mut y, mut dv, mut dd, mut u) = ([[F4::ZERO; N]; 2], [[F4::ZERO; N]; 2], [[F4::ZERO; N]; 2], [F4::ZERO; N]);
     for block in steps::<N>(z).chunks(LANES) {
         gather(&mut rec, block, &mut zl, &mut q, Some(&mut dq));
-        let mut l = q;
-        if !cholesky(&mut l, &mut inv) {
+        if !cholesky(&q, &mut l, &mut inv) {
             return None;
         }
         logdet.add(det_and_x(&l, &q, &zl, &mut x, &mut inv_q));
         // Li = L^-1 (lower triangle)
-        let mut li = zero;
         for j in 0..N {
             li[j][j] = inv[j];
             for i in j + 1..N {
@@ -407,7 +408,6 @@ fn vgh_lanes<const N: usize, const M: usize>(
             }
         }
         // P = Li' Li (upper triangle, mirrored)
-        let mut p = zero;
         for i in 0..N {
             for j in i..N {
                 let mut s = F4::ZERO;
@@ -428,7 +428,6 @@ fn vgh_lanes<const N: usize, const M: usize>(
             quad += x[i] * s;
         }
         // G = P - v v' + diag((v_i x_i - 1)/q_ii), lower triangle
-        let mut g = zero;
         for i in 0..N {
             for j in 0..=i {
                 g[i][j] = p[i][j] - v[i] * v[j];
@@ -447,12 +446,7 @@ fn vgh_lanes<const N: usize, const M: usize>(
         }
         // pieces of dG_k: M_k = Li dQ_k Li' (so tr(P dQb P dQa) = <M_a, M_b>),
         // y_k = dQ_k v, dv_k = P dx_k - P y_k, and the derivative of the diagonal term
-        let mut m = [zero; 2];
-        let mut y = [[F4::ZERO; N]; 2];
-        let mut dv = [[F4::ZERO; N]; 2];
-        let mut dd = [[F4::ZERO; N]; 2];
         for (k, d) in [dqa, dqb].into_iter().enumerate() {
-            let mut t1 = zero;
             for i in 0..N {
                 for j in 0..N {
                     let mut s = F4::ZERO;
@@ -471,7 +465,6 @@ fn vgh_lanes<const N: usize, const M: usize>(
                     m[k][j][i] = s; // lower triangle
                 }
             }
-            let mut u = [F4::ZERO; N];
             for i in 0..N {
                 let mut s = F4::ZERO;
                 for j in 0..N {
