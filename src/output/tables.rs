@@ -38,7 +38,7 @@ fn floats(v: impl Iterator<Item = f64>) -> ArrayRef {
 }
 
 fn strings<S: AsRef<str>>(v: impl Iterator<Item = S>) -> ArrayRef {
-    Arc::new(StringArray::from(v.map(|s| s.as_ref().to_string()).collect::<Vec<_>>()))
+    Arc::new(v.map(|s| Some(s)).collect::<StringArray>())
 }
 
 /// A Parquet table written batch by batch (flat memory for long tables).
@@ -82,44 +82,53 @@ pub fn write_table(
     w.finish()
 }
 
+/// Rows per batch of the per-sample tables: their columns are built one batch at a time,
+/// so that writing a day at a high model rate needs little memory beyond the fusion.
+const BATCH_ROWS: usize = 65_536;
+
 /// `fused.parquet`: timestamp, rate, variance, mode, gyros_usable.
 pub fn write_fused(path: &Path, s: &ModelSeries, f: &Fusion, meta: &[(String, String)]) -> IoResult<()> {
-    write_table(
-        path,
-        vec![
-            Field::new("timestamp", ts_type(), false),
-            Field::new("rate", DataType::Float64, true),
-            Field::new("variance", DataType::Float64, true),
-            Field::new("mode", DataType::Utf8, false),
-            Field::new("gyros_usable", DataType::Int32, false),
-        ],
-        vec![
-            timestamps(s.timestamps.iter().copied()),
-            floats(f.rate.iter().copied()),
-            floats(f.variance.iter().copied()),
-            strings((0..f.mode.len()).map(|t| f.mode_name(t))),
+    let fields = vec![
+        Field::new("timestamp", ts_type(), false),
+        Field::new("rate", DataType::Float64, true),
+        Field::new("variance", DataType::Float64, true),
+        Field::new("mode", DataType::Utf8, false),
+        Field::new("gyros_usable", DataType::Int32, false),
+    ];
+    let mut w = TableWriter::create(path, fields, meta)?;
+    for a in (0..f.mode.len()).step_by(BATCH_ROWS) {
+        let b = (a + BATCH_ROWS).min(f.mode.len());
+        w.write(vec![
+            timestamps(s.timestamps[a..b].iter().copied()),
+            floats(f.rate[a..b].iter().copied()),
+            floats(f.variance[a..b].iter().copied()),
+            strings((a..b).map(|t| f.mode_name(t))),
             Arc::new(Int32Array::from(
-                (0..f.mode.len())
+                (a..b)
                     .map(|t| match f.usable.get(t) {
                         Some(&k) => k as i32,
                         None => (0..f.weights.len()).filter(|&g| f.weights[g][t] != 0.0).count() as i32,
                     })
                     .collect::<Vec<_>>(),
             )),
-        ],
-        meta,
-    )
+        ])?;
+    }
+    w.finish()
 }
 
 /// `weights.parquet`: timestamp and one column per gyro.
 pub fn write_weights(path: &Path, s: &ModelSeries, f: &Fusion, meta: &[(String, String)]) -> IoResult<()> {
     let mut fields = vec![Field::new("timestamp", ts_type(), false)];
-    let mut cols = vec![timestamps(s.timestamps.iter().copied())];
-    for (g, w) in s.gyros.iter().zip(&f.weights) {
-        fields.push(Field::new(g, DataType::Float64, false));
-        cols.push(Arc::new(Float64Array::from(w.clone())));
+    fields.extend(s.gyros.iter().map(|g| Field::new(g, DataType::Float64, false)));
+    let mut w = TableWriter::create(path, fields, meta)?;
+    let rows = s.timestamps.len();
+    for a in (0..rows).step_by(BATCH_ROWS) {
+        let b = (a + BATCH_ROWS).min(rows);
+        let mut cols = vec![timestamps(s.timestamps[a..b].iter().copied())];
+        cols.extend(f.weights.iter().map(|w| Arc::new(Float64Array::from(w[a..b].to_vec())) as ArrayRef));
+        w.write(cols)?;
     }
-    write_table(path, fields, cols, meta)
+    w.finish()
 }
 
 /// `windows.parquet`: one row per window and gyro (long layout, see

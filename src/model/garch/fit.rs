@@ -149,18 +149,18 @@ pub fn fit(y: &[f64], spec: &GarchSpec, opts: &FitOptions) -> Result<GarchFit, M
 }
 
 /// Fits `spec` to each of `ys` with the options of the same index, as [`fit`] would one
-/// after the other; series of one length (the gyros of a window) share the likelihood
-/// passes of their multi-starts (see [`crate::model::optimize::multi_start_lanes`]).
+/// after the other; series of one length and iteration limit (the gyros of a window)
+/// share the likelihood passes of their multi-starts (see [`crate::model::optimize::multi_start_lanes`]).
 pub fn fit_many(ys: &[&[f64]], spec: &GarchSpec, opts: &[FitOptions]) -> Vec<Result<GarchFit, ModelError>> {
     let prepared: Vec<Result<Problem, ModelError>> = ys.iter().map(|y| Problem::new(y, spec)).collect();
     let mut results: Vec<Option<Result<GarchFit, ModelError>>> = (0..ys.len()).map(|_| None).collect();
-    // problems of one length run together
-    let mut lengths: Vec<usize> = prepared.iter().flatten().map(|p| p.x.len()).collect();
-    lengths.sort_unstable();
-    lengths.dedup();
-    for len in lengths {
-        let members: Vec<usize> =
-            (0..ys.len()).filter(|&i| prepared[i].as_ref().is_ok_and(|p| p.x.len() == len)).collect();
+    // problems of one length and iteration limit run together
+    let key = |i: usize| prepared[i].as_ref().ok().map(|p| (p.x.len(), opts[i].max_iterations));
+    let mut groups: Vec<(usize, usize)> = (0..ys.len()).filter_map(key).collect();
+    groups.sort_unstable();
+    groups.dedup();
+    for group in groups {
+        let members: Vec<usize> = (0..ys.len()).filter(|&i| key(i) == Some(group)).collect();
         let problems: Vec<&Problem> = members.iter().map(|&i| prepared[i].as_ref().expect("filtered")).collect();
         let mut panel = GarchPanel { objs: problems.iter().map(|p| p.objective(spec)).collect() };
         let mut starts: Vec<(usize, Vec<f64>)> = Vec::new();
@@ -175,11 +175,7 @@ pub fn fit_many(ys: &[&[f64]], spec: &GarchSpec, opts: &[FitOptions]) -> Vec<Res
             starts.extend(own.into_iter().map(|s| (k, s)));
         }
         // the gyros' runs share lanes in an order that depends on when others finish
-        let opt = Options {
-            max_iterations: opts[members[0]].max_iterations,
-            abandon_after: AbandonAfter::RivalSteps,
-            ..Options::default()
-        };
+        let opt = Options { max_iterations: group.1, abandon_after: AbandonAfter::RivalSteps, ..Options::default() };
         let bests = optimize::multi_start_lanes(&mut panel, &constraints(spec), problems.len(), &starts, opt);
         for ((k, best), &i) in bests.into_iter().enumerate().zip(&members) {
             let fit = best
