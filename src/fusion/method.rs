@@ -3,12 +3,12 @@
 //!
 //! - `average`: the simple mean of the gyros that have a value. Assumes identical,
 //!   independent gyros; it cannot down-weight a bad one.
-//! - `kalman_rw`: the Kalman filter of Xue, Jiang et al. (2012; the paper's references [8]
-//!   and [9], after Bayard and Ploen's virtual-gyro filter): state `[rate, bias_1..n]`,
+//! - `kalman_rw`: the Kalman filter of Xue, Jiang et al. (2012; the paper's references \[8\]
+//!   and \[9\], after Bayard and Ploen's virtual-gyro filter): state `[rate, bias_1..n]`,
 //!   the true rate and every bias a random walk, white measurement noise. Assumes the noise
 //!   figures of a calibration span hold for the whole recording.
 //! - `kalman_markov`: the same filter with a first-order Gauss-Markov true rate (Jiang, Xue
-//!   et al. 2012; the paper's reference [11]), which pulls the estimate toward zero between
+//!   et al. 2012; the paper's reference \[11\]), which pulls the estimate toward zero between
 //!   measurements.
 //! - `static_olc`: the optimal linear combination of Vaccaro and Zaki (2017, "Reduced-drift
 //!   virtual gyro from an array of low-cost gyros", Sensors 17, 352): one set of

@@ -9,7 +9,7 @@
 //! - [`accuracy`] computes the Table 3 figures and says which method wins each;
 //! - [`distribution`] summarises the per-window estimates;
 //! - [`figures`] decimates the series for drawing;
-//! - [`html`] renders the page (inline SVG from [`plot`]), [`summary`] the terminal text.
+//! - [`html`] renders the page (inline SVG from `plot`), [`summary`] the terminal text.
 
 pub mod accuracy;
 mod build;

@@ -10,7 +10,7 @@
 //! constraint stops there and adds it, and an Armijo backtracking line search keeps each
 //! step a descent. The Hessian is shifted towards positive definiteness when it is not.
 //!
-//! Each run is a state machine ([`run`]) fed with evaluations, so that several runs from
+//! Each run is a state machine (`run.rs`) fed with evaluations, so that several runs from
 //! different starts can also advance side by side, their points evaluated in one pass
 //! over the data ([`multi_start_lanes`]).
 //!
