@@ -644,9 +644,12 @@ fn estimate(
     // gyros with every sample of the window, fitted side by side
     let mut usable = Vec::new();
     let mut fit_opts = Vec::new();
+    // first missing sample of each gyro in the window, if any
+    let missing: Vec<Option<usize>> =
+        (0..n).map(|g| series.rates[g][s..e].iter().position(|v| !v.is_finite())).collect();
     for g in 0..n {
         let y = &series.rates[g][s..e];
-        if y.iter().all(|v| v.is_finite()) {
+        if missing[g].is_none() {
             let warm = prev.and_then(|p| p.included.iter().position(|&k| k == g).map(|i| p.garch[i].0.clone()));
             let start = match warm {
                 Some(p) => Start::WarmAndCold(p),
@@ -659,7 +662,7 @@ fn estimate(
     let mut fitted = garch::fit_many(&usable, &opts.garch, &fit_opts).into_iter();
     for g in 0..n {
         let y = &series.rates[g][s..e];
-        if let Some(i) = y.iter().position(|v| !v.is_finite()) {
+        if let Some(i) = missing[g] {
             rec.gyros.push(GyroWindow {
                 params: None,
                 loglik: f64::NAN,

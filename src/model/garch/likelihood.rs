@@ -111,8 +111,7 @@ impl Objective for GarchObjective<'_> {
 
     fn value(&mut self, theta: &[f64]) -> f64 {
         if self.p == 1 && self.q == 1 {
-            let v = if self.has_mu { self.value11::<4>(&[theta]) } else { self.value11::<3>(&[theta]) };
-            return v.0[0];
+            return values11(self.has_mu, &[self.x; LANES], F4::splat(self.backcast), &[theta]).0[0];
         }
         let (mu, _, _, _) = self.split(theta);
         let h = self.variances(theta);
@@ -128,11 +127,21 @@ impl Objective for GarchObjective<'_> {
 
     fn value_grad_hess(&mut self, theta: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
         if self.p == 1 && self.q == 1 {
-            return if self.has_mu {
-                self.vgh11::<4>(&[theta], grad, hess)
-            } else {
-                self.vgh11::<3>(&[theta], grad, hess)
-            };
+            let mut scores = self.scores.take();
+            let mut f = [0.0];
+            let one = [self.x; LANES];
+            derivatives11(
+                self.has_mu,
+                &one,
+                F4::splat(self.backcast),
+                &[theta],
+                scores.as_mut(),
+                &mut f,
+                &mut [grad],
+                &mut [hess],
+            );
+            self.scores = scores;
+            return f[0];
         }
         self.vgh_general(theta, grad, hess)
     }
@@ -154,13 +163,8 @@ impl LaneObjective for GarchPanel<'_> {
     fn values(&mut self, xs: &[(usize, &[f64])], out: &mut [f64]) {
         let o = &self.objs[0];
         if o.p == 1 && o.q == 1 {
-            let (data, bc, theta) = self.lanes(xs);
-            let v = if o.has_mu {
-                value11::<4>(&data, bc, &gather(&theta))
-            } else {
-                value11::<3>(&data, bc, &gather(&theta))
-            };
-            out.copy_from_slice(&v.0[..xs.len()]);
+            let (data, bc, points) = self.lanes(xs);
+            out.copy_from_slice(&values11(o.has_mu, &data, bc, &points).0[..xs.len()]);
             return;
         }
         for (o, &(p, x)) in out.iter_mut().zip(xs) {
@@ -171,20 +175,51 @@ impl LaneObjective for GarchPanel<'_> {
     fn values_grads_hessians(&mut self, xs: &[(usize, &[f64])], f: &mut [f64], g: &mut [Vec<f64>], h: &mut [Vec<f64>]) {
         let o = &self.objs[0];
         if o.p == 1 && o.q == 1 {
-            let has_mu = o.has_mu;
-            let (data, bc, theta) = self.lanes(xs);
-            if has_mu {
-                let out = vgh11_kernel::<4>(&data, bc, &gather(&theta), None);
-                (0..xs.len()).for_each(|i| f[i] = unpack(i, &out.0, &out.1, &out.2, &mut g[i], &mut h[i]));
-            } else {
-                let out = vgh11_kernel::<3>(&data, bc, &gather(&theta), None);
-                (0..xs.len()).for_each(|i| f[i] = unpack(i, &out.0, &out.1, &out.2, &mut g[i], &mut h[i]));
-            }
+            let (data, bc, points) = self.lanes(xs);
+            let mut g: Vec<&mut [f64]> = g.iter_mut().map(|v| v.as_mut_slice()).collect();
+            let mut h: Vec<&mut [f64]> = h.iter_mut().map(|v| v.as_mut_slice()).collect();
+            derivatives11(o.has_mu, &data, bc, &points, None, f, &mut g, &mut h);
             return;
         }
         for (i, &(p, x)) in xs.iter().enumerate() {
             f[i] = self.objs[p].value_grad_hess(x, &mut g[i], &mut h[i]);
         }
+    }
+}
+
+/// GARCH(1,1) values at up to four points: lane `i` is `points[i]` on series `data[i]`
+/// with backcast `bc[i]` (a mean when `has_mu`).
+fn values11(has_mu: bool, data: &[&[f64]; LANES], bc: F4, points: &[&[f64]]) -> F4 {
+    if has_mu {
+        value11::<4>(data, bc, &gather(points))
+    } else {
+        value11::<3>(data, bc, &gather(points))
+    }
+}
+
+/// GARCH(1,1) value, gradient and Hessian at up to four points (lanes as [`values11`])
+/// into `f[i]`, `g[i]`, `h[i]`; the scores of lane 0 into `scores` when given.
+#[allow(clippy::too_many_arguments)]
+fn derivatives11(
+    has_mu: bool,
+    data: &[&[f64]; LANES],
+    bc: F4,
+    points: &[&[f64]],
+    scores: Option<&mut Vec<f64>>,
+    f: &mut [f64],
+    g: &mut [&mut [f64]],
+    h: &mut [&mut [f64]],
+) {
+    fn fill<const K: usize>(out: Derivatives<K>, f: &mut [f64], g: &mut [&mut [f64]], h: &mut [&mut [f64]]) {
+        for i in 0..f.len() {
+            f[i] = unpack(i, &out.0, &out.1, &out.2, g[i], h[i]);
+        }
+    }
+    let n = points.len();
+    if has_mu {
+        fill(vgh11_kernel::<4>(data, bc, &gather(points), scores), &mut f[..n], g, h);
+    } else {
+        fill(vgh11_kernel::<3>(data, bc, &gather(points), scores), &mut f[..n], g, h);
     }
 }
 
@@ -356,20 +391,6 @@ fn vgh11_lanes<const N: usize>(
 }
 
 impl GarchObjective<'_> {
-    /// GARCH(1,1) at `xs[0]` (`K = 4` with a mean, 3 without), scores included when asked.
-    fn vgh11<const K: usize>(&mut self, xs: &[&[f64]], grad: &mut [f64], hess: &mut [f64]) -> f64 {
-        let mut scores = self.scores.take();
-        let data = [self.x; LANES];
-        let (f, g, hs) = vgh11_kernel::<K>(&data, F4::splat(self.backcast), &gather(xs), scores.as_mut());
-        self.scores = scores;
-        unpack(0, &f, &g, &hs, grad, hess)
-    }
-
-    /// GARCH(1,1) value at `xs[0]`.
-    fn value11<const K: usize>(&self, xs: &[&[f64]]) -> F4 {
-        value11::<K>(&[self.x; LANES], F4::splat(self.backcast), &gather(xs))
-    }
-
     /// Any orders: ring buffers of the last `p` variances and their derivatives.
     fn vgh_general(&mut self, theta: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
         let k = self.dim();

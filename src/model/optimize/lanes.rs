@@ -11,7 +11,7 @@
 //! the interleaving is fixed by the starts, so the result depends on nothing else.
 
 use super::run::{Need, Run};
-use super::{Constraints, Options, Outcome, StopReason};
+use super::{Constraints, Options, Outcome};
 
 /// Points evaluated together.
 pub const LANES: usize = crate::model::lanes::LANES;
@@ -35,15 +35,11 @@ pub trait LaneObjective {
 fn best(runs: &[(usize, Option<Outcome>)], problem: usize, finished_only: bool) -> Option<&Outcome> {
     let mut best: Option<&Outcome> = None;
     for out in runs.iter().filter(|r| r.0 == problem).filter_map(|r| r.1.as_ref()) {
-        if out.value.is_finite() && out.reason != StopReason::Abandoned && best.is_none_or(|b| out.value < b.value) {
+        if out.improves_on(best) {
             best = Some(out);
         }
     }
-    if finished_only {
-        best.filter(|b| matches!(b.reason, StopReason::Converged) || b.decrement < 1e-8)
-    } else {
-        best
-    }
+    best.filter(|b| !finished_only || b.may_cut_short())
 }
 
 /// [`super::multi_start`] for `problems` problems at once, up to [`LANES`] runs at a
@@ -83,13 +79,13 @@ pub fn multi_start_lanes<O: LaneObjective>(
             }
         }
         for (i, (start, run)) in active.iter_mut().enumerate() {
-            // as in the sequential multi-start, only earlier starts of the same problem
-            // may cut a run short
-            let rival = best(&done[..*start], starts[*start].0, true);
             if derivatives {
+                // as in the sequential multi-start, only earlier starts of the same
+                // problem may cut a run short
+                let rival = best(&done[..*start], starts[*start].0, true);
                 run.feed_value_grad_hess(f[i], &g[i], &h[i], rival);
             } else {
-                run.feed_value(f[i], rival);
+                run.feed_value(f[i]);
             }
         }
         let mut i = 0;

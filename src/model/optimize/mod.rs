@@ -121,6 +121,20 @@ pub struct Outcome {
     pub hessian: Vec<f64>,
 }
 
+impl Outcome {
+    /// Whether this run's result replaces `best` in a multi-start: finite, not abandoned
+    /// (an abandoned run was heading for the best one's optimum or a worse one), and
+    /// strictly lower (ties keep the earlier start).
+    pub fn improves_on(&self, best: Option<&Outcome>) -> bool {
+        self.value.is_finite() && self.reason != StopReason::Abandoned && best.is_none_or(|b| self.value < b.value)
+    }
+
+    /// Whether it may cut other runs short: only a finished optimum may.
+    pub fn may_cut_short(&self) -> bool {
+        matches!(self.reason, StopReason::Converged) || self.decrement < 1e-8
+    }
+}
+
 /// Moves `x` into the feasible region: clamps to the box, then scales back along each
 /// violated linear constraint towards the box's lower corner. Good enough for the
 /// simple regions used here (a simplex-like cap on non-negative parameters).
@@ -174,14 +188,9 @@ pub fn multi_start_from<O: Objective>(
 ) -> Option<(Outcome, usize)> {
     let mut best: Option<Outcome> = first.filter(|f| f.value.is_finite());
     for s in starts {
-        // only a finished optimum may cut other runs short
-        let rival = best.as_ref().filter(|b| matches!(b.reason, StopReason::Converged) || b.decrement < 1e-8);
+        let rival = best.as_ref().filter(|b| b.may_cut_short());
         let out = drive(obj, Run::new(cons, s, opts), rival);
-        // an abandoned run was heading for the best one's optimum or a worse one
-        if out.value.is_finite()
-            && out.reason != StopReason::Abandoned
-            && best.as_ref().is_none_or(|b| out.value < b.value)
-        {
+        if out.improves_on(best.as_ref()) {
             best = Some(out);
         }
     }
@@ -205,7 +214,7 @@ fn drive<O: Objective>(obj: &mut O, mut run: Run, rival: Option<&Outcome>) -> Ou
             }
             Need::Value => {
                 let f = obj.value(run.point());
-                run.feed_value(f, rival);
+                run.feed_value(f);
             }
             Need::Done => return run.outcome(),
         }

@@ -127,7 +127,7 @@ impl Run {
             Phase::Accept => self.accept(f, g, h, rival),
             Phase::Search => {
                 let evaluated = self.trial.clone();
-                self.feed_value(f, rival);
+                self.feed_value(f);
                 if self.phase == Phase::Accept && self.trial == evaluated {
                     self.accept(f, g, h, rival);
                 }
@@ -137,7 +137,7 @@ impl Run {
     }
 
     /// Feeds the value at [`Run::point`] (line search).
-    pub fn feed_value(&mut self, ft: f64, _rival: Option<&Outcome>) {
+    pub fn feed_value(&mut self, ft: f64) {
         if self.phase != Phase::Search {
             return;
         }
