@@ -9,6 +9,7 @@
 //! ```
 //!
 //! - [`io`]: Parquet, MCAP and CSV recordings, streamed; [`series`]: the in-memory types;
+//!   [`decimate`]: long series cut into buckets (min, max, mean) for the figures;
 //! - [`calibrate`], [`resample`], [`ingest`]: volts to rates, block averages, gap segments;
 //! - [`detect`]: fault detection and isolation, the samples the fusion must leave out;
 //! - [`model`]: GARCH, DCC, ARCH-LM, Engle-Sheppard, Allan deviation (no I/O, no threads);
@@ -25,6 +26,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
 pub mod calibrate;
+pub mod decimate;
 pub mod detect;
 pub mod fusion;
 pub mod ingest;

@@ -152,7 +152,7 @@ impl Resampler {
             if k < self.has_temp.len() && !col.is_empty() && !self.has_temp[k] {
                 // a temperature channel seen for the first time: earlier samples had none
                 self.has_temp[k] = true;
-                self.out.temperatures[k] = vec![f64::NAN; self.out.timestamps.len()];
+                self.out.temperatures[k] = vec![f32::NAN; self.out.timestamps.len()];
             }
         }
         for i in 0..batch.len() {
@@ -216,7 +216,7 @@ impl Resampler {
                 self.out.rates[k].push(v);
                 if self.has_temp[k] {
                     let c = self.temp_counts[k];
-                    self.out.temperatures[k].push(if c > 0 { self.temp_sums[k] / c as f64 } else { f64::NAN });
+                    self.out.temperatures[k].push(if c > 0 { (self.temp_sums[k] / c as f64) as f32 } else { f32::NAN });
                 }
             }
             if let Some(s) = self.out.segments.last_mut() {

@@ -11,6 +11,7 @@
 use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
@@ -20,7 +21,7 @@ use crate::calibrate::{CalibrationError, CalibrationFile, Calibrator};
 use crate::detect::Detector;
 use crate::fusion::baseline::{self, BaselineParameters};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{self, Correlation, Fusion, RollingOptions};
+use crate::fusion::rolling::{self, Correlation, Fusion, Keep, RollingOptions};
 use crate::ingest::{ingest_with, IngestError, Ingested};
 use crate::io::{self, IoError};
 use crate::output::{mcap_out, tables};
@@ -262,70 +263,83 @@ pub fn run_job(
     let mut hash = None;
     let mut ingested = None;
     let mut detection = None;
+    let mut masked = None;
+    let queued = std::sync::atomic::AtomicUsize::new(0);
     rayon::scope(|sc| {
         sc.spawn(|_| hash = Some(content_hash(input)));
         let mut planner = rolling::ShardPlanner::new(&ropts);
         let ropts = &ropts;
+        // a shard waiting for a thread holds a copy of its rows, and reading is faster
+        // than estimating at high model rates: the reader waits (running shards itself)
+        // while enough are queued, so the copies do not grow with the recording
+        let queued = &queued;
+        let most_queued = 4 * rayon::current_num_threads().max(1);
         let dispatch = |jobs: Vec<rolling::ShardJob>| {
             for job in jobs {
+                while queued.load(Ordering::Acquire) >= most_queued {
+                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                        std::thread::sleep(std::time::Duration::from_micros(200));
+                    }
+                }
+                queued.fetch_add(1, Ordering::AcqRel);
                 let tx = tx.clone();
                 sc.spawn(move |_| {
                     let est = job.run(ropts, on_window);
                     let _ = tx.send((job.key, est));
+                    queued.fetch_sub(1, Ordering::AcqRel);
                 });
             }
         };
         // the detection runs as the rows come in; estimation starts on its final rows
         let mut detector: Option<Detector> = None;
         let new_detector = |s: &ModelSeries| Detector::new(&p.detect, s.gyros.len(), s.rate_hz);
-        let got = ingest_with(input, &p.read_options(), calibration.as_ref(), p.resample_options(), &mut |partial| {
-            if !rolling_needed {
-                return;
-            }
-            if p.detect.enabled {
-                let d = detector.get_or_insert_with(|| new_detector(partial));
-                d.push(partial);
-                dispatch(planner.ready(d.masked(partial), false));
-            } else {
-                dispatch(planner.ready(partial, false));
-            }
-        });
-        if let Ok(g) = &got {
+        let mut got =
+            ingest_with(input, &p.read_options(), calibration.as_ref(), p.resample_options(), &mut |partial| {
+                if !rolling_needed {
+                    return;
+                }
+                if p.detect.enabled {
+                    let d = detector.get_or_insert_with(|| new_detector(partial));
+                    d.push(partial);
+                    dispatch(planner.ready_masked(partial, d.final_rows(), d.excluded()));
+                } else {
+                    dispatch(planner.ready(partial, false));
+                }
+            });
+        if let Ok(g) = &mut got {
             if p.detect.enabled {
                 let mut d = detector.take().unwrap_or_else(|| new_detector(&g.series));
                 d.push(&g.series);
-                detection = Some(d.finish_masked(&g.series));
+                let found = d.finish();
+                // what the fusion sees: excluded samples missing (put back before the report)
+                masked = Some(found.mask(&mut g.series));
+                detection = Some(found);
             }
             if rolling_needed {
-                let fused_on = detection.as_ref().map_or(&g.series, |d| &d.1);
-                on_plan(rolling::window_plan(fused_on, ropts).len() as u64);
-                dispatch(planner.ready(fused_on, true));
+                on_plan(rolling::window_plan(&g.series, ropts).len() as u64);
+                dispatch(planner.ready(&g.series, true));
             }
         }
         ingested = Some(got);
     });
     drop(tx);
     let hash = hash.expect("hash task ran")?;
-    let Ingested { series, stats, info, .. } = ingested.expect("ingest ran")?;
+    let Ingested { mut series, stats, info, .. } = ingested.expect("ingest ran")?;
     if series.gyros.len() < 2 {
         return Err(RunError::TooFewGyros { path: input.to_path_buf(), gyros: series.gyros.clone() });
     }
-    let (detection, masked) = match detection {
-        Some((d, m)) => (Some(d), Some(m)),
-        None => (None, None),
-    };
-    // what the fusion sees: excluded samples missing
-    let fused_on = masked.as_ref().unwrap_or(&series);
-    let estimates = rolling::assemble(fused_on, &ropts, rx.into_iter().collect());
+    let estimates = rolling::assemble(&series, &ropts, rx.into_iter().collect());
     let mut notes = info.notes.clone();
     let figures_from = report::rolling_source(&methods, p.fusion.method);
-    let (mut fusions, baselines) = fuse_methods(fused_on, p, &ropts, &estimates, &methods, figures_from, &mut notes);
+    let (mut fusions, baselines) = fuse_methods(&series, p, &ropts, &estimates, &methods, figures_from, &mut notes);
     drop(estimates);
     for f in fusions.iter_mut().filter(|f| f.method == p.fusion.method) {
-        f.set_usable(fused_on);
+        f.set_usable(&series);
     }
-    drop(masked);
-    let fusion = fusions.iter().find(|f| f.method == p.fusion.method).expect("the run's method is computed");
+    // the report and the tables read the recording as it was
+    if let Some(m) = masked {
+        m.restore(&mut series);
+    }
     let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     if let Some(&(a, b)) = stats.gaps.iter().max_by_key(|(a, b)| b - a) {
         notes.push(format!(
@@ -374,6 +388,12 @@ pub fn run_job(
         },
     );
     let report_json = report::json::to_json(&rep).expect("report serialises");
+    // the result files read the run's own fusion and the series' timestamps and names only:
+    // the compared methods and the rates go before writing (a day at 10 Hz holds less)
+    let fusion = fusions.into_iter().find(|f| f.method == p.fusion.method).expect("the run's method is computed");
+    let fusion = &fusion;
+    series.rates = Vec::new();
+    series.temperatures = Vec::new();
     let meta = vec![
         ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
         ("pipeline".to_string(), p.to_toml()),
@@ -473,23 +493,21 @@ fn fuse_methods(
     let fusions = methods
         .iter()
         .map(|&m| {
-            let mut f = match m {
+            // a compared method keeps only what the comparison reads: the peak memory
+            // holds one method's weights, not all of them
+            let keep =
+                if m == p.fusion.method { Keep::All } else { Keep::Comparison { figures: Some(m) == figures_from } };
+            match m {
                 Method::Dcc | Method::Ccc => {
                     let correlation = if m == Method::Dcc { Correlation::Dynamic } else { Correlation::Constant };
-                    rolling::fuse(series, &RollingOptions { correlation, ..ropts.clone() }, estimates)
+                    rolling::fuse_keeping(series, &RollingOptions { correlation, ..ropts.clone() }, estimates, keep)
                 }
                 other => {
-                    let run = baseline::run(other, series, &params);
+                    let run = baseline::run_keeping(other, series, &params, keep);
                     notes.extend(run.notes);
                     run.fusion
                 }
-            };
-            // a compared method keeps only what the comparison reads, at once: the peak
-            // memory holds one method's weights at a time, not all of them
-            if m != p.fusion.method {
-                f.slim(Some(m) == figures_from);
             }
-            f
         })
         .collect();
     let span_methods = [Method::KalmanRw, Method::KalmanMarkov, Method::StaticOlc];

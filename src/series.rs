@@ -128,8 +128,10 @@ pub struct ModelSeries {
     /// Gap-free runs; no estimation window may cross from one to the next.
     pub segments: Vec<Segment>,
     /// Block-mean temperature per gyro, deg C: a column as long as `timestamps`, or empty
-    /// for a gyro without temperature (the vector itself may be empty: none at all).
-    pub temperatures: Vec<Vec<f64>>,
+    /// for a gyro without temperature (the vector itself may be empty: none at all). Single
+    /// precision: only Fig. 4 reads it (sensors resolve a few hundredths of a degree), and a
+    /// day at a high model rate holds it whole.
+    pub temperatures: Vec<Vec<f32>>,
 }
 
 impl ModelSeries {
@@ -143,7 +145,7 @@ impl ModelSeries {
     }
 
     /// The temperature column of gyro `g`, if it has one.
-    pub fn temperature(&self, g: usize) -> Option<&[f64]> {
+    pub fn temperature(&self, g: usize) -> Option<&[f32]> {
         self.temperatures.get(g).filter(|t| !t.is_empty() && t.len() == self.len()).map(Vec::as_slice)
     }
 

@@ -83,27 +83,34 @@ fn ccc_holds_one_correlation_per_window_while_dcc_moves() {
     let (cd, cc) = (dcc.conditional.as_ref().unwrap(), ccc.conditional.as_ref().unwrap());
     let npairs = pairs(6).len();
     assert_eq!(cc.corr.len(), npairs);
+    let buckets = &cc.buckets;
+    assert_eq!(&cd.buckets, buckets);
     let (mut dcc_moves, mut blocks) = (0, 0);
     for k in (360..3600).step_by(30) {
-        blocks += 1;
-        // the figures' series are stored as f32: a constant is constant to its resolution
-        let spread = |c: &Vec<Vec<f32>>| {
-            (0..npairs)
-                .map(|p| {
-                    let v = &c[p][k..k + 30];
-                    v.iter().map(|&x| x as f64).fold(f64::NEG_INFINITY, f64::max)
-                        - v.iter().map(|&x| x as f64).fold(f64::INFINITY, f64::min)
-                })
-                .fold(0.0, f64::max)
+        // the largest spread (max - min) of any pair's correlation over the buckets of the block
+        let spread = |c: &[gyrofuse::decimate::Decimated]| {
+            let mut worst = 0.0f64;
+            for (b, r) in buckets.ranges().iter().enumerate() {
+                let Some((a, e)) = *r else { continue };
+                if a < k || e > k + 30 {
+                    continue;
+                }
+                for d in c {
+                    let (lo, hi, _) = d.summary().nth(b).unwrap().expect("a modelled row");
+                    // correlations are correlations
+                    assert!(lo >= -1.0 && hi <= 1.0, "correlation out of [-1, 1] in block {k}");
+                    worst = worst.max(hi - lo);
+                }
+            }
+            worst
         };
-        assert!(spread(&cc.corr) < 1e-6, "CCC correlation moves within block {k}");
+        blocks += 1;
+        assert!(spread(&cc.corr) < 1e-9, "CCC correlation moves within block {k}");
         dcc_moves += (spread(&cd.corr) > 1e-4) as usize;
-        // correlations are correlations
-        assert!((0..npairs).all(|p| cc.corr[p][k].abs() <= 1.0 && cd.corr[p][k].abs() <= 1.0));
     }
     assert!(dcc_moves > blocks / 2, "DCC correlations moved in only {dcc_moves} of {blocks} blocks");
     // same variances: the GARCH stage is shared
-    assert!((0..6).all(|g| (cd.sd[g][400] - cc.sd[g][400]).abs() < 1e-15));
+    assert!((0..6).all(|g| cd.sd[g] == cc.sd[g]));
     // the CCC windows carry no DCC estimates
     assert!(ccc.windows.iter().all(|w| w.dcc.is_none()) && dcc.windows.iter().all(|w| w.dcc.is_some()));
 }
@@ -162,4 +169,36 @@ fn a_stuck_or_missing_gyro_is_left_out_of_the_baselines() {
         // at the hole, the only gyro left carries everything
         assert!((f.weights[3][800] - 1.0).abs() < 1e-12, "{m}: {}", f.weights[3][800]);
     }
+}
+
+/// A compared method keeps only its rate and modes (and, for the rolling method the
+/// figures come from, its windows and conditional covariances), and they are the same as
+/// when it keeps everything.
+#[test]
+fn a_compared_method_keeps_less_and_the_same_rate() {
+    use gyrofuse::fusion::rolling::{fuse_keeping, Keep};
+    let (s, _) = white_array(13, 2400);
+    let params = baseline::parameters(&s, &BaselineOptions::default());
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let slim = Keep::Comparison { figures: false };
+    for m in [Method::Average, Method::StaticOlc, Method::KalmanRw, Method::KalmanMarkov] {
+        let (all, less) = (baseline::run(m, &s, &params).fusion, baseline::run_keeping(m, &s, &params, slim).fusion);
+        assert_eq!(bits(&all.rate), bits(&less.rate), "{m}");
+        assert_eq!(all.mode, less.mode, "{m}");
+        assert!(less.weights.is_empty() && less.variance.is_empty(), "{m}");
+        assert_eq!(all.weights.len(), 4);
+    }
+    let opts = RollingOptions::default();
+    let est = estimate_windows(&s, &opts);
+    let all = fuse(&s, &opts, &est);
+    let figures = fuse_keeping(&s, &opts, &est, Keep::Comparison { figures: true });
+    let less = fuse_keeping(&s, &opts, &est, slim);
+    for f in [&figures, &less] {
+        assert_eq!(bits(&all.rate), bits(&f.rate));
+        assert_eq!(all.mode, f.mode);
+        assert!(f.weights.is_empty() && f.variance.is_empty());
+    }
+    assert_eq!(figures.windows, all.windows);
+    assert_eq!(figures.conditional, all.conditional);
+    assert!(less.windows.is_empty() && less.conditional.is_none());
 }

@@ -294,8 +294,9 @@ fn a_window_that_did_not_converge_is_annotated_fit_failure() {
     assert_eq!((a.start_ns, a.end_ns), (s.boundary_ns(f.windows[w].start), s.boundary_ns(f.windows[w].end)));
 }
 
-/// The streaming path (rows pushed in pieces, the masked copy grown as they become final,
-/// completed at the end) gives the same faults and the same masked series as one pass.
+/// The streaming path (rows pushed in pieces, shards cut from the final rows as they come)
+/// gives the same faults and exclusions as one pass, and masking in place then restoring
+/// gives the masked copy and then the recording back.
 #[test]
 fn streaming_detection_equals_the_whole_series_pass() {
     let faults =
@@ -303,8 +304,8 @@ fn streaming_detection_equals_the_whole_series_pass() {
     let s = simulate(5, 3600.0, Profile::Static, faults);
     let opts = DetectOptions::default();
     let whole = Detector::run(&opts, &s);
-    let want = whole.masked(&s);
     let mut d = Detector::new(&opts, s.gyros.len(), s.rate_hz);
+    let mut decided = vec![Vec::new(); s.gyros.len()];
     for end in (0..s.len()).step_by(317).skip(1).chain([s.len()]) {
         let part = ModelSeries {
             gyros: s.gyros.clone(),
@@ -315,14 +316,24 @@ fn streaming_detection_equals_the_whole_series_pass() {
             temperatures: Vec::new(),
         };
         d.push(&part);
-        let _ = d.masked(&part);
+        // what was final then stays so
+        for (g, col) in decided.iter_mut().enumerate() {
+            col.extend_from_slice(&d.excluded()[g][col.len()..d.final_rows()]);
+        }
     }
-    let (found, got) = d.finish_masked(&s);
+    let found = d.finish();
     assert_eq!(format!("{:?}", found.faults), format!("{:?}", whole.faults)); // NaN statistics of the exact tests
     assert!(whole.faults.iter().any(|f| f.gyro == 1) && whole.faults.iter().any(|f| f.gyro == 4), "{:?}", whole.faults);
-    assert_eq!(got.timestamps, want.timestamps);
-    assert_eq!(got.segments, want.segments);
-    for (a, b) in got.rates.iter().zip(&want.rates) {
-        assert!(a.iter().zip(b).all(|(x, y)| x == y || (x.is_nan() && y.is_nan())));
+    assert_eq!(found.excluded, whole.excluded);
+    for (g, col) in decided.iter().enumerate() {
+        assert_eq!(col[..], whole.excluded[g][..col.len()], "gyro {g}: a final decision changed");
     }
+    let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+    let want = whole.masked(&s);
+    let mut m = s.clone();
+    let held = found.mask(&mut m);
+    assert!((0..s.gyros.len()).all(|g| same(&m.rates[g], &want.rates[g])));
+    assert!(m.rates[1].iter().any(|v| v.is_nan()), "the stuck gyro is masked");
+    held.restore(&mut m);
+    assert!((0..s.gyros.len()).all(|g| same(&m.rates[g], &s.rates[g])));
 }

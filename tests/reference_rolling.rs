@@ -244,3 +244,52 @@ fn shards_planned_while_reading_give_the_same_result() {
         assert_eq!(bits(&streamed.weights[g]), bits(&whole.weights[g]));
     }
 }
+
+/// Shards cut while the fault detection is still deciding (final rows only, excluded
+/// samples copied in as missing) equal the estimation of the masked series in one pass.
+#[test]
+fn masked_shards_planned_while_reading_give_the_same_result() {
+    use gyrofuse::fusion::rolling::{assemble, ShardPlanner};
+    let s = series();
+    let opts = RollingOptions { shard_windows: 5, ..RollingOptions::default() };
+    // gyro 2 left out over rows 1000..1400, gyro 4 over 2500..2510
+    let mut excluded = vec![vec![false; 3600]; 6];
+    excluded[2][1000..1400].iter_mut().for_each(|x| *x = true);
+    excluded[4][2500..2510].iter_mut().for_each(|x| *x = true);
+    let mut masked = s.clone();
+    for (g, col) in masked.rates.iter_mut().enumerate() {
+        col.iter_mut().zip(&excluded[g]).filter(|(_, x)| **x).for_each(|(v, _)| *v = f64::NAN);
+    }
+    let whole = run_rolling(&masked, &opts);
+    let mut planner = ShardPlanner::new(&opts);
+    let mut parts = Vec::new();
+    for len in (0..=3600).step_by(437).chain([3600]) {
+        let prefix = ModelSeries {
+            gyros: s.gyros.clone(),
+            rate_hz: 1.0,
+            timestamps: s.timestamps[..len].to_vec(),
+            rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
+            segments: if len > 0 { vec![Segment { start: 0, end: len }] } else { vec![] },
+            temperatures: Vec::new(),
+        };
+        // decisions lag the rows read by 100 rows, as the detector's do
+        let upto: Vec<Vec<bool>> = excluded.iter().map(|x| x[..len].to_vec()).collect();
+        for job in planner.ready_masked(&prefix, len.saturating_sub(100), &upto) {
+            parts.push((job.key, job.run(&opts, &|| {})));
+        }
+    }
+    for job in planner.ready(&masked, true) {
+        parts.push((job.key, job.run(&opts, &|| {})));
+    }
+    let streamed = fuse(&masked, &opts, &assemble(&masked, &opts, parts));
+    // as text: a left-out gyro's log-likelihood is NaN
+    assert_eq!(format!("{:?}", streamed.windows), format!("{:?}", whole.windows));
+    // the messages name rows of the whole series
+    let w = whole.windows.iter().find(|w| w.start == 660).unwrap();
+    assert_eq!(w.gyros[2].excluded.as_deref(), Some("missing sample at row 1000"));
+    let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&streamed.rate), bits(&whole.rate));
+    for g in 0..6 {
+        assert_eq!(bits(&streamed.weights[g]), bits(&whole.weights[g]));
+    }
+}

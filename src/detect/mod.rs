@@ -295,6 +295,22 @@ impl Detection {
         out
     }
 
+    /// Sets every excluded sample of `series` missing, in place (what the fusion sees),
+    /// and returns the values taken out, for [`MaskedValues::restore`]: a long recording is
+    /// then held once, not once more masked.
+    pub fn mask(&self, series: &mut ModelSeries) -> MaskedValues {
+        let mut values = Vec::new();
+        for (g, col) in series.rates.iter_mut().enumerate() {
+            for (t, v) in col.iter_mut().enumerate() {
+                if self.excluded[g].get(t).copied().unwrap_or(false) && !v.is_nan() {
+                    values.push((g, t, *v));
+                    *v = f64::NAN;
+                }
+            }
+        }
+        MaskedValues { values }
+    }
+
     /// Gyros in use at row `t` (present and not excluded).
     pub fn usable(&self, series: &ModelSeries, t: usize) -> usize {
         (0..series.gyros.len()).filter(|&g| series.rates[g][t].is_finite() && !self.excluded[g][t]).count()
@@ -368,6 +384,23 @@ struct GyroState {
     bias: running::Running,
 }
 
+/// The samples [`Detection::mask`] set missing, with their values.
+#[derive(Debug, Clone, PartialEq)]
+#[must_use = "the series stays masked until restored"]
+pub struct MaskedValues {
+    /// `(gyro, row, value)`.
+    values: Vec<(usize, usize, f64)>,
+}
+
+impl MaskedValues {
+    /// Puts the original values back into `series` (the one masked).
+    pub fn restore(self, series: &mut ModelSeries) {
+        for (g, t, v) in self.values {
+            series.rates[g][t] = v;
+        }
+    }
+}
+
 /// The streaming detector.
 #[derive(Debug, Clone)]
 pub struct Detector {
@@ -381,8 +414,6 @@ pub struct Detector {
     degraded_rows: usize,
     drift_threshold: AdaptiveThreshold,
     burst_threshold: AdaptiveThreshold,
-    /// The final rows with excluded samples set missing, grown by [`Detector::masked`].
-    masked: Option<ModelSeries>,
 }
 
 impl Detector {
@@ -417,36 +448,13 @@ impl Detector {
                 n,
                 false,
             ),
-            masked: None,
         }
     }
 
-    /// The final rows of `series` (the one given to [`Detector::push`]) with excluded
-    /// samples set missing, grown incrementally: what estimation may start on while the
-    /// file is still being read.
-    pub fn masked(&mut self, series: &ModelSeries) -> &ModelSeries {
-        let upto = self.final_rows().min(series.len());
-        let m = self.masked.get_or_insert_with(|| ModelSeries {
-            gyros: series.gyros.clone(),
-            rate_hz: series.rate_hz,
-            timestamps: Vec::new(),
-            rates: vec![Vec::new(); series.gyros.len()],
-            segments: Vec::new(),
-            temperatures: Vec::new(),
-        });
-        for t in m.timestamps.len()..upto {
-            m.timestamps.push(series.timestamps[t]);
-            for (g, col) in m.rates.iter_mut().enumerate() {
-                col.push(if self.excluded[g][t] { f64::NAN } else { series.rates[g][t] });
-            }
-        }
-        m.segments = series
-            .segments
-            .iter()
-            .filter(|s| s.start < upto)
-            .map(|s| crate::series::Segment { start: s.start, end: s.end.min(upto) })
-            .collect();
-        m
+    /// Per gyro and row pushed so far: left out of the fusion (final for the first
+    /// [`Detector::final_rows`] rows).
+    pub fn excluded(&self) -> &[Vec<bool>] {
+        &self.excluded
     }
 
     /// Rows whose decisions are final: a stuck run found later is dated back at most
@@ -488,27 +496,6 @@ impl Detector {
         th.drift_tail = self.drift_threshold.summary();
         th.burst_tail = self.burst_threshold.summary();
         Detection { faults: self.faults, excluded: self.excluded, thresholds: th, degraded_rows: self.degraded_rows }
-    }
-
-    /// [`Detector::finish`], with `series` (the one pushed) with every excluded sample set
-    /// missing: the detector's own copy from [`Detector::masked`], completed, so that a
-    /// long recording is not held a third time.
-    pub fn finish_masked(mut self, series: &ModelSeries) -> (Detection, ModelSeries) {
-        let grown = self.masked.take();
-        let found = self.finish();
-        let Some(mut m) = grown else {
-            let m = found.masked(series);
-            return (found, m);
-        };
-        // rows copied earlier were final then: only the rest is added
-        for t in m.timestamps.len()..series.len() {
-            m.timestamps.push(series.timestamps[t]);
-            for (g, col) in m.rates.iter_mut().enumerate() {
-                col.push(if found.excluded[g][t] { f64::NAN } else { series.rates[g][t] });
-            }
-        }
-        m.segments = series.segments.clone();
-        (found, m)
     }
 
     /// Runs the detection over a whole series.

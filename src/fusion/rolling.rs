@@ -24,6 +24,7 @@
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
+use crate::decimate::{Buckets, Decimated};
 use crate::fusion::method::Method;
 use crate::fusion::weights::{fused_variance, solve_clarabel, ActiveSetSolver};
 use crate::model::dcc::{self, DccFitOptions, DccParams, DccRecursion, DccSpec, DccStart};
@@ -182,19 +183,61 @@ pub struct Fusion {
     pub usable: Vec<u16>,
 }
 
+/// What a fusion keeps besides its rate and modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Keep {
+    /// Everything: the run's own method (weights, variances, window records, the
+    /// conditional covariances of the figures).
+    All,
+    /// What the comparison of methods reads: the rate and modes, and with `figures` the
+    /// window records and conditional covariances (the report draws and counts those of
+    /// one rolling method). A 24 h run compares six methods in little memory.
+    Comparison {
+        /// Keep the windows and conditional covariances too.
+        figures: bool,
+    },
+}
+
+impl Keep {
+    fn weights(self) -> bool {
+        self == Keep::All
+    }
+
+    fn figures(self) -> bool {
+        matches!(self, Keep::All | Keep::Comparison { figures: true })
+    }
+}
+
 impl Fusion {
     /// A fusion of `rows` samples of `n` gyros with nothing filled in yet (every row in
-    /// warmup, rate NaN).
-    pub fn empty(method: Method, n: usize, rows: usize) -> Fusion {
+    /// warmup, rate NaN), keeping what `keep` says (weights and variances stay empty
+    /// otherwise, and writing them does nothing).
+    pub fn empty(method: Method, n: usize, rows: usize, keep: Keep) -> Fusion {
+        let (weights, variance) =
+            if keep.weights() { (vec![vec![0.0; rows]; n], vec![f64::NAN; rows]) } else { (Vec::new(), Vec::new()) };
         Fusion {
             method,
             rate: vec![f64::NAN; rows],
-            variance: vec![f64::NAN; rows],
+            variance,
             mode: vec![Mode::Warmup; rows],
-            weights: vec![vec![0.0; rows]; n],
+            weights,
             windows: Vec::new(),
             conditional: None,
             usable: Vec::new(),
+        }
+    }
+
+    /// Sets the weight of gyro `g` at row `t` (if weights are kept).
+    pub fn set_weight(&mut self, g: usize, t: usize, w: f64) {
+        if let Some(col) = self.weights.get_mut(g) {
+            col[t] = w;
+        }
+    }
+
+    /// Sets the fused variance of row `t` (if variances are kept).
+    pub fn set_variance(&mut self, t: usize, v: f64) {
+        if let Some(x) = self.variance.get_mut(t) {
+            *x = v;
         }
     }
 
@@ -203,17 +246,6 @@ impl Fusion {
     pub fn set_usable(&mut self, series: &ModelSeries) {
         self.usable =
             (0..series.len()).map(|t| series.rates.iter().filter(|r| r[t].is_finite()).count() as u16).collect();
-    }
-
-    /// Drops what only the run's own output needs (weights, variances, and the conditional
-    /// covariances unless `keep_conditional`), keeping the rate, modes and windows that the
-    /// comparison of methods reads: a 24 h run compares six methods in little memory.
-    pub fn slim(&mut self, keep_conditional: bool) {
-        self.weights = Vec::new();
-        self.variance = Vec::new();
-        if !keep_conditional {
-            self.conditional = None;
-        }
     }
 
     /// The `mode` column value of row `t`: the method's name, or `degraded_<k>_of_<n>`
@@ -231,7 +263,7 @@ impl Fusion {
         let vals: Vec<(usize, f64)> =
             series.rates.iter().enumerate().filter_map(|(k, r)| r[t].is_finite().then_some((k, r[t]))).collect();
         self.mode[t] = mode;
-        self.variance[t] = f64::NAN;
+        self.set_variance(t, f64::NAN);
         for w in self.weights.iter_mut() {
             w[t] = 0.0;
         }
@@ -242,19 +274,22 @@ impl Fusion {
         let wt = 1.0 / vals.len() as f64;
         self.rate[t] = vals.iter().map(|v| v.1).sum::<f64>() * wt;
         for (k, _) in vals {
-            self.weights[k][t] = wt;
+            self.set_weight(k, t, wt);
         }
     }
 }
 
-/// Conditional standard deviations and correlations per model sample (NaN where a gyro is
-/// not in the model or there is no model).
+/// The conditional standard deviations and correlations behind the weights, per bucket of
+/// samples (min, max, mean: what Figs. 5-6 draw; held per sample they were the largest part
+/// of a day's run at a high model rate). Rows without a model add nothing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Conditional {
+    /// The buckets, those of the fused series.
+    pub buckets: Buckets,
     /// Per gyro: `sqrt(h_ii,t|t-1)`, deg/s.
-    pub sd: Vec<Vec<f32>>,
+    pub sd: Vec<Decimated>,
     /// Per pair `(i, j)`, `i < j`, in [`pairs`] order: `R_ij,t|t-1`.
-    pub corr: Vec<Vec<f32>>,
+    pub corr: Vec<Decimated>,
 }
 
 /// The gyro pairs `(i, j)`, `i < j`, in the order of [`Conditional::corr`].
@@ -424,9 +459,11 @@ pub fn estimate_windows(series: &ModelSeries, opts: &RollingOptions) -> Vec<Wind
 }
 
 /// Estimates consecutive windows of one segment in order, each warm-started from the last
-/// good one (window indices are local until [`assemble`]).
+/// good one (window indices are local until [`assemble`]; `series` holds the rows from
+/// `offset` of the whole series, which the messages name).
 fn estimate_shard(
     series: &ModelSeries,
+    offset: usize,
     windows: &[(usize, usize, usize)],
     opts: &RollingOptions,
     on_window: &(dyn Fn() + Sync),
@@ -434,7 +471,7 @@ fn estimate_shard(
     let mut prev: Option<WindowModel> = None;
     let mut out = Vec::with_capacity(windows.len());
     for (i, &(s, e, c)) in windows.iter().enumerate() {
-        let est = estimate(series, i, s, e, c, prev.as_ref(), opts);
+        let est = estimate(series, offset, i, s, e, c, prev.as_ref(), opts);
         on_window();
         if let Some(m) = est.model.as_ref().and_then(|m| m.for_correlation(opts.correlation)) {
             prev = Some(m);
@@ -473,9 +510,32 @@ impl ShardPlanner {
     /// The shards that can be estimated from `series` now and were not handed out yet.
     /// With `complete`, the series is final and every remaining shard is ready.
     pub fn ready(&mut self, series: &ModelSeries, complete: bool) -> Vec<ShardJob> {
+        self.cut(series, series.len(), None, complete)
+    }
+
+    /// [`ShardPlanner::ready`] while the fault detection is still deciding: only the first
+    /// `rows` rows are final, and the samples `excluded[g][t]` are copied into the shards as
+    /// missing (what the fusion will see), so no masked copy of the series is needed.
+    pub fn ready_masked(&mut self, series: &ModelSeries, rows: usize, excluded: &[Vec<bool>]) -> Vec<ShardJob> {
+        self.cut(series, rows.min(series.len()), Some(excluded), false)
+    }
+
+    fn cut(
+        &mut self,
+        series: &ModelSeries,
+        rows: usize,
+        excluded: Option<&[Vec<bool>]>,
+        complete: bool,
+    ) -> Vec<ShardJob> {
         let mut jobs = Vec::new();
-        let last = series.segments.len().saturating_sub(1);
-        for (si, seg) in series.segments.iter().enumerate() {
+        let segments: Vec<Segment> = series
+            .segments
+            .iter()
+            .filter(|s| s.start < rows)
+            .map(|s| Segment { start: s.start, end: s.end.min(rows) })
+            .collect();
+        let last = segments.len().saturating_sub(1);
+        for (si, seg) in segments.iter().enumerate() {
             let closed = complete || si < last;
             let windows = plan(seg, self.opts.window, self.opts.step);
             let per = self.opts.shard_windows;
@@ -491,11 +551,15 @@ impl ShardPlanner {
                 }
                 let ws = &windows[a..b];
                 let (lo, hi) = (ws[0].0, ws[ws.len() - 1].1);
+                let column = |g: usize| match excluded {
+                    Some(x) => (lo..hi).map(|t| if x[g][t] { f64::NAN } else { series.rates[g][t] }).collect(),
+                    None => series.rates[g][lo..hi].to_vec(),
+                };
                 let rows = ModelSeries {
                     gyros: series.gyros.clone(),
                     rate_hz: series.rate_hz,
                     timestamps: series.timestamps[lo..hi].to_vec(),
-                    rates: series.rates.iter().map(|r| r[lo..hi].to_vec()).collect(),
+                    rates: (0..series.gyros.len()).map(column).collect(),
                     segments: vec![Segment { start: 0, end: hi - lo }],
                     temperatures: Vec::new(),
                 };
@@ -511,7 +575,7 @@ impl ShardPlanner {
 impl ShardJob {
     /// Estimates the shard's windows (indices are fixed up by [`assemble`]).
     pub fn run(&self, opts: &RollingOptions, on_window: &(dyn Fn() + Sync)) -> Vec<WindowEstimate> {
-        let mut out = estimate_shard(&self.rows, &self.windows, opts, on_window);
+        let mut out = estimate_shard(&self.rows, self.offset, &self.windows, opts, on_window);
         for e in &mut out {
             e.record.start += self.offset;
             e.record.end += self.offset;
@@ -547,13 +611,24 @@ pub fn assemble(
 /// Turns window estimates (in time order) into weights and the fused series, with the
 /// correlation model of `opts` (estimates made for `Dynamic` serve `Constant` too).
 pub fn fuse(series: &ModelSeries, opts: &RollingOptions, estimates: &[WindowEstimate]) -> Fusion {
+    fuse_keeping(series, opts, estimates, Keep::All)
+}
+
+/// [`fuse`], keeping what `keep` says.
+pub fn fuse_keeping(series: &ModelSeries, opts: &RollingOptions, estimates: &[WindowEstimate], keep: Keep) -> Fusion {
     let n = series.gyros.len();
     let rows = series.len();
-    let mut fusion = Fusion::empty(opts.correlation.method(), n, rows);
-    fusion.windows.reserve(estimates.len());
-    let npairs = n * n.saturating_sub(1) / 2;
-    fusion.conditional =
-        Some(Conditional { sd: vec![vec![f32::NAN; rows]; n], corr: vec![vec![f32::NAN; rows]; npairs] });
+    let mut fusion = Fusion::empty(opts.correlation.method(), n, rows, keep);
+    if keep.figures() {
+        fusion.windows.reserve(estimates.len());
+        let npairs = n * n.saturating_sub(1) / 2;
+        let buckets = Buckets::of(series);
+        fusion.conditional = Some(Conditional {
+            sd: vec![Decimated::new(&buckets); n],
+            corr: vec![Decimated::new(&buckets); npairs],
+            buckets,
+        });
+    }
     for seg in &series.segments {
         for t in seg.start..(seg.start + opts.window).min(seg.end) {
             fusion.set_average(series, t, Mode::Warmup);
@@ -606,7 +681,9 @@ pub fn fuse(series: &ModelSeries, opts: &RollingOptions, estimates: &[WindowEsti
         if model.is_some() {
             last_good = model;
         }
-        fusion.windows.push(rec);
+        if keep.figures() {
+            fusion.windows.push(rec);
+        }
     }
     fusion
 }
@@ -615,9 +692,11 @@ fn same_segment(series: &ModelSeries, a: usize, b: usize) -> bool {
     series.segments.iter().any(|s| (s.start..s.end).contains(&a) && (s.start..s.end).contains(&b))
 }
 
-/// Estimates window `w` on rows `[s, e)`.
+/// Estimates window `w` on rows `[s, e)` (`offset + s` in the whole series).
+#[allow(clippy::too_many_arguments)]
 fn estimate(
     series: &ModelSeries,
+    offset: usize,
     w: usize,
     s: usize,
     e: usize,
@@ -667,7 +746,7 @@ fn estimate(
                 params: None,
                 loglik: f64::NAN,
                 converged: false,
-                excluded: Some(format!("missing sample at row {}", s + i)),
+                excluded: Some(format!("missing sample at row {}", offset + s + i)),
             });
             continue;
         }
@@ -795,12 +874,14 @@ fn weigh_row(
         None => cov[0] = h[0],
     }
     if let Some(c) = f.conditional.as_mut() {
-        let n = f.weights.len();
-        for (i, &gi) in m.included.iter().enumerate() {
-            let si = cov[i * k + i].sqrt();
-            c.sd[gi][t] = si as f32;
-            for (j, &gj) in m.included.iter().enumerate().skip(i + 1) {
-                c.corr[pair_index(n, gi, gj)][t] = (cov[i * k + j] / (si * cov[j * k + j].sqrt())) as f32;
+        let n = series.gyros.len();
+        if let Some(b) = c.buckets.bucket_of(t) {
+            for (i, &gi) in m.included.iter().enumerate() {
+                let si = cov[i * k + i].sqrt();
+                c.sd[gi].push(b, si);
+                for (j, &gj) in m.included.iter().enumerate().skip(i + 1) {
+                    c.corr[pair_index(n, gi, gj)].push(b, cov[i * k + j] / (si * cov[j * k + j].sqrt()));
+                }
             }
         }
     }
@@ -812,7 +893,7 @@ fn weigh_row(
     f.mode[t] = mode;
     if present.is_empty() {
         f.rate[t] = f64::NAN;
-        f.variance[t] = f64::NAN;
+        f.set_variance(t, f64::NAN);
         return;
     }
     let p = present.len();
@@ -840,9 +921,9 @@ fn weigh_row(
     let mut rate = 0.0;
     for (i, &j) in present.iter().enumerate() {
         let g = m.included[j];
-        f.weights[g][t] = w[i];
+        f.set_weight(g, t, w[i]);
         rate += w[i] * series.rates[g][t];
     }
     f.rate[t] = rate;
-    f.variance[t] = fused_variance(&sub, &w);
+    f.set_variance(t, fused_variance(&sub, &w));
 }

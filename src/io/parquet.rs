@@ -276,12 +276,18 @@ impl RecordingWriter for ParquetRecordingWriter {
     }
 }
 
-/// The settings of every Parquet file gyrofuse writes: zstd, row groups of 2^20 rows,
-/// and `metadata` in the footer.
+/// Rows per row group of every Parquet file gyrofuse writes. The writer holds a row group's
+/// pages in memory until it is complete, so this bounds the memory of writing a long table
+/// (with 2^20 rows, a day's weights at 10 Hz sat in memory whole); 2^17 is still large
+/// enough for DuckDB, polars and Spark to read efficiently (DuckDB's own is 122,880).
+pub const ROW_GROUP_ROWS: usize = 1 << 17;
+
+/// The settings of every Parquet file gyrofuse writes: zstd, row groups of
+/// [`ROW_GROUP_ROWS`], and `metadata` in the footer.
 pub fn writer_properties(metadata: &[(String, String)]) -> WriterProperties {
     WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
         .set_key_value_metadata(Some(metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
-        .set_max_row_group_row_count(Some(1 << 20))
+        .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
         .build()
 }

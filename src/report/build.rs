@@ -188,7 +188,7 @@ pub fn rolling_source(methods: &[Method], primary: Method) -> Option<Method> {
 
 /// The simple mean of the gyros present at each sample.
 fn simple_average(series: &ModelSeries) -> Vec<f64> {
-    crate::fusion::baseline::average::fuse(series).rate
+    crate::fusion::baseline::average::fuse(series, crate::fusion::rolling::Keep::Comparison { figures: false }).rate
 }
 
 /// Re-estimates the first fitted window with standard errors and runs the Engle-Sheppard

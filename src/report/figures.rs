@@ -1,8 +1,8 @@
 //! The series behind Figs. 3-8, decimated for drawing.
 //!
 //! A 24 h recording has far more samples than a figure has pixels, so every series is cut
-//! into at most [`MAX_BUCKETS`] buckets of consecutive samples (never across a gap) and
-//! each bucket keeps its minimum, maximum and mean: the figures draw the min-max band and
+//! into at most [`MAX_BUCKETS`] buckets of consecutive samples (never across a gap, see
+//! [`crate::decimate`]) and each bucket keeps its minimum, maximum and mean: the figures draw the min-max band and
 //! the mean line, so a one-sample spike stays visible however long the recording. A gap
 //! between segments is an empty bucket, where lines break. The full-resolution series are
 //! in the output tables.
@@ -10,11 +10,10 @@
 use serde::{Deserialize, Serialize};
 
 use super::faults::Fault;
+pub use crate::decimate::MAX_BUCKETS;
+use crate::decimate::{Buckets, Decimated};
 use crate::fusion::rolling::{pairs, Fusion, Mode};
-use crate::series::{ModelSeries, Segment};
-
-/// Most buckets per series.
-pub const MAX_BUCKETS: usize = 600;
+use crate::series::ModelSeries;
 
 /// One decimated series.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -69,30 +68,6 @@ pub struct FigureData {
     pub method: String,
 }
 
-/// Row ranges of the buckets; `None` marks a gap.
-fn buckets(series: &ModelSeries) -> (Vec<Option<(usize, usize)>>, usize) {
-    let size = series.len().div_ceil(MAX_BUCKETS).max(1);
-    let mut out = Vec::new();
-    // very many short segments would make very many buckets: then draw across the gaps
-    let segments = if series.segments.len() * 4 > MAX_BUCKETS {
-        vec![Segment { start: 0, end: series.len() }]
-    } else {
-        series.segments.clone()
-    };
-    for (i, seg) in segments.iter().enumerate() {
-        if i > 0 {
-            out.push(None);
-        }
-        let mut a = seg.start;
-        while a < seg.end {
-            let b = (a + size).min(seg.end);
-            out.push(Some((a, b)));
-            a = b;
-        }
-    }
-    (out, size)
-}
-
 /// `v` to 5 significant digits: plenty for drawing, and short in JSON.
 fn short(v: f64) -> f64 {
     if v.abs() < 1e-290 || !v.is_finite() {
@@ -102,23 +77,21 @@ fn short(v: f64) -> f64 {
     (v * scale).round() / scale
 }
 
-fn trace<T: Copy + Into<f64>>(name: &str, y: &[T], buckets: &[Option<(usize, usize)>]) -> Trace {
-    let mut t = Trace { name: name.to_string(), min: Vec::new(), max: Vec::new(), mean: Vec::new() };
-    for b in buckets {
-        let vals: Vec<f64> = b
-            .map(|(a, b)| y[a..b].iter().map(|&v| v.into()).filter(|v: &f64| v.is_finite()).collect())
-            .unwrap_or_default();
-        if vals.is_empty() {
-            t.min.push(None);
-            t.max.push(None);
-            t.mean.push(None);
-            continue;
+impl Trace {
+    /// The trace of accumulated buckets, rounded for drawing.
+    fn of(name: &str, d: &Decimated) -> Trace {
+        let mut t = Trace { name: name.to_string(), min: Vec::new(), max: Vec::new(), mean: Vec::new() };
+        for b in d.summary() {
+            t.min.push(b.map(|b| short(b.0)));
+            t.max.push(b.map(|b| short(b.1)));
+            t.mean.push(b.map(|b| short(b.2)));
         }
-        t.min.push(Some(short(vals.iter().copied().fold(f64::INFINITY, f64::min))));
-        t.max.push(Some(short(vals.iter().copied().fold(f64::NEG_INFINITY, f64::max))));
-        t.mean.push(Some(short(vals.iter().sum::<f64>() / vals.len() as f64)));
+        t
     }
-    t
+}
+
+fn trace<T: Copy + Into<f64>>(name: &str, y: &[T], buckets: &Buckets) -> Trace {
+    Trace::of(name, &Decimated::of(y, buckets))
 }
 
 /// Decimates the series of a run. `primary` is the run's output, `rolling` the fusion whose
@@ -131,7 +104,8 @@ pub fn figure_data(
     faults: &[Fault],
 ) -> Option<FigureData> {
     let t0 = *series.timestamps.first()?;
-    let (bk, size) = buckets(series);
+    let buckets = Buckets::of(series);
+    let (bk, size) = (buckets.ranges(), buckets.size());
     let secs = |ns: i64| (ns - t0) as f64 * 1e-9;
     let half = 0.5 / series.rate_hz;
     let t_s = bk
@@ -148,16 +122,16 @@ pub fn figure_data(
         })
         .collect();
     let names = &series.gyros;
-    let outputs = names.iter().zip(&series.rates).map(|(g, r)| trace(g, r, &bk)).collect();
+    let outputs = names.iter().zip(&series.rates).map(|(g, r)| trace(g, r, &buckets)).collect();
     let temperatures =
-        (0..names.len()).filter_map(|g| series.temperature(g).map(|t| trace(&names[g], t, &bk))).collect();
+        (0..names.len()).filter_map(|g| series.temperature(g).map(|t| trace(&names[g], t, &buckets))).collect();
     let (mut sd, mut corr) = (Vec::new(), Vec::new());
     if let Some(c) = rolling.and_then(|f| f.conditional.as_ref()) {
-        sd = names.iter().zip(&c.sd).map(|(g, v)| trace(g, v, &bk)).collect();
+        sd = names.iter().zip(&c.sd).map(|(g, v)| Trace::of(g, v)).collect();
         corr = pairs(names.len())
             .into_iter()
             .zip(&c.corr)
-            .map(|((i, j), v)| trace(&format!("{}-{}", names[i], names[j]), v, &bk))
+            .map(|((i, j), v)| Trace::of(&format!("{}-{}", names[i], names[j]), v))
             .collect();
     }
     // weights only where the method's model set them (NaN elsewhere, to leave them out)
@@ -167,10 +141,10 @@ pub fn figure_data(
         .map(|(g, w)| {
             let masked: Vec<f64> =
                 w.iter().zip(&primary.mode).map(|(&v, m)| if *m == Mode::Warmup { f64::NAN } else { v }).collect();
-            trace(g, &masked, &bk)
+            trace(g, &masked, &buckets)
         })
         .collect();
-    let fused = vec![trace(primary.method.name(), &primary.rate, &bk), trace("average", average, &bk)];
+    let fused = vec![trace(primary.method.name(), &primary.rate, &buckets), trace("average", average, &buckets)];
     let end_s = secs(*series.timestamps.last()?) + 2.0 * half;
     let shades = faults
         .iter()

@@ -29,16 +29,16 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{BaselineParameters, BaselineRun};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Fusion, Mode};
+use crate::fusion::rolling::{Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
 /// Diffuse prior variance of a random-walk rate, (deg/s)^2.
 const DIFFUSE: f64 = 1e6;
 
 /// Runs the filter of `method` (`KalmanRw` or `KalmanMarkov`).
-pub fn fuse(method: Method, series: &ModelSeries, params: &BaselineParameters) -> BaselineRun {
+pub fn fuse(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> BaselineRun {
     let n = series.gyros.len();
-    let mut fusion = Fusion::empty(method, n, series.len());
+    let mut fusion = Fusion::empty(method, n, series.len(), keep);
     let mut notes = Vec::new();
     let Some(span) = params.span else {
         notes.push(format!("{method}: no calibration span (no segment long enough): simple average throughout"));
@@ -88,10 +88,10 @@ pub fn fuse(method: Method, series: &ModelSeries, params: &BaselineParameters) -
             }
             fusion.mode[t] = Mode::Model;
             fusion.rate[t] = if present.is_empty() { f64::NAN } else { state.x[0] };
-            fusion.variance[t] = state.p[(0, 0)];
+            fusion.set_variance(t, state.p[(0, 0)]);
             let total: f64 = gain.iter().sum();
             for (j, &g) in included.iter().enumerate() {
-                fusion.weights[g][t] = if total != 0.0 { gain[j] / total } else { 0.0 };
+                fusion.set_weight(g, t, if total != 0.0 { gain[j] / total } else { 0.0 });
             }
         }
     }

@@ -19,7 +19,7 @@ pub mod static_olc;
 use serde::{Deserialize, Serialize};
 
 use crate::fusion::method::Method;
-use crate::fusion::rolling::Fusion;
+use crate::fusion::rolling::{Fusion, Keep};
 use crate::series::ModelSeries;
 pub use span::{CalibrationSpan, GyroNoise};
 
@@ -78,10 +78,18 @@ pub struct BaselineRun {
 /// # Panics
 /// If `method` is a rolling method (those run through [`crate::fusion::rolling`]).
 pub fn run(method: Method, series: &ModelSeries, params: &BaselineParameters) -> BaselineRun {
+    run_keeping(method, series, params, Keep::All)
+}
+
+/// [`run`], keeping what `keep` says.
+///
+/// # Panics
+/// If `method` is a rolling method.
+pub fn run_keeping(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> BaselineRun {
     match method {
-        Method::Average => BaselineRun { fusion: average::fuse(series), notes: Vec::new() },
-        Method::KalmanRw | Method::KalmanMarkov => kalman::fuse(method, series, params),
-        Method::StaticOlc => static_olc::fuse(series, params),
+        Method::Average => BaselineRun { fusion: average::fuse(series, keep), notes: Vec::new() },
+        Method::KalmanRw | Method::KalmanMarkov => kalman::fuse(method, series, params, keep),
+        Method::StaticOlc => static_olc::fuse(series, params, keep),
         Method::Ccc | Method::Dcc => panic!("{method} is a rolling method"),
     }
 }

@@ -10,7 +10,7 @@ use nalgebra::{DMatrix, DVector};
 
 use super::{BaselineParameters, BaselineRun, CalibrationSpan, GyroNoise};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Fusion, Mode};
+use crate::fusion::rolling::{Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
 /// Covariance (ddof 1) over the span of the gyros `included`, on the span rows where all
@@ -54,9 +54,9 @@ pub fn weights(series: &ModelSeries, span: &CalibrationSpan, noise: &[GyroNoise]
 }
 
 /// The fixed-weight fusion.
-pub fn fuse(series: &ModelSeries, params: &BaselineParameters) -> BaselineRun {
+pub fn fuse(series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> BaselineRun {
     let n = series.gyros.len();
-    let mut fusion = Fusion::empty(Method::StaticOlc, n, series.len());
+    let mut fusion = Fusion::empty(Method::StaticOlc, n, series.len(), keep);
     let mut notes = Vec::new();
     let included: Vec<usize> = (0..n).filter(|&g| params.gyros.get(g).is_some_and(GyroNoise::included)).collect();
     let (Some(span), false) = (params.span, included.is_empty()) else {
@@ -88,11 +88,11 @@ pub fn fuse(series: &ModelSeries, params: &BaselineParameters) -> BaselineRun {
         match (sol, present.is_empty()) {
             (Some((w, var)), false) => {
                 fusion.mode[t] = Mode::Model;
-                fusion.variance[t] = *var;
+                fusion.set_variance(t, *var);
                 let mut rate = 0.0;
                 for (i, &p) in present.iter().enumerate() {
                     let g = included[p];
-                    fusion.weights[g][t] = w[i];
+                    fusion.set_weight(g, t, w[i]);
                     rate += w[i] * series.rates[g][t];
                 }
                 fusion.rate[t] = rate;
