@@ -331,8 +331,7 @@ pub fn run_job(
     let estimates = rolling::assemble(&series, &ropts, rx.into_iter().collect());
     let mut notes = info.notes.clone();
     let figures_from = report::rolling_source(&methods, p.fusion.method);
-    let (mut fusions, baselines) = fuse_methods(&series, p, &ropts, &estimates, &methods, figures_from, &mut notes);
-    drop(estimates);
+    let (mut fusions, baselines) = fuse_methods(&series, p, &ropts, estimates, &methods, figures_from, &mut notes);
     for f in fusions.iter_mut().filter(|f| f.method == p.fusion.method) {
         f.set_usable(&series);
     }
@@ -483,30 +482,41 @@ fn fuse_methods(
     series: &ModelSeries,
     p: &Pipeline,
     ropts: &RollingOptions,
-    estimates: &[rolling::WindowEstimate],
+    estimates: Vec<rolling::WindowEstimate>,
     methods: &[Method],
     figures_from: Option<Method>,
     notes: &mut Vec<String>,
 ) -> (Vec<Fusion>, Option<BaselineParameters>) {
+    // a compared method keeps only what the comparison reads: the peak memory holds one
+    // method's weights, not all of them
+    let keep = |m: Method| {
+        if m == p.fusion.method {
+            Keep::All
+        } else {
+            Keep::Comparison { figures: Some(m) == figures_from }
+        }
+    };
+    // the rolling methods first, so that their window estimates are gone before the
+    // baselines run
+    let mut rolling: Vec<Fusion> = methods
+        .iter()
+        .filter(|m| m.is_rolling())
+        .map(|&m| {
+            let correlation = if m == Method::Dcc { Correlation::Dynamic } else { Correlation::Constant };
+            rolling::fuse_keeping(series, &RollingOptions { correlation, ..ropts.clone() }, &estimates, keep(m))
+        })
+        .collect();
+    drop(estimates);
     // the calibration span's figures (an Allan analysis of one window per gyro: cheap)
     let params = baseline::parameters(series, &p.baselines);
     let fusions = methods
         .iter()
-        .map(|&m| {
-            // a compared method keeps only what the comparison reads: the peak memory
-            // holds one method's weights, not all of them
-            let keep =
-                if m == p.fusion.method { Keep::All } else { Keep::Comparison { figures: Some(m) == figures_from } };
-            match m {
-                Method::Dcc | Method::Ccc => {
-                    let correlation = if m == Method::Dcc { Correlation::Dynamic } else { Correlation::Constant };
-                    rolling::fuse_keeping(series, &RollingOptions { correlation, ..ropts.clone() }, estimates, keep)
-                }
-                other => {
-                    let run = baseline::run_keeping(other, series, &params, keep);
-                    notes.extend(run.notes);
-                    run.fusion
-                }
+        .map(|&m| match rolling.iter().position(|f| f.method == m) {
+            Some(i) => rolling.swap_remove(i),
+            None => {
+                let run = baseline::run_keeping(m, series, &params, keep(m));
+                notes.extend(run.notes);
+                run.fusion
             }
         })
         .collect();

@@ -22,6 +22,8 @@ pub mod likelihood;
 pub use filter::{GarchFiltered, GarchRecursion};
 pub use fit::{fit, fit_many, FitOptions, FitStatus, GarchFit, Start};
 
+use smallvec::{smallvec, SmallVec};
+
 use crate::model::mean::MeanModel;
 
 /// Upper bound on `sum alpha + sum beta`: strictly inside weak stationarity.
@@ -56,6 +58,10 @@ impl GarchSpec {
     }
 }
 
+/// Coefficients of one kind (`alpha` or `beta`): up to two inline, without an allocation
+/// (every window of a long run keeps the parameters of every gyro).
+pub type Coefficients = SmallVec<[f64; 2]>;
+
 /// Parameters of a GARCH(p, q), in the data's units (`mu` in the data's unit, `omega` in its
 /// square). `mu` is 0 for mean models without it.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,15 +71,15 @@ pub struct GarchParams {
     /// Variance intercept.
     pub omega: f64,
     /// ARCH coefficients `alpha_1..alpha_q`.
-    pub alpha: Vec<f64>,
+    pub alpha: Coefficients,
     /// GARCH coefficients `beta_1..beta_p`.
-    pub beta: Vec<f64>,
+    pub beta: Coefficients,
 }
 
 impl GarchParams {
     /// GARCH(1,1) parameters.
     pub fn garch11(mu: f64, omega: f64, alpha: f64, beta: f64) -> Self {
-        GarchParams { mu, omega, alpha: vec![alpha], beta: vec![beta] }
+        GarchParams { mu, omega, alpha: smallvec![alpha], beta: smallvec![beta] }
     }
 
     /// `sum alpha + sum beta`.
@@ -108,8 +114,8 @@ impl GarchParams {
         GarchParams {
             mu: if m0 == 1 { theta[0] } else { 0.0 },
             omega: theta[m0],
-            alpha: theta[m0 + 1..m0 + 1 + spec.q].to_vec(),
-            beta: theta[m0 + 1 + spec.q..m0 + 1 + spec.q + spec.p].to_vec(),
+            alpha: Coefficients::from_slice(&theta[m0 + 1..m0 + 1 + spec.q]),
+            beta: Coefficients::from_slice(&theta[m0 + 1 + spec.q..m0 + 1 + spec.q + spec.p]),
         }
     }
 }
