@@ -215,6 +215,18 @@ fn output_is_identical_for_one_two_and_four_threads() {
     }
 }
 
+/// The first `len` rows of `s`: the series as read so far.
+fn first_rows(s: &ModelSeries, len: usize) -> ModelSeries {
+    ModelSeries {
+        gyros: s.gyros.clone(),
+        rate_hz: s.rate_hz,
+        timestamps: s.timestamps[..len].to_vec(),
+        rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
+        segments: if len > 0 { vec![Segment { start: 0, end: len }] } else { vec![] },
+        temperatures: Vec::new(),
+    }
+}
+
 #[test]
 fn shards_planned_while_reading_give_the_same_result() {
     use gyrofuse::fusion::rolling::{assemble, ShardPlanner};
@@ -224,14 +236,7 @@ fn shards_planned_while_reading_give_the_same_result() {
     let mut planner = ShardPlanner::new(&opts);
     let mut parts = Vec::new();
     for len in (0..=3600).step_by(437).chain([3600]) {
-        let prefix = ModelSeries {
-            gyros: s.gyros.clone(),
-            rate_hz: 1.0,
-            timestamps: s.timestamps[..len].to_vec(),
-            rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
-            segments: if len > 0 { vec![Segment { start: 0, end: len }] } else { vec![] },
-            temperatures: Vec::new(),
-        };
+        let prefix = first_rows(&s, len);
         for job in planner.ready(&prefix, len == 3600) {
             parts.push((job.key, job.run(&opts, &|| {})));
         }
@@ -264,14 +269,7 @@ fn masked_shards_planned_while_reading_give_the_same_result() {
     let mut planner = ShardPlanner::new(&opts);
     let mut parts = Vec::new();
     for len in (0..=3600).step_by(437).chain([3600]) {
-        let prefix = ModelSeries {
-            gyros: s.gyros.clone(),
-            rate_hz: 1.0,
-            timestamps: s.timestamps[..len].to_vec(),
-            rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
-            segments: if len > 0 { vec![Segment { start: 0, end: len }] } else { vec![] },
-            temperatures: Vec::new(),
-        };
+        let prefix = first_rows(&s, len);
         // decisions lag the rows read by 100 rows, as the detector's do
         let upto: Vec<Vec<bool>> = excluded.iter().map(|x| x[..len].to_vec()).collect();
         for job in planner.ready_masked(&prefix, len.saturating_sub(100), &upto) {

@@ -167,16 +167,18 @@ pub struct Fusion {
     pub rate: Vec<f64>,
     /// The method's variance of the fused rate per sample, (deg/s)^2 (NaN without a
     /// model): `w'Hw` for the weighting methods, the posterior rate variance for the
-    /// Kalman filters.
+    /// Kalman filters. Empty unless [`Keep::All`].
     pub variance: Vec<f64>,
     /// How each sample was produced.
     pub mode: Vec<Mode>,
-    /// Weights, one column per gyro (see each method for their meaning).
+    /// Weights, one column per gyro (see each method for their meaning). Empty unless
+    /// [`Keep::All`].
     pub weights: Vec<Vec<f64>>,
-    /// Every window in time order (empty for methods without windows).
+    /// Every window in time order (empty for methods without windows, and unless the
+    /// fusion keeps its figures, see [`Keep`]).
     pub windows: Vec<WindowRecord>,
     /// The one-step-ahead conditional standard deviations and correlations behind the
-    /// weights (rolling methods only).
+    /// weights, decimated for the figures (rolling methods that keep their figures only).
     pub conditional: Option<Conditional>,
     /// Gyros usable per sample (present and not excluded by the fault detection); empty
     /// until [`Fusion::set_usable`].
