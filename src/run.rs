@@ -270,14 +270,16 @@ pub fn run_job(
         let mut planner = rolling::ShardPlanner::new(&ropts);
         let ropts = &ropts;
         // a shard waiting for a thread holds a copy of its rows, and reading is faster
-        // than estimating at high model rates: the reader waits (running shards itself)
-        // while enough are queued, so the copies do not grow with the recording
+        // than estimating at high model rates: the reader waits while enough are queued,
+        // so the copies do not grow with the recording. It runs queued work of its own
+        // thread meanwhile (with one thread nobody else would), never another thread's
+        // (that could be a whole other input of the run, held up behind this one).
         let queued = &queued;
         let most_queued = 4 * rayon::current_num_threads().max(1);
         let dispatch = |jobs: Vec<rolling::ShardJob>| {
             for job in jobs {
                 while queued.load(Ordering::Acquire) >= most_queued {
-                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                    if rayon::yield_local() != Some(rayon::Yield::Executed) {
                         std::thread::sleep(std::time::Duration::from_micros(200));
                     }
                 }
