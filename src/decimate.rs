@@ -8,11 +8,12 @@
 
 use crate::series::{ModelSeries, Segment};
 
-/// Most buckets per series.
+/// Buckets per series without gaps (each gap adds an empty bucket and may shorten one).
 pub const MAX_BUCKETS: usize = 600;
 
-/// Row ranges of the buckets of a series: at most [`MAX_BUCKETS`] runs of consecutive
-/// samples, never across a gap (a gap is an empty bucket, where a drawn line breaks).
+/// Row ranges of the buckets of a series: runs of at most `len / MAX_BUCKETS` (rounded up)
+/// consecutive samples, never across a gap (a gap is an empty bucket, where a drawn line
+/// breaks), so a little over [`MAX_BUCKETS`] buckets when there are gaps.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Buckets {
     /// Per bucket: rows `[a, b)`, or `None` for a gap.
@@ -69,7 +70,8 @@ impl Buckets {
     }
 }
 
-/// Minimum, maximum and mean per bucket, fed one value at a time (NaN values are skipped).
+/// Minimum, maximum and mean per bucket, fed one value at a time (values that are not
+/// finite are skipped).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decimated {
     min: Vec<f64>,

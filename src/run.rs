@@ -271,9 +271,10 @@ pub fn run_job(
         let ropts = &ropts;
         // a shard waiting for a thread holds a copy of its rows, and reading is faster
         // than estimating at high model rates: the reader waits while enough are queued,
-        // so the copies do not grow with the recording. It runs queued work of its own
-        // thread meanwhile (with one thread nobody else would), never another thread's
-        // (that could be a whole other input of the run, held up behind this one).
+        // so the copies do not grow with the recording. Meanwhile it runs work queued on
+        // its own thread (its shards, or this input's hash: with one thread nobody else
+        // would), never another thread's (that could be a whole other input of the run,
+        // held up behind this one).
         let queued = &queued;
         let most_queued = 4 * rayon::current_num_threads().max(1);
         let dispatch = |jobs: Vec<rolling::ShardJob>| {
@@ -286,9 +287,11 @@ pub fn run_job(
                 queued.fetch_add(1, Ordering::AcqRel);
                 let tx = tx.clone();
                 sc.spawn(move |_| {
+                    // counted out even if the shard panics (the scope then reports it),
+                    // or the reader would wait for it forever
+                    let _done = Dequeue(queued);
                     let est = job.run(ropts, on_window);
                     let _ = tx.send((job.key, est));
-                    queued.fetch_sub(1, Ordering::AcqRel);
                 });
             }
         };
@@ -555,6 +558,15 @@ fn write_synced(path: &Path, data: &[u8]) -> Result<(), IoError> {
 fn sync_dir(dir: &Path) {
     if let Ok(d) = File::open(dir) {
         let _ = d.sync_all();
+    }
+}
+
+/// Counts a queued shard out when dropped.
+struct Dequeue<'a>(&'a std::sync::atomic::AtomicUsize);
+
+impl Drop for Dequeue<'_> {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
     }
 }
 

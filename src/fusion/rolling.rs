@@ -251,7 +251,9 @@ impl Fusion {
     }
 
     /// The `mode` column value of row `t`: the method's name, or `degraded_<k>_of_<n>`
-    /// when only `k` of the `n` gyros were usable; `warmup`, `fallback`.
+    /// when only `k` of the `n` gyros were usable; `warmup`, `fallback`. For a fusion that
+    /// keeps everything ([`Keep::All`]: `n` is its number of weight columns) after
+    /// [`Fusion::set_usable`].
     pub fn mode_name(&self, t: usize) -> std::borrow::Cow<'static, str> {
         let n = self.weights.len();
         match (self.mode[t], self.usable.get(t)) {

@@ -1,7 +1,7 @@
 //! The series behind Figs. 3-8, decimated for drawing.
 //!
 //! A 24 h recording has far more samples than a figure has pixels, so every series is cut
-//! into at most [`MAX_BUCKETS`] buckets of consecutive samples (never across a gap, see
+//! into about [`MAX_BUCKETS`] buckets of consecutive samples (never across a gap, see
 //! [`crate::decimate`]) and each bucket keeps its minimum, maximum and mean: the figures draw the min-max band and
 //! the mean line, so a one-sample spike stays visible however long the recording. A gap
 //! between segments is an empty bucket, where lines break. The full-resolution series are
