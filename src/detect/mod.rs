@@ -285,13 +285,7 @@ impl Detection {
             segments: series.segments.clone(),
             temperatures: Vec::new(),
         };
-        for (g, col) in out.rates.iter_mut().enumerate() {
-            for (t, v) in col.iter_mut().enumerate() {
-                if self.excluded[g].get(t).copied().unwrap_or(false) {
-                    *v = f64::NAN;
-                }
-            }
-        }
+        drop(self.mask(&mut out)); // a copy: nothing to put back
         out
     }
 

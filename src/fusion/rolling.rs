@@ -577,17 +577,10 @@ impl ShardPlanner {
 }
 
 impl ShardJob {
-    /// Estimates the shard's windows (indices are fixed up by [`assemble`]).
+    /// Estimates the shard's windows (window indices and covered rows are fixed up by
+    /// [`assemble`]).
     pub fn run(&self, opts: &RollingOptions, on_window: &(dyn Fn() + Sync)) -> Vec<WindowEstimate> {
-        let mut out = estimate_shard(&self.rows, self.offset, &self.windows, opts, on_window);
-        for e in &mut out {
-            e.record.start += self.offset;
-            e.record.end += self.offset;
-            if let Some(m) = e.model.as_mut() {
-                m.start += self.offset;
-            }
-        }
-        out
+        estimate_shard(&self.rows, self.offset, &self.windows, opts, on_window)
     }
 }
 
@@ -696,7 +689,8 @@ fn same_segment(series: &ModelSeries, a: usize, b: usize) -> bool {
     series.segments.iter().any(|s| (s.start..s.end).contains(&a) && (s.start..s.end).contains(&b))
 }
 
-/// Estimates window `w` on rows `[s, e)` (`offset + s` in the whole series).
+/// Estimates window `w` on rows `[s, e)` of `series`, which starts at row `offset` of the
+/// whole series: the record, the model and the messages name whole-series rows.
 #[allow(clippy::too_many_arguments)]
 fn estimate(
     series: &ModelSeries,
@@ -710,9 +704,9 @@ fn estimate(
 ) -> WindowEstimate {
     let n = series.gyros.len();
     let mut rec = WindowRecord {
-        start: s,
-        end: e,
-        cover_end: c,
+        start: offset + s,
+        end: offset + e,
+        cover_end: offset + c,
         gyros: Vec::with_capacity(n),
         dcc: None,
         dcc_loglik: f64::NAN,
@@ -813,7 +807,7 @@ fn estimate(
             dcc_failure = Some("DCC not fitted (constant-correlation estimation)".into());
         }
     }
-    let model = WindowModel { window: w, start: s, included, garch, qbar, dcc: dcc_params };
+    let model = WindowModel { window: w, start: offset + s, included, garch, qbar, dcc: dcc_params };
     WindowEstimate { record: rec, model: Some(model), dcc_failure }
 }
 
