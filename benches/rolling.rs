@@ -9,7 +9,8 @@
 //!    (made there, under `target/bench-data/`), against `gyrofuse inspect` of the same file
 //!    (reading alone), with the peak memory of each.
 //!
-//! Set `GYROFUSE_BENCH_HOURS=1` to use the 1-hour file for part 2.
+//! Set `GYROFUSE_BENCH_HOURS=1` to use the 1-hour file for part 2, and
+//! `GYROFUSE_BENCH_PARTS=0` (or `1`, `2`, `0,1`) to run some parts only.
 
 use std::path::Path;
 use std::process::Command;
@@ -108,7 +109,20 @@ fn main() {
     if std::env::args().any(|a| a == "--list" || a == "--test") {
         return;
     }
-    reference_windows();
+    let parts = std::env::var("GYROFUSE_BENCH_PARTS").unwrap_or_else(|_| "0,1,2".into());
+    if parts.contains('0') {
+        reference_windows();
+    }
+    if parts.contains('1') {
+        simulated_windows();
+    }
+    if parts.contains('2') {
+        whole_run();
+    }
+}
+
+/// Part 1: windows per second on a simulated 6 h array, 1 and 2 threads.
+fn simulated_windows() {
     let s = series(6.0);
     let opts = RollingOptions::default();
     for threads in [1, 2] {
@@ -133,6 +147,10 @@ fn main() {
             n as f64 / secs / threads as f64 / PYTHON_WINDOWS_PER_S
         );
     }
+}
+
+/// Part 2: the whole run against reading alone.
+fn whole_run() {
     let hours = std::env::var("GYROFUSE_BENCH_HOURS").unwrap_or_else(|_| "24".into());
     let hours = hours.split(',').next_back().unwrap().trim().to_string();
     let data = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("target/bench-data/array6_200hz_{hours}h.parquet"));

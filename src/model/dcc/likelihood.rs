@@ -303,6 +303,40 @@ fn det_and_x<const N: usize>(l: &Mat4<N>, q: &Mat4<N>, z: &[F4; N], x: &mut [F4;
     det
 }
 
+/// The lower triangle of `L^-1 A L^-T` for a symmetric `A` (its lower triangle) and the
+/// Cholesky factor `L` with the reciprocals of its diagonal: LAPACK's `sygst` (unblocked,
+/// lower), about N^3/2 multiply-adds where the two triangular products take 5N^3/6.
+#[inline(always)]
+fn congruence<const N: usize>(a: &Mat4<N>, l: &Mat4<N>, inv_diag: &[F4; N], c: &mut Mat4<N>) {
+    for i in 0..N {
+        c[i][..=i].copy_from_slice(&a[i][..=i]);
+    }
+    for k in 0..N {
+        let ik = inv_diag[k];
+        let ckk = c[k][k] * ik * ik;
+        c[k][k] = ckk;
+        let half = ckk * -0.5;
+        // the column below the diagonal, scaled and half-corrected
+        for i in k + 1..N {
+            c[i][k] = c[i][k] * ik + half * l[i][k];
+        }
+        // the trailing block loses c_k l_k' + l_k c_k' (lower triangle)
+        for i in k + 1..N {
+            for j in k + 1..=i {
+                c[i][j] -= c[i][k] * l[j][k] + l[i][k] * c[j][k];
+            }
+        }
+        // the other half of the correction, then a solve with the trailing factor
+        for i in k + 1..N {
+            let mut s = c[i][k] + half * l[i][k];
+            for r in k + 1..i {
+                s -= l[i][r] * c[r][k];
+            }
+            c[i][k] = s * inv_diag[i];
+        }
+    }
+}
+
 /// `<A, B>` of two symmetric matrices from their lower triangles.
 #[inline(always)]
 fn sym_dot<const N: usize>(a: &Mat4<N>, b: &Mat4<N>) -> F4 {
@@ -388,7 +422,7 @@ fn vgh_lanes<const N: usize, const M: usize>(
     let mut gr = [F4::ZERO; 2];
     let mut he = [F4::ZERO; 3];
     // per-block work space: every entry a block reads is written in that block first
-    let (mut l, mut li, mut p, mut g, mut t1, mut m) = (zero, zero, zero, zero, zero, [zero; 2]);
+    let (mut l, mut li, mut p, mut g, mut m) = (zero, zero, zero, zero, [zero; 2]);
     let (mut y, mut dv, mut dd, mut u) = ([[F4::ZERO; N]; 2], [[F4::ZERO; N]; 2], [[F4::ZERO; N]; 2], [F4::ZERO; N]);
     for block in steps::<N>(z).chunks(LANES) {
         gather(&mut rec, block, &mut zl, &mut q, Some(&mut dq));
@@ -447,24 +481,7 @@ fn vgh_lanes<const N: usize, const M: usize>(
         // pieces of dG_k: M_k = Li dQ_k Li' (so tr(P dQb P dQa) = <M_a, M_b>),
         // y_k = dQ_k v, dv_k = P dx_k - P y_k, and the derivative of the diagonal term
         for (k, d) in [dqa, dqb].into_iter().enumerate() {
-            for i in 0..N {
-                for j in 0..N {
-                    let mut s = F4::ZERO;
-                    for r in 0..=i {
-                        s += li[i][r] * sym(d, r, j);
-                    }
-                    t1[i][j] = s;
-                }
-            }
-            for i in 0..N {
-                for j in i..N {
-                    let mut s = F4::ZERO;
-                    for r in 0..=j {
-                        s += t1[i][r] * li[j][r];
-                    }
-                    m[k][j][i] = s; // lower triangle
-                }
-            }
+            congruence(d, &l, &inv, &mut m[k]);
             for i in 0..N {
                 let mut s = F4::ZERO;
                 for j in 0..N {
