@@ -20,6 +20,7 @@ use parquet::arrow::{ArrowWriter, ProjectionMask};
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
+use parquet::schema::types::ColumnPath;
 
 use super::columns::ColumnMap;
 use super::error::{IoError, IoErrorKind, IoResult};
@@ -245,7 +246,7 @@ impl ParquetRecordingWriter {
         }
         let schema = Arc::new(Schema::new(fields));
         let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-        let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(metadata)))
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(&schema, metadata)))
             .map_err(|e| corrupt(path, e))?;
         Ok(ParquetRecordingWriter { path: path.to_path_buf(), writer: Some(writer), schema, map })
     }
@@ -283,11 +284,18 @@ impl RecordingWriter for ParquetRecordingWriter {
 pub const ROW_GROUP_ROWS: usize = 1 << 17;
 
 /// The settings of every Parquet file gyrofuse writes: zstd, row groups of
-/// [`ROW_GROUP_ROWS`], and `metadata` in the footer.
-pub fn writer_properties(metadata: &[(String, String)]) -> WriterProperties {
-    WriterProperties::builder()
+/// [`ROW_GROUP_ROWS`], and `metadata` in the footer. Dictionary encoding only for the text
+/// columns of `schema` (modes, gyro names: a handful of values): measured numbers and
+/// timestamps hardly ever repeat, and a dictionary that is tried and abandoned still holds
+/// its hash table for the row group (about 27 MB while writing a weights table).
+pub fn writer_properties(schema: &Schema, metadata: &[(String, String)]) -> WriterProperties {
+    let mut b = WriterProperties::builder()
         .set_compression(Compression::ZSTD(ZstdLevel::try_new(3).expect("valid level")))
         .set_key_value_metadata(Some(metadata.iter().map(|(k, v)| KeyValue::new(k.clone(), v.clone())).collect()))
         .set_max_row_group_row_count(Some(ROW_GROUP_ROWS))
-        .build()
+        .set_dictionary_enabled(false);
+    for f in schema.fields().iter().filter(|f| matches!(f.data_type(), DataType::Utf8 | DataType::LargeUtf8)) {
+        b = b.set_column_dictionary_enabled(ColumnPath::from(f.name().as_str()), true);
+    }
+    b.build()
 }

@@ -52,7 +52,7 @@ impl TableWriter {
     fn create(path: &Path, fields: Vec<Field>, metadata: &[(String, String)]) -> IoResult<Self> {
         let schema = Arc::new(Schema::new(fields));
         let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-        let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(metadata)))
+        let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(&schema, metadata)))
             .map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?;
         Ok(TableWriter { path: path.to_path_buf(), schema, writer })
     }
