@@ -16,7 +16,9 @@
 //! - [`fusion`]: minimum-variance weights, the rolling estimation across cores, and the
 //!   baseline methods (average, Kalman filters, static OLC, CCC) the report compares;
 //! - [`report`], [`output`], [`run`]: the report (JSON, HTML, terminal), the result files,
-//!   one whole job; [`noise`]: the Allan analysis on its own (`gyrofuse allan`);
+//!   one whole job (its methods advanced block by block, see [`fusion::fuser`]; the
+//!   report's long columns kept on disk by [`spill`]); [`noise`]: the Allan analysis on
+//!   its own (`gyrofuse allan`);
 //! - [`pipeline`]: the TOML configuration; [`simulate`]: the recording generator.
 //!
 //! See `METHOD.md` in the project's shared documents for the equations.
@@ -41,3 +43,4 @@ pub mod resample;
 pub mod run;
 pub mod series;
 pub mod simulate;
+pub mod spill;

@@ -20,12 +20,14 @@ use thiserror::Error;
 use crate::calibrate::{CalibrationError, CalibrationFile, Calibrator};
 use crate::detect::Detector;
 use crate::fusion::baseline::{self, BaselineParameters};
+use crate::fusion::fuser::Fuser;
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{self, Correlation, Fusion, Keep, RollingOptions};
 use crate::ingest::{ingest_with, IngestError, Ingested};
 use crate::io::{self, IoError};
 use crate::output::{mcap_out, tables};
 use crate::pipeline::Pipeline;
+use crate::report::digest::FusionDigest;
 use crate::report::{self, InputInfo, ReportInput};
 use crate::series::ModelSeries;
 
@@ -335,16 +337,76 @@ pub fn run_job(
     }
     let estimates = rolling::assemble(&series, &ropts, rx.into_iter().collect());
     let mut notes = info.notes.clone();
-    let figures_from = report::rolling_source(&methods, p.fusion.method);
-    let (mut fusions, baselines) = fuse_methods(&series, p, &ropts, estimates, &methods, figures_from, &mut notes);
-    for f in fusions.iter_mut().filter(|f| f.method == p.fusion.method) {
-        f.set_usable(&series);
+    let primary = p.fusion.method;
+    let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let meta = vec![
+        ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("pipeline".to_string(), p.to_toml()),
+        ("input_file".to_string(), file_name.clone()),
+        ("input_size".to_string(), size.to_string()),
+        ("input_hash".to_string(), hash.clone()),
+    ];
+
+    // write everything under a temporary folder (in the output folder `claim` made), then
+    // move it into place
+    let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
+    let guard = TmpDir(tmp.clone());
+    let parquet = matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both);
+    let mcap_name = format!("{name}.mcap");
+    let mut tables = match parquet {
+        true => {
+            Some(tables::FusedTables::create(&tmp.join("fused.parquet"), &tmp.join("weights.parquet"), &series, &meta)?)
+        }
+        false => None,
+    };
+    let mut mcap = match opts.format {
+        OutputFormat::Mcap | OutputFormat::Both => Some(mcap_out::McapResults::create(&tmp.join(&mcap_name))?),
+        OutputFormat::Parquet => None,
+    };
+    // every method advances block by block; each block goes to the result files and the
+    // report's digest, then is dropped: no method's output is held for the whole recording
+    let figures_from = report::rolling_source(&methods, primary);
+    let params = baseline::parameters(&series, &p.baselines);
+    let mut fusers = fusers(&series, &ropts, &estimates, &methods, primary, figures_from, &params);
+    let spill = |e: std::io::Error| IoError::new(&tmp, e);
+    let mut digest = FusionDigest::new(&series, &methods, primary, &tmp).map_err(spill)?;
+    let own = methods.iter().position(|&m| m == primary).expect("the run's method is computed");
+    // the input-rate output applies the model-rate weights afterwards: it keeps them whole
+    let mut whole_own: Option<Fusion> = None;
+    let mut done = 0;
+    while done < series.len() {
+        let to = (done + tables::BATCH_ROWS).min(series.len());
+        let mut blocks: Vec<Fusion> = fusers.iter_mut().map(|f| f.advance(&series, to)).collect();
+        blocks[own].set_usable(&series);
+        if let Some(t) = tables.as_mut() {
+            t.write(&series, &blocks[own])?;
+        }
+        if let Some(m) = mcap.as_mut() {
+            m.write(&series, &blocks[own])?;
+        }
+        if p.fusion.input_rate_output {
+            let block = Fusion { windows: Vec::new(), ..blocks[own].clone() };
+            match whole_own.as_mut() {
+                Some(w) => w.append(block),
+                None => whole_own = Some(block),
+            }
+        }
+        digest.push(&mut blocks).map_err(spill)?;
+        done = to;
     }
-    // the report and the tables read the recording as it was
+    for f in fusers {
+        notes.extend(f.notes().iter().cloned());
+        let method = f.method();
+        digest.set_conditional(method, f.finish());
+    }
+    drop(estimates);
+    let span_methods = [Method::KalmanRw, Method::KalmanMarkov, Method::StaticOlc];
+    let baselines = methods.iter().any(|m| span_methods.contains(m)).then_some(params);
+    // the report reads the recording as it was
     if let Some(m) = masked {
         m.restore(&mut series);
     }
-    let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     if let Some(&(a, b)) = stats.gaps.iter().max_by_key(|(a, b)| b - a) {
         notes.push(format!(
             "{} gaps split the recording into {} segments (longest {:.1} s from {}); no window spans a gap",
@@ -367,7 +429,7 @@ pub fn run_job(
             series.gyros.len()
         ));
     }
-    if rolling_needed && fusions.iter().all(|f| f.windows.is_empty()) {
+    if rolling_needed && digest.methods.iter().all(|d| d.windows.is_empty()) {
         notes.push(format!(
             "no segment is longer than the window ({} samples): every sample is a simple average",
             ropts.window
@@ -375,12 +437,11 @@ pub fn run_job(
     }
     let rep = report::build(
         &series,
-        &fusions,
-        p.fusion.method,
+        &mut digest,
         ReportInput {
             input: InputInfo {
                 path: input.display().to_string(),
-                file_name: file_name.clone(),
+                file_name,
                 format: io::Format::from_path(input).map_or("unknown", |f| f.name()).into(),
                 size_bytes: size,
                 content_hash: hash.clone(),
@@ -392,49 +453,21 @@ pub fn run_job(
         },
     );
     let report_json = report::json::to_json(&rep).expect("report serialises");
-    // the result files read the run's own fusion and the series' timestamps and names only:
-    // the compared methods and the rates go before writing (a day at 10 Hz holds less)
-    let fusion = fusions.into_iter().find(|f| f.method == p.fusion.method).expect("the run's method is computed");
-    let fusion = &fusion;
-    series.rates = Vec::new();
-    series.temperatures = Vec::new();
-    let meta = vec![
-        ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("pipeline".to_string(), p.to_toml()),
-        ("input_file".to_string(), file_name),
-        ("input_size".to_string(), size.to_string()),
-        ("input_hash".to_string(), hash.clone()),
-    ];
-
-    // write everything under a temporary folder (in the output folder `claim` made), then
-    // move it into place
-    let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
-    std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
-    let guard = TmpDir(tmp.clone());
+    let own_windows = &digest.method(primary).expect("the run's method is computed").windows;
     let mut files = Vec::new();
-    if matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both) {
-        tables::write_fused(&tmp.join("fused.parquet"), &series, fusion, &meta)?;
-        tables::write_weights(&tmp.join("weights.parquet"), &series, fusion, &meta)?;
-        tables::write_windows(&tmp.join("windows.parquet"), &series, fusion, &meta)?;
+    if let Some(t) = tables {
+        t.finish()?;
+        tables::write_windows(&tmp.join("windows.parquet"), &series, own_windows, &meta)?;
         tables::write_faults(&tmp.join("faults.parquet"), &rep.faults, &meta)?;
         files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
-        if p.fusion.input_rate_output {
-            write_input_rate(
-                input,
-                p,
-                calibration.as_ref(),
-                &series,
-                fusion,
-                &tmp.join("fused_input_rate.parquet"),
-                &meta,
-            )?;
+        if let Some(f) = &whole_own {
+            write_input_rate(input, p, calibration.as_ref(), &series, f, &tmp.join("fused_input_rate.parquet"), &meta)?;
             files.push("fused_input_rate.parquet".into());
         }
     }
-    if matches!(opts.format, OutputFormat::Mcap | OutputFormat::Both) {
-        let f = format!("{name}.mcap");
-        mcap_out::write(&tmp.join(&f), &series, fusion, &rep.faults, &report_json, &meta)?;
-        files.push(f);
+    if let Some(m) = mcap {
+        m.finish(&series, &rep.faults, &report_json, &meta)?;
+        files.push(mcap_name);
     }
     write_synced(&tmp.join("report.json"), report_json.as_bytes())?;
     files.push("report.json".into());
@@ -442,6 +475,10 @@ pub fn run_job(
         write_synced(&tmp.join("report.html"), report::html::render(&rep).as_bytes())?;
         files.push("report.html".into());
     }
+    // the spill files go before the folder is renamed (where a file system cannot remove an
+    // open file, they are removed only now)
+    let windows = own_windows.len();
+    drop(digest);
     let manifest = Manifest {
         gyrofuse_version: env!("CARGO_PKG_VERSION").into(),
         input: InputFingerprint {
@@ -473,7 +510,7 @@ pub fn run_job(
         status: JobStatus::Done,
         rows: stats.input_samples,
         samples: series.len(),
-        windows: fusion.windows.len(),
+        windows,
         faults: rep.faults.len(),
         seconds: t0.elapsed().as_secs_f64(),
         summary: Some(report::summary::summary(&rep)),
@@ -481,52 +518,38 @@ pub fn run_job(
     })
 }
 
-/// Fuses the series with every method of `methods` (the rolling ones from `estimates`),
-/// in `methods` order; also returns what the calibration-span baselines used.
-fn fuse_methods(
+/// The fusers of every method of `methods`, in `methods` order (the rolling ones from
+/// `estimates`), each keeping what the run reads of it: all of the run's own method, the
+/// window records and conditional covariances of the figures' rolling method, only the
+/// rate and modes of the others.
+fn fusers<'a>(
     series: &ModelSeries,
-    p: &Pipeline,
     ropts: &RollingOptions,
-    estimates: Vec<rolling::WindowEstimate>,
+    estimates: &'a [rolling::WindowEstimate],
     methods: &[Method],
+    primary: Method,
     figures_from: Option<Method>,
-    notes: &mut Vec<String>,
-) -> (Vec<Fusion>, Option<BaselineParameters>) {
-    // a compared method keeps only what the comparison reads: the peak memory holds one
-    // method's weights, not all of them
+    params: &BaselineParameters,
+) -> Vec<Box<dyn Fuser + 'a>> {
     let keep = |m: Method| {
-        if m == p.fusion.method {
+        if m == primary {
             Keep::All
         } else {
             Keep::Comparison { figures: Some(m) == figures_from }
         }
     };
-    // the rolling methods first, so that their window estimates are gone before the
-    // baselines run
-    let mut rolling: Vec<Fusion> = methods
+    methods
         .iter()
-        .filter(|m| m.is_rolling())
-        .map(|&m| {
-            let correlation = if m == Method::Dcc { Correlation::Dynamic } else { Correlation::Constant };
-            rolling::fuse_keeping(series, &RollingOptions { correlation, ..ropts.clone() }, &estimates, keep(m))
-        })
-        .collect();
-    drop(estimates);
-    // the calibration span's figures (an Allan analysis of one window per gyro: cheap)
-    let params = baseline::parameters(series, &p.baselines);
-    let fusions = methods
-        .iter()
-        .map(|&m| match rolling.iter().position(|f| f.method == m) {
-            Some(i) => rolling.swap_remove(i),
-            None => {
-                let run = baseline::run_keeping(m, series, &params, keep(m));
-                notes.extend(run.notes);
-                run.fusion
+        .map(|&m| -> Box<dyn Fuser + 'a> {
+            if m.is_rolling() {
+                let correlation = if m == Method::Dcc { Correlation::Dynamic } else { Correlation::Constant };
+                let opts = RollingOptions { correlation, ..ropts.clone() };
+                Box::new(rolling::RollingFuser::new(series, &opts, estimates, keep(m)))
+            } else {
+                baseline::fuser(m, series, params, keep(m))
             }
         })
-        .collect();
-    let span_methods = [Method::KalmanRw, Method::KalmanMarkov, Method::StaticOlc];
-    (fusions, methods.iter().any(|m| span_methods.contains(m)).then_some(params))
+        .collect()
 }
 
 /// Takes the exclusive claim on output `name` in `out_dir` (an advisory lock on

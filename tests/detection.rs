@@ -284,10 +284,10 @@ fn the_reference_fault_is_found_within_300_s() {
 fn a_window_that_did_not_converge_is_annotated_fit_failure() {
     let s = simulate(11, 1200.0, Profile::Static, Vec::new());
     let mut f = run_rolling(&s, &RollingOptions::default());
-    assert!(gyrofuse::report::faults::from_fusion(&s, &f, false).is_empty());
+    assert!(gyrofuse::report::faults::from_fusion(&s, &f.windows, false).is_empty());
     let w = 3;
     f.windows[w].gyros[2].converged = false;
-    let faults = gyrofuse::report::faults::from_fusion(&s, &f, false);
+    let faults = gyrofuse::report::faults::from_fusion(&s, &f.windows, false);
     assert_eq!(faults.len(), 1, "{faults:?}");
     let a = &faults[0];
     assert_eq!((a.gyro.as_str(), a.kind.as_str()), ("gyro3", "fit_failure"));

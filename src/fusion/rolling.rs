@@ -12,9 +12,9 @@
 //! worse local optimum; the cold runs stop early once a generous extrapolation of their
 //! local Newton model (twice the decrement) cannot beat the warm optimum, or once they
 //! reach its basin (a safeguard, not a proof, on a multimodal likelihood). A second,
-//! sequential pass turns the estimates into weights; a window whose fit failed uses the
-//! last good window's model (or, if there is none, the simple average) and is marked
-//! `fallback`. Nothing depends on the number of threads, so the output is byte-identical
+//! sequential pass ([`RollingFuser`], block by block if the caller likes) turns the
+//! estimates into weights; a window whose fit failed uses the last good window's model
+//! (or, if there is none, the simple average) and is marked `fallback`. Nothing depends on the number of threads, so the output is byte-identical
 //! for any of them.
 //!
 //! Gyros with missing samples in a window, or with a constant (stuck) output, are left out
@@ -25,6 +25,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::decimate::{Buckets, Decimated};
+use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
 use crate::fusion::weights::{fused_variance, solve_clarabel, ActiveSetSolver};
 use crate::model::dcc::{self, DccFitOptions, DccParams, DccRecursion, DccSpec, DccStart};
@@ -163,6 +164,10 @@ pub struct WindowRecord {
 pub struct Fusion {
     /// The method that produced it.
     pub method: Method,
+    /// The series row of the first entry: 0 for a whole series, the block's first row for
+    /// a fusion advanced block by block (see [`crate::fusion::fuser`]). The per-row
+    /// methods below take series rows.
+    pub start: usize,
     /// Fused rate per model sample, deg/s.
     pub rate: Vec<f64>,
     /// The method's variance of the fused rate per sample, (deg/s)^2 (NaN without a
@@ -215,13 +220,20 @@ impl Fusion {
     /// warmup, rate NaN), keeping what `keep` says (weights and variances stay empty
     /// otherwise, and writing them does nothing).
     pub fn empty(method: Method, n: usize, rows: usize, keep: Keep) -> Fusion {
+        Fusion::block(method, n, 0..rows, keep)
+    }
+
+    /// [`Fusion::empty`] for the series rows `rows` only.
+    pub fn block(method: Method, n: usize, rows: std::ops::Range<usize>, keep: Keep) -> Fusion {
+        let len = rows.len();
         let (weights, variance) =
-            if keep.weights() { (vec![vec![0.0; rows]; n], vec![f64::NAN; rows]) } else { (Vec::new(), Vec::new()) };
+            if keep.weights() { (vec![vec![0.0; len]; n], vec![f64::NAN; len]) } else { (Vec::new(), Vec::new()) };
         Fusion {
             method,
-            rate: vec![f64::NAN; rows],
+            start: rows.start,
+            rate: vec![f64::NAN; len],
             variance,
-            mode: vec![Mode::Warmup; rows],
+            mode: vec![Mode::Warmup; len],
             weights,
             windows: Vec::new(),
             conditional: None,
@@ -229,25 +241,47 @@ impl Fusion {
         }
     }
 
+    /// One past the last series row held.
+    pub fn end(&self) -> usize {
+        self.start + self.mode.len()
+    }
+
+    /// Appends the block that follows this one (its rows, windows and usable counts).
+    ///
+    /// # Panics
+    /// If `next` does not start where this fusion ends, or is of another method.
+    pub fn append(&mut self, next: Fusion) {
+        assert_eq!((next.start, next.method), (self.end(), self.method), "blocks of one method, in order");
+        self.rate.extend(next.rate);
+        self.variance.extend(next.variance);
+        self.mode.extend(next.mode);
+        for (w, nw) in self.weights.iter_mut().zip(next.weights) {
+            w.extend(nw);
+        }
+        self.windows.extend(next.windows);
+        self.usable.extend(next.usable);
+    }
+
     /// Sets the weight of gyro `g` at row `t` (if weights are kept).
     pub fn set_weight(&mut self, g: usize, t: usize, w: f64) {
+        let i = t - self.start;
         if let Some(col) = self.weights.get_mut(g) {
-            col[t] = w;
+            col[i] = w;
         }
     }
 
     /// Sets the fused variance of row `t` (if variances are kept).
     pub fn set_variance(&mut self, t: usize, v: f64) {
-        if let Some(x) = self.variance.get_mut(t) {
+        if let Some(x) = self.variance.get_mut(t - self.start) {
             *x = v;
         }
     }
 
-    /// Counts the usable gyros of every sample of `series` (the series the fusion saw,
-    /// with excluded samples missing), for the `degraded` modes.
+    /// Counts the usable gyros of every sample held, from `series` (the series the fusion
+    /// saw, with excluded samples missing), for the `degraded` modes.
     pub fn set_usable(&mut self, series: &ModelSeries) {
         self.usable =
-            (0..series.len()).map(|t| series.rates.iter().filter(|r| r[t].is_finite()).count() as u16).collect();
+            (self.start..self.end()).map(|t| series.rates.iter().filter(|r| r[t].is_finite()).count() as u16).collect();
     }
 
     /// The `mode` column value of row `t`: the method's name, or `degraded_<k>_of_<n>`
@@ -256,27 +290,41 @@ impl Fusion {
     /// [`Fusion::set_usable`].
     pub fn mode_name(&self, t: usize) -> std::borrow::Cow<'static, str> {
         let n = self.weights.len();
-        match (self.mode[t], self.usable.get(t)) {
+        let i = t - self.start;
+        match (self.mode[i], self.usable.get(i)) {
             (Mode::Model, Some(&k)) if (k as usize) < n => format!("degraded_{k}_of_{n}").into(),
             (m, _) => m.name(self.method).into(),
         }
+    }
+
+    /// Sets row `t`'s mode, rate and variance, and clears its weights.
+    pub fn set_row(&mut self, t: usize, mode: Mode, rate: f64, variance: f64) {
+        let i = t - self.start;
+        self.mode[i] = mode;
+        self.rate[i] = rate;
+        if let Some(x) = self.variance.get_mut(i) {
+            *x = variance;
+        }
+        for w in self.weights.iter_mut() {
+            w[i] = 0.0;
+        }
+    }
+
+    /// Sets row `t`'s mode only (a weighting that failed falls back on the same row).
+    pub fn set_mode(&mut self, t: usize, mode: Mode) {
+        self.mode[t - self.start] = mode;
     }
 
     /// Sets row `t` to the simple average of the gyros that have a value.
     pub fn set_average(&mut self, series: &ModelSeries, t: usize, mode: Mode) {
         let vals: Vec<(usize, f64)> =
             series.rates.iter().enumerate().filter_map(|(k, r)| r[t].is_finite().then_some((k, r[t]))).collect();
-        self.mode[t] = mode;
-        self.set_variance(t, f64::NAN);
-        for w in self.weights.iter_mut() {
-            w[t] = 0.0;
-        }
         if vals.is_empty() {
-            self.rate[t] = f64::NAN;
+            self.set_row(t, mode, f64::NAN, f64::NAN);
             return;
         }
         let wt = 1.0 / vals.len() as f64;
-        self.rate[t] = vals.iter().map(|v| v.1).sum::<f64>() * wt;
+        self.set_row(t, mode, vals.iter().map(|v| v.1).sum::<f64>() * wt, f64::NAN);
         for (k, _) in vals {
             self.set_weight(k, t, wt);
         }
@@ -613,26 +661,55 @@ pub fn fuse(series: &ModelSeries, opts: &RollingOptions, estimates: &[WindowEsti
 
 /// [`fuse`], keeping what `keep` says.
 pub fn fuse_keeping(series: &ModelSeries, opts: &RollingOptions, estimates: &[WindowEstimate], keep: Keep) -> Fusion {
-    let n = series.gyros.len();
-    let rows = series.len();
-    let mut fusion = Fusion::empty(opts.correlation.method(), n, rows, keep);
-    if keep.figures() {
-        fusion.windows.reserve(estimates.len());
-        let npairs = n * n.saturating_sub(1) / 2;
-        let buckets = Buckets::of(series);
-        fusion.conditional = Some(Conditional {
-            sd: vec![Decimated::new(&buckets); n],
-            corr: vec![Decimated::new(&buckets); npairs],
-            buckets,
+    fuse_whole(Box::new(RollingFuser::new(series, opts, estimates, keep)), series).0
+}
+
+/// The rolling fusion advanced block by block over a series (see
+/// [`crate::fusion::fuser`]): each call fuses the next rows, whatever window boundaries
+/// they cut, with exactly the result of fusing the series at once.
+pub struct RollingFuser<'e> {
+    opts: RollingOptions,
+    keep: Keep,
+    estimates: &'e [WindowEstimate],
+    /// The next window to apply.
+    next: usize,
+    /// The window being applied, whose covered rows are not all fused yet.
+    current: Option<(WindowRecord, Option<WindowFilter>)>,
+    /// The last window with a model of its own.
+    last_good: Option<WindowModel>,
+    /// Rows fused so far.
+    done: usize,
+    conditional: Option<Conditional>,
+}
+
+impl<'e> RollingFuser<'e> {
+    /// A fuser of `series` (its length and segments fix the figures' buckets) from
+    /// `estimates`, the windows of [`window_plan`] in time order.
+    pub fn new(series: &ModelSeries, opts: &RollingOptions, estimates: &'e [WindowEstimate], keep: Keep) -> Self {
+        let n = series.gyros.len();
+        let conditional = keep.figures().then(|| {
+            let buckets = Buckets::of(series);
+            Conditional {
+                sd: vec![Decimated::new(&buckets); n],
+                corr: vec![Decimated::new(&buckets); n * n.saturating_sub(1) / 2],
+                buckets,
+            }
         });
-    }
-    for seg in &series.segments {
-        for t in seg.start..(seg.start + opts.window).min(seg.end) {
-            fusion.set_average(series, t, Mode::Warmup);
+        RollingFuser {
+            opts: opts.clone(),
+            keep,
+            estimates,
+            next: 0,
+            current: None,
+            last_good: None,
+            done: 0,
+            conditional,
         }
     }
-    let mut last_good: Option<WindowModel> = None;
-    for est in estimates {
+
+    /// What window `est` does: its own model, the last good one's, or the simple average.
+    fn begin(&mut self, series: &ModelSeries, est: &WindowEstimate) -> (WindowRecord, Option<WindowFilter>) {
+        let opts = &self.opts;
         let mut rec = est.record.clone();
         let model = est.model.as_ref().and_then(|m| m.for_correlation(opts.correlation));
         if opts.correlation == Correlation::Dynamic && rec.failure.is_none() {
@@ -641,7 +718,7 @@ pub fn fuse_keeping(series: &ModelSeries, opts: &RollingOptions, estimates: &[Wi
         if opts.correlation == Correlation::Constant {
             rec.dcc = None; // not part of this model
         }
-        let use_model = match (&model, &last_good) {
+        let use_model = match (&model, &self.last_good) {
             (Some(m), _) => {
                 rec.outcome = Outcome::Fitted;
                 Some((m.clone(), Mode::Model))
@@ -667,22 +744,66 @@ pub fn fuse_keeping(series: &ModelSeries, opts: &RollingOptions, estimates: &[Wi
                 None
             }
         };
-        match use_model {
-            Some((m, mode)) => filter_block(series, &m, rec.end, rec.cover_end, mode, opts, &mut fusion),
-            None => {
-                for t in rec.end..rec.cover_end {
-                    fusion.set_average(series, t, Mode::Fallback);
-                }
+        if model.is_some() {
+            self.last_good = model;
+        }
+        (rec, use_model.map(|(m, mode)| WindowFilter::new(m, mode, opts)))
+    }
+}
+
+impl Fuser for RollingFuser<'_> {
+    fn method(&self) -> Method {
+        self.opts.correlation.method()
+    }
+
+    fn done(&self) -> usize {
+        self.done
+    }
+
+    fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {
+        let from = self.done;
+        let mut f = Fusion::block(self.opts.correlation.method(), series.gyros.len(), from..to, self.keep);
+        for seg in &series.segments {
+            for t in seg.start.max(from)..(seg.start + self.opts.window).min(seg.end).min(to) {
+                f.set_average(series, t, Mode::Warmup);
             }
         }
-        if model.is_some() {
-            last_good = model;
+        loop {
+            if self.current.is_none() {
+                let estimates = self.estimates;
+                match estimates.get(self.next) {
+                    Some(est) if est.record.end <= to => {
+                        self.current = Some(self.begin(series, est));
+                        self.next += 1;
+                    }
+                    _ => break,
+                }
+            }
+            let (rec, filter) = self.current.as_mut().expect("set above");
+            let rows = rec.end.max(from)..rec.cover_end.min(to);
+            match filter {
+                Some(w) => w.run(series, rows, &self.opts, self.conditional.as_mut(), &mut f),
+                None => rows.for_each(|t| f.set_average(series, t, Mode::Fallback)),
+            }
+            if rec.cover_end > to {
+                break;
+            }
+            let (rec, _) = self.current.take().expect("set above");
+            if self.keep.figures() {
+                f.windows.push(rec);
+            }
         }
-        if keep.figures() {
-            fusion.windows.push(rec);
-        }
+        self.done = to;
+        f
     }
-    fusion
+
+    fn notes(&self) -> &[String] {
+        &[]
+    }
+
+    fn finish(self: Box<Self>) -> Option<Conditional> {
+        self.conditional
+    }
 }
 
 fn same_segment(series: &ModelSeries, a: usize, b: usize) -> bool {
@@ -811,45 +932,84 @@ fn estimate(
     WindowEstimate { record: rec, model: Some(model), dcc_failure }
 }
 
-/// Filters the model from its estimation start and writes weights for rows `[from, to)`.
-fn filter_block(
-    series: &ModelSeries,
-    m: &WindowModel,
-    from: usize,
-    to: usize,
+/// A window's model filtered forward from its estimation start: the recursions' state at
+/// row `t`, so that its covered rows can be weighted in more than one block.
+struct WindowFilter {
+    model: WindowModel,
     mode: Mode,
-    opts: &RollingOptions,
-    f: &mut Fusion,
-) {
-    let k = m.included.len();
-    let mut solver = ActiveSetSolver::new(k);
-    let mut recs: Vec<GarchRecursion> =
-        m.garch.iter().map(|(p, bc)| GarchRecursion::new(p.clone(), opts.garch.mean, *bc)).collect();
-    let mut dcc = match (&m.dcc, &m.qbar) {
-        (Some(p), Some(qbar)) => Some(DccRecursion::new(*p, qbar, opts.dcc.startup)),
-        _ => None,
-    };
-    let mut h = vec![0.0; k];
-    let mut z = vec![0.0; k];
-    let mut cov = vec![0.0; k * k];
-    for t in m.start..to {
-        for (hj, r) in h.iter_mut().zip(&recs) {
-            *hj = r.variance();
-        }
-        if t >= from {
-            weigh_row(series, m, t, &h, dcc.as_ref(), &mut cov, mode, opts, &mut solver, f);
-        }
-        for (j, &g) in m.included.iter().enumerate() {
-            let y = series.rates[g][t];
-            let e = recs[j].update(y.is_finite().then_some(y));
-            z[j] = e.map_or(f64::NAN, |e| e / h[j].sqrt());
-        }
-        // the random walk's first sample has no residual: the recursion starts after it
-        let no_residual_yet = t == m.start && z.iter().all(|v| !v.is_finite());
-        if let (Some(d), false) = (dcc.as_mut(), no_residual_yet) {
-            d.update_partial(&z);
+    solver: ActiveSetSolver,
+    garch: Vec<GarchRecursion>,
+    dcc: Option<DccRecursion>,
+    /// The next row to filter.
+    t: usize,
+    h: Vec<f64>,
+    z: Vec<f64>,
+    cov: Vec<f64>,
+}
+
+impl WindowFilter {
+    fn new(model: WindowModel, mode: Mode, opts: &RollingOptions) -> Self {
+        let k = model.included.len();
+        let garch = model.garch.iter().map(|(p, bc)| GarchRecursion::new(p.clone(), opts.garch.mean, *bc)).collect();
+        let dcc = match (&model.dcc, &model.qbar) {
+            (Some(p), Some(qbar)) => Some(DccRecursion::new(*p, qbar, opts.dcc.startup)),
+            _ => None,
+        };
+        let t = model.start;
+        WindowFilter {
+            model,
+            mode,
+            solver: ActiveSetSolver::new(k),
+            garch,
+            dcc,
+            t,
+            h: vec![0.0; k],
+            z: vec![0.0; k],
+            cov: vec![0.0; k * k],
         }
     }
+
+    /// Filters up to `rows.end` and writes the weights of `rows` (rows filtered already
+    /// are not weighted again).
+    fn run(
+        &mut self,
+        series: &ModelSeries,
+        rows: std::ops::Range<usize>,
+        opts: &RollingOptions,
+        mut conditional: Option<&mut Conditional>,
+        f: &mut Fusion,
+    ) {
+        let m = &self.model;
+        while self.t < rows.end {
+            let t = self.t;
+            for (hj, r) in self.h.iter_mut().zip(&self.garch) {
+                *hj = r.variance();
+            }
+            if t >= rows.start {
+                let row = Row { t, h: &self.h, dcc: self.dcc.as_ref(), mode: self.mode };
+                weigh_row(series, m, row, &mut self.cov, opts, &mut self.solver, conditional.as_deref_mut(), f);
+            }
+            for (j, &g) in m.included.iter().enumerate() {
+                let y = series.rates[g][t];
+                let e = self.garch[j].update(y.is_finite().then_some(y));
+                self.z[j] = e.map_or(f64::NAN, |e| e / self.h[j].sqrt());
+            }
+            // the random walk's first sample has no residual: the recursion starts after it
+            let no_residual_yet = t == m.start && self.z.iter().all(|v| !v.is_finite());
+            if let (Some(d), false) = (self.dcc.as_mut(), no_residual_yet) {
+                d.update_partial(&self.z);
+            }
+            self.t += 1;
+        }
+    }
+}
+
+/// The row being weighted and its one-step-ahead forecasts.
+struct Row<'a> {
+    t: usize,
+    h: &'a [f64],
+    dcc: Option<&'a DccRecursion>,
+    mode: Mode,
 }
 
 /// Weights of row `t` from the one-step-ahead covariance.
@@ -857,21 +1017,20 @@ fn filter_block(
 fn weigh_row(
     series: &ModelSeries,
     m: &WindowModel,
-    t: usize,
-    h: &[f64],
-    dcc: Option<&DccRecursion>,
+    row: Row,
     cov: &mut [f64],
-    mode: Mode,
     opts: &RollingOptions,
     solver: &mut ActiveSetSolver,
+    conditional: Option<&mut Conditional>,
     f: &mut Fusion,
 ) {
+    let Row { t, h, dcc, mode } = row;
     let k = m.included.len();
     match dcc {
         Some(d) => d.covariance_into(h, cov),
         None => cov[0] = h[0],
     }
-    if let Some(c) = f.conditional.as_mut() {
+    if let Some(c) = conditional {
         let n = series.gyros.len();
         if let Some(b) = c.buckets.bucket_of(t) {
             for (i, &gi) in m.included.iter().enumerate() {
@@ -885,13 +1044,8 @@ fn weigh_row(
     }
     // gyros of the model that have a value at t
     let present: Vec<usize> = (0..k).filter(|&j| series.rates[m.included[j]][t].is_finite()).collect();
-    for w in f.weights.iter_mut() {
-        w[t] = 0.0;
-    }
-    f.mode[t] = mode;
     if present.is_empty() {
-        f.rate[t] = f64::NAN;
-        f.set_variance(t, f64::NAN);
+        f.set_row(t, mode, f64::NAN, f64::NAN);
         return;
     }
     let p = present.len();
@@ -914,14 +1068,13 @@ fn weigh_row(
     if !solved {
         // no weights from the model: the row is an equal-weight fallback, and says so
         w = vec![1.0 / p as f64; p];
-        f.mode[t] = Mode::Fallback;
     }
     let mut rate = 0.0;
     for (i, &j) in present.iter().enumerate() {
-        let g = m.included[j];
-        f.set_weight(g, t, w[i]);
-        rate += w[i] * series.rates[g][t];
+        rate += w[i] * series.rates[m.included[j]][t];
     }
-    f.rate[t] = rate;
-    f.set_variance(t, fused_variance(&sub, &w));
+    f.set_row(t, if solved { mode } else { Mode::Fallback }, rate, fused_variance(&sub, &w));
+    for (i, &j) in present.iter().enumerate() {
+        f.set_weight(m.included[j], t, w[i]);
+    }
 }

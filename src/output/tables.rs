@@ -14,7 +14,7 @@ use arrow_array::{
 use arrow_schema::{DataType, Field, Schema, TimeUnit};
 use parquet::arrow::ArrowWriter;
 
-use crate::fusion::rolling::{Fusion, Outcome};
+use crate::fusion::rolling::{Fusion, Outcome, WindowRecord};
 use crate::io::parquet::writer_properties;
 use crate::io::{IoError, IoErrorKind, IoResult};
 use crate::report::faults::Fault;
@@ -82,66 +82,99 @@ pub fn write_table(
     w.finish()
 }
 
-/// Rows per batch of the per-sample tables: their columns are built one batch at a time,
-/// so that writing a day at a high model rate needs little memory beyond the fusion.
-const BATCH_ROWS: usize = 65_536;
+/// Rows per batch of the per-sample tables: a run writes them one block of the fusion at a
+/// time (see [`crate::fusion::fuser`]), so that writing a day at a high model rate needs
+/// little memory beyond the block.
+pub const BATCH_ROWS: usize = 65_536;
 
-/// `fused.parquet`: timestamp, rate, variance, mode, gyros_usable.
-pub fn write_fused(path: &Path, s: &ModelSeries, f: &Fusion, meta: &[(String, String)]) -> IoResult<()> {
-    let fields = vec![
-        Field::new("timestamp", ts_type(), false),
-        Field::new("rate", DataType::Float64, true),
-        Field::new("variance", DataType::Float64, true),
-        Field::new("mode", DataType::Utf8, false),
-        Field::new("gyros_usable", DataType::Int32, false),
-    ];
-    let mut w = TableWriter::create(path, fields, meta)?;
-    for a in (0..f.mode.len()).step_by(BATCH_ROWS) {
-        let b = (a + BATCH_ROWS).min(f.mode.len());
-        w.write(vec![
-            timestamps(s.timestamps[a..b].iter().copied()),
-            floats(f.rate[a..b].iter().copied()),
-            floats(f.variance[a..b].iter().copied()),
-            strings((a..b).map(|t| f.mode_name(t))),
-            Arc::new(Int32Array::from(
-                (a..b)
-                    .map(|t| match f.usable.get(t) {
-                        Some(&k) => k as i32,
-                        None => (0..f.weights.len()).filter(|&g| f.weights[g][t] != 0.0).count() as i32,
-                    })
-                    .collect::<Vec<_>>(),
-            )),
-        ])?;
-    }
-    w.finish()
+/// `fused.parquet` (timestamp, rate, variance, mode, gyros_usable) and `weights.parquet`
+/// (timestamp and one column per gyro), written block by block.
+pub struct FusedTables {
+    fused: TableWriter,
+    weights: TableWriter,
 }
 
-/// `weights.parquet`: timestamp and one column per gyro.
-pub fn write_weights(path: &Path, s: &ModelSeries, f: &Fusion, meta: &[(String, String)]) -> IoResult<()> {
-    let mut fields = vec![Field::new("timestamp", ts_type(), false)];
-    fields.extend(s.gyros.iter().map(|g| Field::new(g, DataType::Float64, false)));
-    let mut w = TableWriter::create(path, fields, meta)?;
-    let rows = s.timestamps.len();
-    for a in (0..rows).step_by(BATCH_ROWS) {
-        let b = (a + BATCH_ROWS).min(rows);
-        let mut cols = vec![timestamps(s.timestamps[a..b].iter().copied())];
-        cols.extend(f.weights.iter().map(|w| Arc::new(Float64Array::from(w[a..b].to_vec())) as ArrayRef));
-        w.write(cols)?;
+impl FusedTables {
+    /// Creates both tables for the gyros of `s`.
+    pub fn create(fused: &Path, weights: &Path, s: &ModelSeries, meta: &[(String, String)]) -> IoResult<Self> {
+        let fields = vec![
+            Field::new("timestamp", ts_type(), false),
+            Field::new("rate", DataType::Float64, true),
+            Field::new("variance", DataType::Float64, true),
+            Field::new("mode", DataType::Utf8, false),
+            Field::new("gyros_usable", DataType::Int32, false),
+        ];
+        let mut wfields = vec![Field::new("timestamp", ts_type(), false)];
+        wfields.extend(s.gyros.iter().map(|g| Field::new(g, DataType::Float64, false)));
+        Ok(FusedTables {
+            fused: TableWriter::create(fused, fields, meta)?,
+            weights: TableWriter::create(weights, wfields, meta)?,
+        })
     }
-    w.finish()
+
+    /// Appends the rows of `f` (a block of the run's own fusion, see [`Fusion::start`]),
+    /// in batches of at most [`BATCH_ROWS`].
+    pub fn write(&mut self, s: &ModelSeries, f: &Fusion) -> IoResult<()> {
+        for a in (f.start..f.end()).step_by(BATCH_ROWS) {
+            let b = (a + BATCH_ROWS).min(f.end());
+            let (la, lb) = (a - f.start, b - f.start);
+            self.fused.write(vec![
+                timestamps(s.timestamps[a..b].iter().copied()),
+                floats(f.rate[la..lb].iter().copied()),
+                floats(f.variance[la..lb].iter().copied()),
+                strings((a..b).map(|t| f.mode_name(t))),
+                Arc::new(Int32Array::from(
+                    (la..lb)
+                        .map(|i| match f.usable.get(i) {
+                            Some(&k) => k as i32,
+                            None => (0..f.weights.len()).filter(|&g| f.weights[g][i] != 0.0).count() as i32,
+                        })
+                        .collect::<Vec<_>>(),
+                )),
+            ])?;
+            let mut cols = vec![timestamps(s.timestamps[a..b].iter().copied())];
+            cols.extend(f.weights.iter().map(|w| Arc::new(Float64Array::from(w[la..lb].to_vec())) as ArrayRef));
+            self.weights.write(cols)?;
+        }
+        Ok(())
+    }
+
+    /// Closes both files.
+    pub fn finish(self) -> IoResult<()> {
+        self.fused.finish()?;
+        self.weights.finish()
+    }
+}
+
+/// `fused.parquet` and `weights.parquet` of a whole fusion at once.
+pub fn write_fused(
+    fused: &Path,
+    weights: &Path,
+    s: &ModelSeries,
+    f: &Fusion,
+    meta: &[(String, String)],
+) -> IoResult<()> {
+    let mut t = FusedTables::create(fused, weights, s, meta)?;
+    t.write(s, f)?;
+    t.finish()
 }
 
 /// `windows.parquet`: one row per window and gyro (long layout, see
 /// `schemas/tables/windows.json`).
-pub fn write_windows(path: &Path, s: &ModelSeries, f: &Fusion, meta: &[(String, String)]) -> IoResult<()> {
+pub fn write_windows(
+    path: &Path,
+    s: &ModelSeries,
+    windows: &[WindowRecord],
+    meta: &[(String, String)],
+) -> IoResult<()> {
     let mut rows: Vec<(usize, usize)> = Vec::new();
-    for (wi, w) in f.windows.iter().enumerate() {
+    for (wi, w) in windows.iter().enumerate() {
         for g in 0..w.gyros.len() {
             rows.push((wi, g));
         }
     }
-    let win = |&(wi, _): &(usize, usize)| &f.windows[wi];
-    let gw = |&(wi, g): &(usize, usize)| &f.windows[wi].gyros[g];
+    let win = |&(wi, _): &(usize, usize)| &windows[wi];
+    let gw = |&(wi, g): &(usize, usize)| &windows[wi].gyros[g];
     let param = |r: &(usize, usize), pick: fn(&crate::model::garch::GarchParams) -> f64| {
         gw(r).params.as_ref().map_or(f64::NAN, pick)
     };

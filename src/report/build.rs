@@ -3,14 +3,16 @@
 use nalgebra::DMatrix;
 
 use super::accuracy::{self, AllanEntry, ComparedRows, Figures, Improvement, MethodEntry};
+use super::digest::FusionDigest;
 use super::{
     distribution, faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry,
     FirstWindow, GarchEntry, GarchValues, InputInfo, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
 };
+use crate::decimate::Decimated;
 use crate::detect::Detection;
 use crate::fusion::baseline::BaselineParameters;
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Fusion, Mode, Outcome};
+use crate::fusion::rolling::{Outcome, WindowRecord};
 use crate::io::csv::format_timestamp;
 use crate::model::arch_lm::arch_lm;
 use crate::model::dcc::{self, DccFitOptions};
@@ -33,18 +35,19 @@ pub struct ReportInput<'a> {
     pub detection: Option<&'a Detection>,
 }
 
-/// Builds the report from the fusions of every computed method; `primary` is the run's.
+/// Builds the report from the digest of every computed method's fusion; `primary` is the
+/// run's. `series` is the recording as it was (no exclusions applied).
 ///
 /// # Panics
-/// If `fusions` has no fusion of `primary`.
-pub fn build(series: &ModelSeries, fusions: &[Fusion], primary: Method, ctx: ReportInput) -> Report {
+/// If the digest has no part for `primary`.
+pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) -> Report {
     let p = ctx.pipeline;
-    let main = fusions.iter().find(|f| f.method == primary).expect("the run's method was computed");
-    let find = |m: Method| fusions.iter().find(|f| f.method == m);
-    let methods_run: Vec<Method> = fusions.iter().map(|f| f.method).collect();
-    let rolling = rolling_source(&methods_run, primary).and_then(find);
+    let primary = digest.primary;
+    let methods_run: Vec<Method> = digest.methods.iter().map(|d| d.method).collect();
+    assert!(methods_run.contains(&primary), "the run's method was computed");
+    let rolling_method = rolling_source(&methods_run, primary).filter(|m| methods_run.contains(m));
     let mut summary = WindowSummary::default();
-    if let Some(r) = rolling {
+    if let Some(r) = rolling_method.and_then(|m| digest.method(m)) {
         for w in &r.windows {
             match w.outcome {
                 Outcome::Fitted => summary.fitted += 1,
@@ -52,13 +55,9 @@ pub fn build(series: &ModelSeries, fusions: &[Fusion], primary: Method, ctx: Rep
                 Outcome::FallbackAverage => summary.fallback_average += 1,
             }
         }
-        for m in &r.mode {
-            match m {
-                Mode::Model => summary.samples_dcc += 1,
-                Mode::Warmup => summary.samples_warmup += 1,
-                Mode::Fallback => summary.samples_fallback += 1,
-            }
-        }
+        summary.samples_dcc = r.modes[0];
+        summary.samples_warmup = r.modes[1];
+        summary.samples_fallback = r.modes[2];
     }
     let arch = series
         .gyros
@@ -78,7 +77,7 @@ pub fn build(series: &ModelSeries, fusions: &[Fusion], primary: Method, ctx: Rep
         })
         .collect();
     let mut notes = ctx.notes;
-    let table = table3(series, fusions, p.report.truth);
+    let table = table3(series, digest, p.report.truth);
     if let Some(t) = &table {
         if t.compared.runs > 1 {
             notes.push(format!(
@@ -87,28 +86,39 @@ pub fn build(series: &ModelSeries, fusions: &[Fusion], primary: Method, ctx: Rep
             ));
         }
     }
-    let average = find(Method::Average).map(|f| f.rate.clone()).unwrap_or_else(|| simple_average(series));
+    let rolling = rolling_method.and_then(|m| digest.method(m));
+    let main = digest.method(primary).expect("checked above");
     let mut faults = ctx.detection.map(|d| faults::from_detection(series, d)).unwrap_or_default();
-    faults.extend(faults::from_fusion(
-        series,
-        if main.windows.is_empty() { rolling.unwrap_or(main) } else { main },
-        ctx.detection.is_none(),
-    ));
+    let fault_windows = match (&main.windows, rolling) {
+        (w, Some(r)) if w.is_empty() => &r.windows,
+        (w, _) => w,
+    };
+    faults.extend(faults::from_fusion(series, fault_windows, ctx.detection.is_none()));
     faults.sort_by(|a, b| a.start_ns.cmp(&b.start_ns).then_with(|| a.gyro.cmp(&b.gyro)));
-    let figures = figures::figure_data(series, main, rolling, &average, &faults);
-    let methods = fusions
+    let average = match &digest.traces.average {
+        Some(a) => a.clone(),
+        None => Decimated::of(&simple_average(series), &digest.traces.buckets),
+    };
+    let figures = figures::figure_data(
+        series,
+        primary,
+        &digest.traces,
+        &average,
+        rolling.map(|r| (r.method, r.conditional.as_ref())),
+        &faults,
+    );
+    let methods = digest
+        .methods
         .iter()
-        .map(|f| {
-            let row = table.as_ref().and_then(|t| t.methods.iter().find(|m| m.0 == f.method));
+        .map(|d| {
+            let row = table.as_ref().and_then(|t| t.methods.iter().find(|m| m.0 == d.method));
             MethodEntry {
-                method: f.method.name().into(),
-                description: f.method.citation().into(),
-                primary: f.method == primary,
+                method: d.method.name().into(),
+                description: d.method.citation().into(),
+                primary: d.method == primary,
                 figures: row.map(|r| r.1.clone()),
                 improvement: row.map(|r| r.2.clone()),
-                fallback_samples: table
-                    .as_ref()
-                    .map_or(0, |t| t.rows.iter().filter(|&&r| f.mode[r] == Mode::Fallback).count()),
+                fallback_samples: if table.is_some() { d.compared_fallbacks } else { 0 },
             }
         })
         .collect();
@@ -140,7 +150,7 @@ pub fn build(series: &ModelSeries, fusions: &[Fusion], primary: Method, ctx: Rep
             })
             .collect(),
         arch_lm: arch,
-        first_window: rolling.and_then(|r| first_window(series, r, p)),
+        first_window: rolling.and_then(|r| first_window(series, &r.windows, p)),
         accuracy,
         improvement_factor,
         faults,
@@ -150,7 +160,7 @@ pub fn build(series: &ModelSeries, fusions: &[Fusion], primary: Method, ctx: Rep
         compared,
         verdict,
         allan,
-        window_estimates: rolling.and_then(|r| distribution::window_estimates(&series.gyros, r)),
+        window_estimates: rolling.and_then(|r| distribution::window_estimates(&series.gyros, &r.windows)),
         baselines: ctx.baselines,
         conventions: Conventions::default(),
         figures,
@@ -193,8 +203,8 @@ fn simple_average(series: &ModelSeries) -> Vec<f64> {
 
 /// Re-estimates the first fitted window with standard errors and runs the Engle-Sheppard
 /// test on its standardised residuals.
-fn first_window(series: &ModelSeries, fusion: &Fusion, p: &Pipeline) -> Option<FirstWindow> {
-    let w = fusion.windows.iter().find(|w| matches!(w.outcome, Outcome::Fitted))?;
+fn first_window(series: &ModelSeries, windows: &[WindowRecord], p: &Pipeline) -> Option<FirstWindow> {
+    let w = windows.iter().find(|w| matches!(w.outcome, Outcome::Fitted))?;
     let spec = p.model.garch_spec();
     let mut fits = Vec::new();
     let mut names = Vec::new();
@@ -257,7 +267,6 @@ fn first_window(series: &ModelSeries, fusion: &Fusion, p: &Pipeline) -> Option<F
 
 /// Table 3 and the Allan curves.
 struct Table3 {
-    rows: Vec<usize>,
     compared: ComparedRows,
     accuracy: accuracy::Accuracy,
     /// Per method: figures and improvement factors.
@@ -267,32 +276,34 @@ struct Table3 {
 
 /// Table 3 over the compared samples (every method has a value, none in warm-up), when the
 /// truth is known (static).
-fn table3(series: &ModelSeries, fusions: &[Fusion], truth: Truth) -> Option<Table3> {
-    let rows: Vec<usize> = (0..series.len())
-        .filter(|&t| fusions.iter().all(|f| f.mode[t] != Mode::Warmup && f.rate[t].is_finite()))
-        .collect();
+fn table3(series: &ModelSeries, digest: &mut FusionDigest, truth: Truth) -> Option<Table3> {
+    let rows = &digest.compared_rows;
     let n = series.gyros.len();
+    let at_rows = |y: &dyn Fn(usize) -> f64| -> Vec<f64> { rows.iter().flat_map(|r| r.clone()).map(y).collect() };
     // the simple average as the run computed it (over the gyros the detection kept)
-    let average: Vec<f64> = {
-        let computed = fusions.iter().find(|f| f.method == Method::Average).map(|f| f.rate.clone());
-        let all = computed.unwrap_or_else(|| simple_average(series));
-        rows.iter().map(|&t| all[t]).collect()
+    let average: Vec<f64> = match digest.methods.iter_mut().find(|d| d.method == Method::Average) {
+        Some(d) => d.compared.read_all().ok()?,
+        None => {
+            let all = simple_average(series);
+            at_rows(&|t| all[t])
+        }
     };
     let is_static = match truth {
         Truth::Static => true,
         Truth::Unknown => false,
         Truth::Auto => accuracy::figures(&average, series.rate_hz).is_some_and(|f| f.mean.abs() < 1.0 && f.std < 1.0),
     };
-    if !is_static || rows.len() < 8 {
+    if !is_static || average.len() < 8 {
         return None;
     }
-    let runs = (0..rows.len())
-        .filter(|&i| i == 0 || rows[i] != rows[i - 1] + 1 || series.segments.iter().any(|s| s.start == rows[i]))
-        .count();
+    // a run of compared rows that crosses a segment start counts as two
+    let runs =
+        rows.iter().map(|r| 1 + series.segments.iter().filter(|s| r.start < s.start && s.start < r.end).count()).sum();
+    let (first, last) = (rows.first()?.start, rows.last()?.end - 1);
     let compared = ComparedRows {
-        samples: rows.len(),
-        start_time: format_timestamp(series.timestamps[rows[0]]),
-        end_time: format_timestamp(series.timestamps[*rows.last().expect("rows")]),
+        samples: average.len(),
+        start_time: format_timestamp(series.timestamps[first]),
+        end_time: format_timestamp(series.timestamps[last]),
         runs,
     };
     // Allan figures assume contiguous samples: the compared rows are usually one run per
@@ -301,7 +312,7 @@ fn table3(series: &ModelSeries, fusions: &[Fusion], truth: Truth) -> Option<Tabl
     let mut allan = Vec::new();
     let mut gyro_figs = Vec::new();
     for g in 0..n {
-        let y: Vec<f64> = rows.iter().map(|&t| series.rates[g][t]).filter(|x| x.is_finite()).collect();
+        let y: Vec<f64> = at_rows(&|t| series.rates[g][t]).into_iter().filter(|x| x.is_finite()).collect();
         if let Some((f, a)) = accuracy::analyse(&series.gyros[g], "gyro", &y, series.rate_hz) {
             gyro_figs.push(f.clone());
             acc.insert(series.gyros[g].clone(), f);
@@ -311,17 +322,17 @@ fn table3(series: &ModelSeries, fusions: &[Fusion], truth: Truth) -> Option<Tabl
     let avg = accuracy::figures(&average, series.rate_hz)?;
     let refs: Vec<&Figures> = gyro_figs.iter().collect();
     let mut methods = Vec::new();
-    for f in fusions {
-        let y: Vec<f64> = rows.iter().map(|&t| f.rate[t]).collect();
-        if let Some((fig, a)) = accuracy::analyse(f.method.name(), "method", &y, series.rate_hz) {
+    for d in &mut digest.methods {
+        let y = d.compared.read_all().ok()?;
+        if let Some((fig, a)) = accuracy::analyse(d.method.name(), "method", &y, series.rate_hz) {
             let imp = accuracy::improvement(&refs, &avg, &fig);
-            acc.insert(f.method.name().into(), fig.clone());
+            acc.insert(d.method.name().into(), fig.clone());
             allan.push(a);
-            methods.push((f.method, fig, imp));
+            methods.push((d.method, fig, imp));
         }
     }
     if !acc.contains_key("average") {
         acc.insert("average".into(), avg);
     }
-    Some(Table3 { rows, compared, accuracy: acc, methods, allan })
+    Some(Table3 { compared, accuracy: acc, methods, allan })
 }

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::fusion::rolling::{Fusion, Outcome};
+use crate::fusion::rolling::{Outcome, WindowRecord};
 
 /// Median and 5-95 % range of one estimate over the windows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -70,9 +70,9 @@ pub fn spread(mut values: Vec<f64>) -> Option<Spread> {
     })
 }
 
-/// The spread of the estimates of the fitted windows of `fusion`.
-pub fn window_estimates(gyros: &[String], fusion: &Fusion) -> Option<WindowEstimates> {
-    let fitted: Vec<_> = fusion.windows.iter().filter(|w| w.outcome == Outcome::Fitted).collect();
+/// The spread of the estimates of the fitted windows among `windows`.
+pub fn window_estimates(gyros: &[String], windows: &[WindowRecord]) -> Option<WindowEstimates> {
+    let fitted: Vec<_> = windows.iter().filter(|w| w.outcome == Outcome::Fitted).collect();
     if fitted.is_empty() {
         return None;
     }

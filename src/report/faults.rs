@@ -10,7 +10,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::detect::{Detection, FaultKind};
-use crate::fusion::rolling::{Fusion, Outcome};
+use crate::fusion::rolling::{Outcome, WindowRecord};
 use crate::series::ModelSeries;
 
 /// One fault interval.
@@ -89,9 +89,9 @@ pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
         .collect()
 }
 
-/// Faults found by the rolling estimation; `data_faults`: also the gyros it left out for
-/// their data (constant or missing), when no detection ran.
-pub fn from_fusion(series: &ModelSeries, fusion: &Fusion, data_faults: bool) -> Vec<Fault> {
+/// Faults found by the rolling estimation in its `windows`; `data_faults`: also the gyros
+/// it left out for their data (constant or missing), when no detection ran.
+pub fn from_fusion(series: &ModelSeries, windows: &[WindowRecord], data_faults: bool) -> Vec<Fault> {
     let ts = |i: usize| series.boundary_ns(i);
     let mut out: Vec<Fault> = Vec::new();
     let mut push = |gyro: String, kind: &str, s: usize, e: usize, detail: String| {
@@ -114,7 +114,7 @@ pub fn from_fusion(series: &ModelSeries, fusion: &Fusion, data_faults: bool) -> 
             detail,
         });
     };
-    for w in &fusion.windows {
+    for w in windows {
         for (g, gw) in w.gyros.iter().enumerate() {
             if let Some(why) = &gw.excluded {
                 let kind = kind_of(why);

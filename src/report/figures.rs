@@ -9,10 +9,12 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::digest::PrimaryTraces;
 use super::faults::Fault;
 pub use crate::decimate::MAX_BUCKETS;
 use crate::decimate::{Buckets, Decimated};
-use crate::fusion::rolling::{pairs, Fusion, Mode};
+use crate::fusion::method::Method;
+use crate::fusion::rolling::{pairs, Conditional};
 use crate::series::ModelSeries;
 
 /// One decimated series.
@@ -94,17 +96,19 @@ fn trace<T: Copy + Into<f64>>(name: &str, y: &[T], buckets: &Buckets) -> Trace {
     Trace::of(name, &Decimated::of(y, buckets))
 }
 
-/// Decimates the series of a run. `primary` is the run's output, `rolling` the fusion whose
-/// conditional covariances Figs. 5-6 show (the DCC when computed), `average` the simple mean.
+/// Decimates the series of a run. `primary` is the run's method, with its traces (and
+/// the average's) digested as it was fused; `rolling` the method whose conditional
+/// covariances Figs. 5-6 show (the DCC when computed) and those covariances.
 pub fn figure_data(
     series: &ModelSeries,
-    primary: &Fusion,
-    rolling: Option<&Fusion>,
-    average: &[f64],
+    primary: Method,
+    traces: &PrimaryTraces,
+    average: &Decimated,
+    rolling: Option<(Method, Option<&Conditional>)>,
     faults: &[Fault],
 ) -> Option<FigureData> {
     let t0 = *series.timestamps.first()?;
-    let buckets = Buckets::of(series);
+    let buckets = &traces.buckets;
     let (bk, size) = (buckets.ranges(), buckets.size());
     let secs = |ns: i64| (ns - t0) as f64 * 1e-9;
     let half = 0.5 / series.rate_hz;
@@ -122,11 +126,11 @@ pub fn figure_data(
         })
         .collect();
     let names = &series.gyros;
-    let outputs = names.iter().zip(&series.rates).map(|(g, r)| trace(g, r, &buckets)).collect();
+    let outputs = names.iter().zip(&series.rates).map(|(g, r)| trace(g, r, buckets)).collect();
     let temperatures =
-        (0..names.len()).filter_map(|g| series.temperature(g).map(|t| trace(&names[g], t, &buckets))).collect();
+        (0..names.len()).filter_map(|g| series.temperature(g).map(|t| trace(&names[g], t, buckets))).collect();
     let (mut sd, mut corr) = (Vec::new(), Vec::new());
-    if let Some(c) = rolling.and_then(|f| f.conditional.as_ref()) {
+    if let Some(c) = rolling.and_then(|r| r.1) {
         sd = names.iter().zip(&c.sd).map(|(g, v)| Trace::of(g, v)).collect();
         corr = pairs(names.len())
             .into_iter()
@@ -135,16 +139,8 @@ pub fn figure_data(
             .collect();
     }
     // weights only where the method's model set them (NaN elsewhere, to leave them out)
-    let weights = names
-        .iter()
-        .zip(&primary.weights)
-        .map(|(g, w)| {
-            let masked: Vec<f64> =
-                w.iter().zip(&primary.mode).map(|(&v, m)| if *m == Mode::Warmup { f64::NAN } else { v }).collect();
-            trace(g, &masked, &buckets)
-        })
-        .collect();
-    let fused = vec![trace(primary.method.name(), &primary.rate, &buckets), trace("average", average, &buckets)];
+    let weights = names.iter().zip(&traces.weights).map(|(g, w)| Trace::of(g, w)).collect();
+    let fused = vec![Trace::of(primary.name(), &traces.rate), Trace::of("average", average)];
     let end_s = secs(*series.timestamps.last()?) + 2.0 * half;
     let shades = faults
         .iter()
@@ -166,6 +162,6 @@ pub fn figure_data(
         weights,
         fused,
         faults: shades,
-        method: rolling.map_or(primary.method, |f| f.method).name().to_string(),
+        method: rolling.map_or(primary, |r| r.0).name().to_string(),
     })
 }

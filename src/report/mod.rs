@@ -13,6 +13,7 @@
 
 pub mod accuracy;
 mod build;
+pub mod digest;
 pub mod distribution;
 pub mod faults;
 pub mod figures;

@@ -1,14 +1,52 @@
 //! `average`: the simple mean of the gyros that have a value, at every sample.
 
+use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Fusion, Keep, Mode};
+use crate::fusion::rolling::{Conditional, Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
 /// The simple average over the whole series (every row is the method's own, mode `average`).
 pub fn fuse(series: &ModelSeries, keep: Keep) -> Fusion {
-    let mut f = Fusion::empty(Method::Average, series.gyros.len(), series.len(), keep);
-    for t in 0..series.len() {
-        f.set_average(series, t, Mode::Model);
+    fuse_whole(Box::new(AverageFuser::new(series.gyros.len(), keep)), series).0
+}
+
+/// [`fuse`] block by block.
+pub struct AverageFuser {
+    n: usize,
+    keep: Keep,
+    done: usize,
+}
+
+impl AverageFuser {
+    /// A fuser of `n` gyros.
+    pub fn new(n: usize, keep: Keep) -> Self {
+        AverageFuser { n, keep, done: 0 }
     }
-    f
+}
+
+impl Fuser for AverageFuser {
+    fn method(&self) -> Method {
+        Method::Average
+    }
+
+    fn done(&self) -> usize {
+        self.done
+    }
+
+    fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {
+        let mut f = Fusion::block(Method::Average, self.n, self.done..to, self.keep);
+        for t in self.done..to {
+            f.set_average(series, t, Mode::Model);
+        }
+        self.done = to;
+        f
+    }
+
+    fn notes(&self) -> &[String] {
+        &[]
+    }
+
+    fn finish(self: Box<Self>) -> Option<Conditional> {
+        None
+    }
 }

@@ -28,8 +28,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::{BaselineParameters, BaselineRun};
+use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Fusion, Keep, Mode};
+use crate::fusion::rolling::{Conditional, Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
 /// Diffuse prior variance of a random-walk rate, (deg/s)^2.
@@ -37,65 +38,111 @@ const DIFFUSE: f64 = 1e6;
 
 /// Runs the filter of `method` (`KalmanRw` or `KalmanMarkov`).
 pub fn fuse(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> BaselineRun {
-    let n = series.gyros.len();
-    let mut fusion = Fusion::empty(method, n, series.len(), keep);
-    let mut notes = Vec::new();
-    let Some(span) = params.span else {
-        notes.push(format!("{method}: no calibration span (no segment long enough): simple average throughout"));
-        for t in 0..series.len() {
-            fusion.set_average(series, t, Mode::Warmup);
-        }
-        return BaselineRun { fusion, notes };
-    };
-    let included: Vec<usize> = (0..n).filter(|&g| params.gyros[g].included()).collect();
-    for g in (0..n).filter(|g| !included.contains(g)) {
-        notes.push(format!(
-            "{method}: {} left out ({})",
-            series.gyros[g],
-            params.gyros[g].excluded.as_deref().unwrap_or("")
-        ));
-    }
-    let dt = 1.0 / series.rate_hz;
-    let o = &params.options;
-    let (phi, q_rate, p_rate0) = match method {
-        Method::KalmanMarkov => {
-            let phi = (-dt / o.kalman_rate_correlation_s).exp();
-            (phi, o.kalman_rate_sd.powi(2) * (1.0 - phi * phi), o.kalman_rate_sd.powi(2))
-        }
-        _ => (1.0, o.kalman_rate_noise.powi(2) * dt, DIFFUSE),
-    };
-    let k = included.len();
-    let r: Vec<f64> = included.iter().map(|&g| params.gyros[g].white_variance(series.rate_hz)).collect();
-    let q_bias: Vec<f64> = included.iter().map(|&g| params.gyros[g].rate_random_walk_dps_sqrt_s.powi(2) * dt).collect();
-    // prior spread of the biases: how far apart the gyros' span means are
-    let means: Vec<f64> = included.iter().map(|&g| params.gyros[g].mean_dps).collect();
-    let m = means.iter().sum::<f64>() / k.max(1) as f64;
-    let spread = means.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (k.max(2) - 1) as f64;
-    let r_mean = r.iter().sum::<f64>() / k.max(1) as f64;
-    let p_bias0 = spread.max(r_mean / (span.end - span.start) as f64);
-    let filter = Filter { phi, q_rate, q_bias, r, p_rate0, p_bias0 };
-    for seg in &series.segments {
-        let mut state = filter.start(k);
-        for t in seg.start..seg.end {
-            if t > seg.start {
-                filter.predict(&mut state);
-            }
-            let present: Vec<usize> = (0..k).filter(|&j| series.rates[included[j]][t].is_finite()).collect();
-            let gain = filter.update(&mut state, &present, |j| series.rates[included[j]][t]);
-            if t < span.end || k == 0 {
-                fusion.set_average(series, t, Mode::Warmup);
-                continue;
-            }
-            fusion.mode[t] = Mode::Model;
-            fusion.rate[t] = if present.is_empty() { f64::NAN } else { state.x[0] };
-            fusion.set_variance(t, state.p[(0, 0)]);
-            let total: f64 = gain.iter().sum();
-            for (j, &g) in included.iter().enumerate() {
-                fusion.set_weight(g, t, if total != 0.0 { gain[j] / total } else { 0.0 });
-            }
-        }
-    }
+    let (fusion, notes) = fuse_whole(Box::new(KalmanFuser::new(method, series, params, keep)), series);
     BaselineRun { fusion, notes }
+}
+
+/// [`fuse`] block by block: the filter's state carries over from one block to the next.
+pub struct KalmanFuser {
+    method: Method,
+    n: usize,
+    keep: Keep,
+    done: usize,
+    notes: Vec<String>,
+    /// Absent without a calibration span (then every row is the simple average).
+    model: Option<KalmanModel>,
+    /// The state after the last row fused, and the segment it belongs to.
+    state: Option<(usize, State)>,
+}
+
+/// What the filter runs on: the gyros it includes, its matrices, where the span ends.
+struct KalmanModel {
+    included: Vec<usize>,
+    filter: Filter,
+    span_end: usize,
+}
+
+impl KalmanFuser {
+    /// The filter of `method` for `series` (its rate), with the span and noise figures of
+    /// `params`.
+    pub fn new(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> Self {
+        let n = series.gyros.len();
+        let mut notes = Vec::new();
+        let model = match params.span {
+            None => {
+                notes
+                    .push(format!("{method}: no calibration span (no segment long enough): simple average throughout"));
+                None
+            }
+            Some(span) => {
+                let included: Vec<usize> = (0..n).filter(|&g| params.gyros[g].included()).collect();
+                for g in (0..n).filter(|g| !included.contains(g)) {
+                    notes.push(format!(
+                        "{method}: {} left out ({})",
+                        series.gyros[g],
+                        params.gyros[g].excluded.as_deref().unwrap_or("")
+                    ));
+                }
+                let filter = Filter::for_method(method, series.rate_hz, params, &included, span.end - span.start);
+                Some(KalmanModel { included, filter, span_end: span.end })
+            }
+        };
+        KalmanFuser { method, n, keep, done: 0, notes, model, state: None }
+    }
+}
+
+impl Fuser for KalmanFuser {
+    fn method(&self) -> Method {
+        self.method
+    }
+
+    fn done(&self) -> usize {
+        self.done
+    }
+
+    fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {
+        let mut fusion = Fusion::block(self.method, self.n, self.done..to, self.keep);
+        let Some(model) = &self.model else {
+            for t in self.done..to {
+                fusion.set_average(series, t, Mode::Warmup);
+            }
+            self.done = to;
+            return fusion;
+        };
+        let (included, filter) = (&model.included, &model.filter);
+        let k = included.len();
+        for (si, seg) in series.segments.iter().enumerate() {
+            for t in seg.start.max(self.done)..seg.end.min(to) {
+                match &mut self.state {
+                    Some((s, state)) if *s == si => filter.predict(state),
+                    _ => self.state = Some((si, filter.start(k))),
+                }
+                let (_, state) = self.state.as_mut().expect("set above");
+                let present: Vec<usize> = (0..k).filter(|&j| series.rates[included[j]][t].is_finite()).collect();
+                let gain = filter.update(state, &present, |j| series.rates[included[j]][t]);
+                if t < model.span_end || k == 0 {
+                    fusion.set_average(series, t, Mode::Warmup);
+                    continue;
+                }
+                let rate = if present.is_empty() { f64::NAN } else { state.x[0] };
+                fusion.set_row(t, Mode::Model, rate, state.p[(0, 0)]);
+                let total: f64 = gain.iter().sum();
+                for (j, &g) in included.iter().enumerate() {
+                    fusion.set_weight(g, t, if total != 0.0 { gain[j] / total } else { 0.0 });
+                }
+            }
+        }
+        self.done = to;
+        fusion
+    }
+
+    fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    fn finish(self: Box<Self>) -> Option<Conditional> {
+        None
+    }
 }
 
 /// The filter's constant matrices (diagonal ones as vectors).
@@ -114,6 +161,37 @@ struct State {
 }
 
 impl Filter {
+    /// The filter of `method` for the gyros `included`, from the span's figures
+    /// (`span_len` samples).
+    fn for_method(
+        method: Method,
+        rate_hz: f64,
+        params: &BaselineParameters,
+        included: &[usize],
+        span_len: usize,
+    ) -> Self {
+        let dt = 1.0 / rate_hz;
+        let o = &params.options;
+        let (phi, q_rate, p_rate0) = match method {
+            Method::KalmanMarkov => {
+                let phi = (-dt / o.kalman_rate_correlation_s).exp();
+                (phi, o.kalman_rate_sd.powi(2) * (1.0 - phi * phi), o.kalman_rate_sd.powi(2))
+            }
+            _ => (1.0, o.kalman_rate_noise.powi(2) * dt, DIFFUSE),
+        };
+        let k = included.len();
+        let r: Vec<f64> = included.iter().map(|&g| params.gyros[g].white_variance(rate_hz)).collect();
+        let q_bias: Vec<f64> =
+            included.iter().map(|&g| params.gyros[g].rate_random_walk_dps_sqrt_s.powi(2) * dt).collect();
+        // prior spread of the biases: how far apart the gyros' span means are
+        let means: Vec<f64> = included.iter().map(|&g| params.gyros[g].mean_dps).collect();
+        let m = means.iter().sum::<f64>() / k.max(1) as f64;
+        let spread = means.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (k.max(2) - 1) as f64;
+        let r_mean = r.iter().sum::<f64>() / k.max(1) as f64;
+        let p_bias0 = spread.max(r_mean / span_len as f64);
+        Filter { phi, q_rate, q_bias, r, p_rate0, p_bias0 }
+    }
+
     fn start(&self, k: usize) -> State {
         let mut p = DMatrix::zeros(k + 1, k + 1);
         p[(0, 0)] = self.p_rate0;

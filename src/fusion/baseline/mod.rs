@@ -18,6 +18,7 @@ pub mod static_olc;
 
 use serde::{Deserialize, Serialize};
 
+use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Fusion, Keep};
 use crate::series::ModelSeries;
@@ -86,10 +87,20 @@ pub fn run(method: Method, series: &ModelSeries, params: &BaselineParameters) ->
 /// # Panics
 /// If `method` is a rolling method.
 pub fn run_keeping(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> BaselineRun {
+    let (fusion, notes) = fuse_whole(fuser(method, series, params, keep), series);
+    BaselineRun { fusion, notes }
+}
+
+/// The [`Fuser`] of a non-rolling method over `series` (block by block; [`run_keeping`]
+/// runs it over the whole series).
+///
+/// # Panics
+/// If `method` is a rolling method.
+pub fn fuser(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> Box<dyn Fuser> {
     match method {
-        Method::Average => BaselineRun { fusion: average::fuse(series, keep), notes: Vec::new() },
-        Method::KalmanRw | Method::KalmanMarkov => kalman::fuse(method, series, params, keep),
-        Method::StaticOlc => static_olc::fuse(series, params, keep),
+        Method::Average => Box::new(average::AverageFuser::new(series.gyros.len(), keep)),
+        Method::KalmanRw | Method::KalmanMarkov => Box::new(kalman::KalmanFuser::new(method, series, params, keep)),
+        Method::StaticOlc => Box::new(static_olc::StaticOlcFuser::new(series, params, keep)),
         Method::Ccc | Method::Dcc => panic!("{method} is a rolling method"),
     }
 }

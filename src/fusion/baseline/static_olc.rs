@@ -9,8 +9,9 @@ use std::collections::HashMap;
 use nalgebra::{DMatrix, DVector};
 
 use super::{BaselineParameters, BaselineRun, CalibrationSpan, GyroNoise};
+use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Fusion, Keep, Mode};
+use crate::fusion::rolling::{Conditional, Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
 /// Covariance (ddof 1) over the span of the gyros `included`, on the span rows where all
@@ -55,50 +56,102 @@ pub fn weights(series: &ModelSeries, span: &CalibrationSpan, noise: &[GyroNoise]
 
 /// The fixed-weight fusion.
 pub fn fuse(series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> BaselineRun {
-    let n = series.gyros.len();
-    let mut fusion = Fusion::empty(Method::StaticOlc, n, series.len(), keep);
-    let mut notes = Vec::new();
-    let included: Vec<usize> = (0..n).filter(|&g| params.gyros.get(g).is_some_and(GyroNoise::included)).collect();
-    let (Some(span), false) = (params.span, included.is_empty()) else {
-        notes.push("static_olc: no usable calibration span: simple average throughout".into());
-        for t in 0..series.len() {
-            fusion.set_average(series, t, Mode::Warmup);
-        }
-        return BaselineRun { fusion, notes };
-    };
-    let cov = span_covariance(series, &span, &included);
-    // weights per pattern of present gyros (almost always one pattern)
-    let mut cache: HashMap<Vec<usize>, Option<(DVector<f64>, f64)>> = HashMap::new();
-    for t in 0..series.len() {
-        if t < span.end {
-            fusion.set_average(series, t, Mode::Warmup);
-            continue;
-        }
-        let present: Vec<usize> = (0..included.len()).filter(|&i| series.rates[included[i]][t].is_finite()).collect();
-        let sol = cache.entry(present.clone()).or_insert_with(|| {
-            let sub = DMatrix::from_fn(present.len(), present.len(), |i, j| cov[(present[i], present[j])]);
-            match olc(&sub) {
-                Ok(s) => Some(s),
-                Err(why) => {
-                    notes.push(format!("static_olc: {why} for gyros {present:?}: simple average there"));
-                    None
-                }
-            }
-        });
-        match (sol, present.is_empty()) {
-            (Some((w, var)), false) => {
-                fusion.mode[t] = Mode::Model;
-                fusion.set_variance(t, *var);
-                let mut rate = 0.0;
-                for (i, &p) in present.iter().enumerate() {
-                    let g = included[p];
-                    fusion.set_weight(g, t, w[i]);
-                    rate += w[i] * series.rates[g][t];
-                }
-                fusion.rate[t] = rate;
-            }
-            _ => fusion.set_average(series, t, Mode::Fallback),
-        }
-    }
+    let (fusion, notes) = fuse_whole(Box::new(StaticOlcFuser::new(series, params, keep)), series);
     BaselineRun { fusion, notes }
+}
+
+/// [`fuse`] block by block.
+pub struct StaticOlcFuser {
+    n: usize,
+    keep: Keep,
+    done: usize,
+    notes: Vec<String>,
+    /// The gyros included, their span covariance and where the span ends; absent without
+    /// a usable span (then every row is the simple average).
+    model: Option<(Vec<usize>, DMatrix<f64>, usize)>,
+    /// Weights per pattern of present gyros (almost always one pattern).
+    cache: HashMap<Vec<usize>, Option<(DVector<f64>, f64)>>,
+}
+
+impl StaticOlcFuser {
+    /// The fusion of `series` with the span of `params`.
+    pub fn new(series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> Self {
+        let n = series.gyros.len();
+        let mut notes = Vec::new();
+        let included: Vec<usize> = (0..n).filter(|&g| params.gyros.get(g).is_some_and(GyroNoise::included)).collect();
+        let model = match (params.span, included.is_empty()) {
+            (Some(span), false) => {
+                let cov = span_covariance(series, &span, &included);
+                Some((included, cov, span.end))
+            }
+            _ => {
+                notes.push("static_olc: no usable calibration span: simple average throughout".into());
+                None
+            }
+        };
+        StaticOlcFuser { n, keep, done: 0, notes, model, cache: HashMap::new() }
+    }
+}
+
+impl Fuser for StaticOlcFuser {
+    fn method(&self) -> Method {
+        Method::StaticOlc
+    }
+
+    fn done(&self) -> usize {
+        self.done
+    }
+
+    fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {
+        let mut fusion = Fusion::block(Method::StaticOlc, self.n, self.done..to, self.keep);
+        let Some((included, cov, span_end)) = &self.model else {
+            for t in self.done..to {
+                fusion.set_average(series, t, Mode::Warmup);
+            }
+            self.done = to;
+            return fusion;
+        };
+        for t in self.done..to {
+            if t < *span_end {
+                fusion.set_average(series, t, Mode::Warmup);
+                continue;
+            }
+            let present: Vec<usize> =
+                (0..included.len()).filter(|&i| series.rates[included[i]][t].is_finite()).collect();
+            let notes = &mut self.notes;
+            let sol = self.cache.entry(present.clone()).or_insert_with(|| {
+                let sub = DMatrix::from_fn(present.len(), present.len(), |i, j| cov[(present[i], present[j])]);
+                match olc(&sub) {
+                    Ok(s) => Some(s),
+                    Err(why) => {
+                        notes.push(format!("static_olc: {why} for gyros {present:?}: simple average there"));
+                        None
+                    }
+                }
+            });
+            match (sol, present.is_empty()) {
+                (Some((w, var)), false) => {
+                    let mut rate = 0.0;
+                    for (i, &p) in present.iter().enumerate() {
+                        rate += w[i] * series.rates[included[p]][t];
+                    }
+                    fusion.set_row(t, Mode::Model, rate, *var);
+                    for (i, &p) in present.iter().enumerate() {
+                        fusion.set_weight(included[p], t, w[i]);
+                    }
+                }
+                _ => fusion.set_average(series, t, Mode::Fallback),
+            }
+        }
+        self.done = to;
+        fusion
+    }
+
+    fn notes(&self) -> &[String] {
+        &self.notes
+    }
+
+    fn finish(self: Box<Self>) -> Option<Conditional> {
+        None
+    }
 }

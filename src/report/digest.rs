@@ -1,0 +1,172 @@
+//! What the report needs of the fusions, collected block by block as they advance.
+//!
+//! A run fuses every compared method in consecutive blocks of rows ([`crate::fusion::fuser`])
+//! and hands each block here before dropping it: the compared rows (every method has a
+//! value and none is in warm-up), each method's output at those rows (in a temporary
+//! file: Table 3's Allan curves need all of it), mode counts, the decimated traces of the
+//! figures, and the window records of the methods that keep them. Nothing here grows with
+//! the recording's length except the window records and the list of compared runs.
+
+use std::ops::Range;
+use std::path::Path;
+
+use crate::decimate::{Buckets, Decimated};
+use crate::fusion::method::Method;
+use crate::fusion::rolling::{Conditional, Fusion, Mode, WindowRecord};
+use crate::series::ModelSeries;
+use crate::spill::SpilledColumn;
+
+/// One method's part of the digest.
+#[derive(Debug)]
+pub struct MethodDigest {
+    /// The method.
+    pub method: Method,
+    /// Its output at the compared rows, in order.
+    pub compared: SpilledColumn,
+    /// Compared rows where it fell back.
+    pub compared_fallbacks: usize,
+    /// Rows per mode over the whole series: model, warm-up, fallback.
+    pub modes: [usize; 3],
+    /// Its windows (the methods that keep them, see [`crate::fusion::rolling::Keep`]).
+    pub windows: Vec<WindowRecord>,
+    /// The figures' conditional covariances, when it keeps them.
+    pub conditional: Option<Conditional>,
+}
+
+/// The decimated traces of the run's own method (Figs. 3 and 7) and of the simple average.
+#[derive(Debug)]
+pub struct PrimaryTraces {
+    /// The buckets of the series.
+    pub buckets: Buckets,
+    /// The fused rate.
+    pub rate: Decimated,
+    /// Per gyro, the weights where the method's model set them (warm-up left out).
+    pub weights: Vec<Decimated>,
+    /// The simple average, when the `average` method is computed (otherwise the report
+    /// averages the series itself).
+    pub average: Option<Decimated>,
+}
+
+/// The fusions of a run, digested for the report.
+#[derive(Debug)]
+pub struct FusionDigest {
+    /// Per method, in the order the blocks come in.
+    pub methods: Vec<MethodDigest>,
+    /// The run's own method.
+    pub primary: Method,
+    /// The compared rows, as runs of consecutive rows.
+    pub compared_rows: Vec<Range<usize>>,
+    /// The figures' traces of the run's own method.
+    pub traces: PrimaryTraces,
+    /// Rows digested so far.
+    done: usize,
+}
+
+impl FusionDigest {
+    /// An empty digest of the fusions of `methods` over `series` (its length and segments
+    /// fix the figures' buckets), spilling under `dir`.
+    pub fn new(series: &ModelSeries, methods: &[Method], primary: Method, dir: &Path) -> std::io::Result<Self> {
+        let buckets = Buckets::of(series);
+        let traces = PrimaryTraces {
+            rate: Decimated::new(&buckets),
+            weights: vec![Decimated::new(&buckets); series.gyros.len()],
+            average: methods.contains(&Method::Average).then(|| Decimated::new(&buckets)),
+            buckets,
+        };
+        let methods = methods
+            .iter()
+            .map(|&method| {
+                Ok(MethodDigest {
+                    method,
+                    compared: SpilledColumn::new(dir)?,
+                    compared_fallbacks: 0,
+                    modes: [0; 3],
+                    windows: Vec::new(),
+                    conditional: None,
+                })
+            })
+            .collect::<std::io::Result<_>>()?;
+        Ok(FusionDigest { methods, primary, compared_rows: Vec::new(), traces, done: 0 })
+    }
+
+    /// Digests the next block of rows of every method (in the order of [`FusionDigest::new`],
+    /// all of the same rows), taking their window records.
+    ///
+    /// # Panics
+    /// If the blocks are not the next rows of every method, in order.
+    pub fn push(&mut self, blocks: &mut [Fusion]) -> std::io::Result<()> {
+        assert_eq!(blocks.len(), self.methods.len(), "a block per method");
+        let Some(first) = blocks.first() else { return Ok(()) };
+        let rows = first.start..first.end();
+        assert_eq!(rows.start, self.done, "blocks in order");
+        for (d, b) in self.methods.iter_mut().zip(blocks.iter_mut()) {
+            assert_eq!((d.method, b.start, b.end()), (b.method, rows.start, rows.end), "one block per method");
+            for m in &b.mode {
+                d.modes[mode_index(*m)] += 1;
+            }
+            d.windows.append(&mut b.windows);
+        }
+        for t in rows.clone() {
+            let i = t - rows.start;
+            if !blocks.iter().all(|b| b.mode[i] != Mode::Warmup && b.rate[i].is_finite()) {
+                continue;
+            }
+            match self.compared_rows.last_mut() {
+                Some(r) if r.end == t => r.end = t + 1,
+                _ => self.compared_rows.push(t..t + 1),
+            }
+            for (d, b) in self.methods.iter_mut().zip(blocks.iter()) {
+                d.compared.push(b.rate[i])?;
+                d.compared_fallbacks += (b.mode[i] == Mode::Fallback) as usize;
+            }
+        }
+        let tr = &mut self.traces;
+        for (d, b) in self.methods.iter().zip(blocks.iter()) {
+            if d.method == self.primary {
+                for t in rows.clone() {
+                    let Some(k) = tr.buckets.bucket_of(t) else { continue };
+                    let i = t - rows.start;
+                    tr.rate.push(k, b.rate[i]);
+                    for (acc, w) in tr.weights.iter_mut().zip(&b.weights) {
+                        acc.push(k, if b.mode[i] == Mode::Warmup { f64::NAN } else { w[i] });
+                    }
+                }
+            }
+            if let (Method::Average, Some(avg)) = (d.method, tr.average.as_mut()) {
+                for t in rows.clone() {
+                    if let Some(k) = tr.buckets.bucket_of(t) {
+                        avg.push(k, b.rate[t - rows.start]);
+                    }
+                }
+            }
+        }
+        self.done = rows.end;
+        Ok(())
+    }
+
+    /// Records the conditional covariances a method's fuser kept for the figures.
+    pub fn set_conditional(&mut self, method: Method, conditional: Option<Conditional>) {
+        if let Some(d) = self.methods.iter_mut().find(|d| d.method == method) {
+            d.conditional = conditional;
+        }
+    }
+
+    /// The part of `method`, if computed.
+    pub fn method(&self, method: Method) -> Option<&MethodDigest> {
+        self.methods.iter().find(|d| d.method == method)
+    }
+
+    /// The number of compared rows.
+    pub fn compared_len(&self) -> usize {
+        self.compared_rows.iter().map(|r| r.len()).sum()
+    }
+}
+
+/// Index of `m` in [`MethodDigest::modes`].
+fn mode_index(m: Mode) -> usize {
+    match m {
+        Mode::Model => 0,
+        Mode::Warmup => 1,
+        Mode::Fallback => 2,
+    }
+}

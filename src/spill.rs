@@ -1,0 +1,96 @@
+//! Long columns of numbers kept in a temporary file instead of memory.
+//!
+//! The report's accuracy figures need, per method, its output over every compared sample
+//! of the recording: millions of values for a day at a high model rate. The run appends
+//! them here as the fusion advances and reads one column back at a time.
+
+use std::fs::File;
+use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// An append-only column of `f64` in an unnamed temporary file (removed as soon as it is
+/// created: it goes with the process, even a killed one).
+#[derive(Debug)]
+pub struct SpilledColumn {
+    path: PathBuf,
+    file: BufWriter<File>,
+    len: usize,
+}
+
+impl SpilledColumn {
+    /// A new, empty column in a temporary file under `dir`.
+    pub fn new(dir: &Path) -> std::io::Result<Self> {
+        static NEXT: AtomicU64 = AtomicU64::new(0);
+        let n = NEXT.fetch_add(1, Ordering::Relaxed);
+        let path = dir.join(format!(".spill-{}-{n}", std::process::id()));
+        let file = std::fs::OpenOptions::new().read(true).write(true).create_new(true).open(&path)?;
+        // the open file stays usable; where a file system cannot remove an open file, it is
+        // removed when the column is dropped
+        let _ = std::fs::remove_file(&path);
+        Ok(SpilledColumn { path, file: BufWriter::with_capacity(1 << 16, file), len: 0 })
+    }
+
+    /// Appends `v`.
+    pub fn push(&mut self, v: f64) -> std::io::Result<()> {
+        self.len += 1;
+        self.file.write_all(&v.to_le_bytes())
+    }
+
+    /// Values appended so far.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether nothing was appended.
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// Every value appended, in order.
+    pub fn read_all(&mut self) -> std::io::Result<Vec<f64>> {
+        self.file.flush()?;
+        let f = self.file.get_mut();
+        f.seek(SeekFrom::Start(0))?;
+        let mut bytes = vec![0u8; self.len * 8];
+        f.read_exact(&mut bytes)?;
+        f.seek(SeekFrom::End(0))?;
+        Ok(bytes.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))).collect())
+    }
+
+    /// Where the column was created (gone already where the file system allows it).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Drop for SpilledColumn {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_back_what_was_appended_and_leaves_nothing() {
+        let dir = std::env::temp_dir().join(format!("gyrofuse-spill-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut c = SpilledColumn::new(&dir).unwrap();
+        let values: Vec<f64> = (0..100_000).map(|i| (i as f64).sqrt() - 3.0).chain([f64::NAN, -0.0]).collect();
+        for &v in &values {
+            c.push(v).unwrap();
+        }
+        assert_eq!(c.len(), values.len());
+        let back = c.read_all().unwrap();
+        assert!(back.iter().zip(&values).all(|(a, b)| a.to_bits() == b.to_bits()));
+        c.push(1.5).unwrap();
+        assert_eq!(c.read_all().unwrap().last(), Some(&1.5));
+        assert!(!c.path().exists());
+        drop(c);
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
