@@ -370,9 +370,11 @@ pub fn run_job(
     let params = baseline::parameters(&series, &p.baselines);
     let mut fusers = fusers(&series, &ropts, &estimates, &methods, primary, figures_from, &params);
     let spill = |e: std::io::Error| IoError::new(&tmp, e);
-    let mut digest = FusionDigest::new(&series, &methods, primary, &tmp).map_err(spill)?;
+    let accuracy = p.report.truth != crate::pipeline::Truth::Unknown;
+    let mut digest = FusionDigest::new(&series, &methods, primary, accuracy, &tmp).map_err(spill)?;
     let own = methods.iter().position(|&m| m == primary).expect("the run's method is computed");
     // the input-rate output applies the model-rate weights afterwards: it keeps them whole
+    let input_rate = parquet && p.fusion.input_rate_output;
     let mut whole_own: Option<Fusion> = None;
     let mut done = 0;
     while done < series.len() {
@@ -385,8 +387,10 @@ pub fn run_job(
         if let Some(m) = mcap.as_mut() {
             m.write(&series, &blocks[own])?;
         }
-        if p.fusion.input_rate_output {
-            let block = Fusion { windows: Vec::new(), ..blocks[own].clone() };
+        if input_rate {
+            let windows = std::mem::take(&mut blocks[own].windows);
+            let block = blocks[own].clone();
+            blocks[own].windows = windows;
             match whole_own.as_mut() {
                 Some(w) => w.append(block),
                 None => whole_own = Some(block),
@@ -451,7 +455,8 @@ pub fn run_job(
             baselines,
             detection: detection.as_ref(),
         },
-    );
+    )
+    .map_err(spill)?;
     let report_json = report::json::to_json(&rep).expect("report serialises");
     let own_windows = &digest.method(primary).expect("the run's method is computed").windows;
     let mut files = Vec::new();

@@ -14,7 +14,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 #[derive(Debug)]
 pub struct SpilledColumn {
     path: PathBuf,
-    file: BufWriter<File>,
+    /// Always present; taken only when dropped, to close the file before removing it.
+    file: Option<BufWriter<File>>,
     len: usize,
 }
 
@@ -28,13 +29,17 @@ impl SpilledColumn {
         // the open file stays usable; where a file system cannot remove an open file, it is
         // removed when the column is dropped
         let _ = std::fs::remove_file(&path);
-        Ok(SpilledColumn { path, file: BufWriter::with_capacity(1 << 16, file), len: 0 })
+        Ok(SpilledColumn { path, file: Some(BufWriter::with_capacity(1 << 16, file)), len: 0 })
     }
 
     /// Appends `v`.
     pub fn push(&mut self, v: f64) -> std::io::Result<()> {
         self.len += 1;
-        self.file.write_all(&v.to_le_bytes())
+        self.writer().write_all(&v.to_le_bytes())
+    }
+
+    fn writer(&mut self) -> &mut BufWriter<File> {
+        self.file.as_mut().expect("open until dropped")
     }
 
     /// Values appended so far.
@@ -49,23 +54,21 @@ impl SpilledColumn {
 
     /// Every value appended, in order.
     pub fn read_all(&mut self) -> std::io::Result<Vec<f64>> {
-        self.file.flush()?;
-        let f = self.file.get_mut();
+        let len = self.len;
+        let w = self.writer();
+        w.flush()?;
+        let f = w.get_mut();
         f.seek(SeekFrom::Start(0))?;
-        let mut bytes = vec![0u8; self.len * 8];
+        let mut bytes = vec![0u8; len * 8];
         f.read_exact(&mut bytes)?;
         f.seek(SeekFrom::End(0))?;
         Ok(bytes.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))).collect())
-    }
-
-    /// Where the column was created (gone already where the file system allows it).
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 }
 
 impl Drop for SpilledColumn {
     fn drop(&mut self) {
+        drop(self.file.take());
         let _ = std::fs::remove_file(&self.path);
     }
 }
@@ -88,7 +91,8 @@ mod tests {
         assert!(back.iter().zip(&values).all(|(a, b)| a.to_bits() == b.to_bits()));
         c.push(1.5).unwrap();
         assert_eq!(c.read_all().unwrap().last(), Some(&1.5));
-        assert!(!c.path().exists());
+        // nothing to see in the folder, even while the column is open
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
         drop(c);
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
         std::fs::remove_dir_all(&dir).unwrap();

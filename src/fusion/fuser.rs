@@ -19,9 +19,9 @@ pub trait Fuser {
     /// Rows fused so far: the next block starts here.
     fn done(&self) -> usize;
 
-    /// Fuses rows `[done, to)` of `series` (`to <= series.len()`; `series` holds at least
-    /// those rows and, for a rolling method, the estimation rows of the windows they
-    /// need) and returns them, with the windows completed in them.
+    /// Fuses rows `[done, to)` of `series` (`done <= to <= series.len()`; `series` holds
+    /// at least those rows and, for a rolling method, the estimation rows of the windows
+    /// they need) and returns them, with the windows completed in them.
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion;
 
     /// What the reader should know about this method's output (fallbacks, gyros left

@@ -159,7 +159,8 @@ pub struct WindowRecord {
     pub failure: Option<String>,
 }
 
-/// The fused output of one method over the whole model series.
+/// The fused output of one method over the model series, or over a block of its rows
+/// (see [`Fusion::start`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Fusion {
     /// The method that produced it.
@@ -179,8 +180,8 @@ pub struct Fusion {
     /// Weights, one column per gyro (see each method for their meaning). Empty unless
     /// [`Keep::All`].
     pub weights: Vec<Vec<f64>>,
-    /// Every window in time order (empty for methods without windows, and unless the
-    /// fusion keeps its figures, see [`Keep`]).
+    /// Every window in time order whose covered rows end in this fusion's rows (empty for
+    /// methods without windows, and unless the fusion keeps its figures, see [`Keep`]).
     pub windows: Vec<WindowRecord>,
     /// The one-step-ahead conditional standard deviations and correlations behind the
     /// weights, decimated for the figures (rolling methods that keep their figures only).
@@ -224,7 +225,11 @@ impl Fusion {
     }
 
     /// [`Fusion::empty`] for the series rows `rows` only.
+    ///
+    /// # Panics
+    /// If `rows` runs backwards (a fuser asked to go back).
     pub fn block(method: Method, n: usize, rows: std::ops::Range<usize>, keep: Keep) -> Fusion {
+        assert!(rows.start <= rows.end, "rows {rows:?} run backwards");
         let len = rows.len();
         let (weights, variance) =
             if keep.weights() { (vec![vec![0.0; len]; n], vec![f64::NAN; len]) } else { (Vec::new(), Vec::new()) };
@@ -313,6 +318,13 @@ impl Fusion {
     /// Sets row `t`'s mode only (a weighting that failed falls back on the same row).
     pub fn set_mode(&mut self, t: usize, mode: Mode) {
         self.mode[t - self.start] = mode;
+    }
+
+    /// Sets every row of `rows` to the simple average (see [`Fusion::set_average`]).
+    pub fn set_average_rows(&mut self, series: &ModelSeries, rows: std::ops::Range<usize>, mode: Mode) {
+        for t in rows {
+            self.set_average(series, t, mode);
+        }
     }
 
     /// Sets row `t` to the simple average of the gyros that have a value.
@@ -764,9 +776,11 @@ impl Fuser for RollingFuser<'_> {
         let from = self.done;
         let mut f = Fusion::block(self.opts.correlation.method(), series.gyros.len(), from..to, self.keep);
         for seg in &series.segments {
-            for t in seg.start.max(from)..(seg.start + self.opts.window).min(seg.end).min(to) {
-                f.set_average(series, t, Mode::Warmup);
-            }
+            f.set_average_rows(
+                series,
+                seg.start.max(from)..(seg.start + self.opts.window).min(seg.end).min(to),
+                Mode::Warmup,
+            );
         }
         loop {
             if self.current.is_none() {
@@ -783,7 +797,7 @@ impl Fuser for RollingFuser<'_> {
             let rows = rec.end.max(from)..rec.cover_end.min(to);
             match filter {
                 Some(w) => w.run(series, rows, &self.opts, self.conditional.as_mut(), &mut f),
-                None => rows.for_each(|t| f.set_average(series, t, Mode::Fallback)),
+                None => f.set_average_rows(series, rows, Mode::Fallback),
             }
             if rec.cover_end > to {
                 break;

@@ -146,19 +146,6 @@ impl FusedTables {
     }
 }
 
-/// `fused.parquet` and `weights.parquet` of a whole fusion at once.
-pub fn write_fused(
-    fused: &Path,
-    weights: &Path,
-    s: &ModelSeries,
-    f: &Fusion,
-    meta: &[(String, String)],
-) -> IoResult<()> {
-    let mut t = FusedTables::create(fused, weights, s, meta)?;
-    t.write(s, f)?;
-    t.finish()
-}
-
 /// `windows.parquet`: one row per window and gyro (long layout, see
 /// `schemas/tables/windows.json`).
 pub fn write_windows(

@@ -3,7 +3,7 @@
 use nalgebra::DMatrix;
 
 use super::accuracy::{self, AllanEntry, ComparedRows, Figures, Improvement, MethodEntry};
-use super::digest::FusionDigest;
+use super::digest::{FusionDigest, MethodDigest};
 use super::{
     distribution, faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry,
     FirstWindow, GarchEntry, GarchValues, InputInfo, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
@@ -35,12 +35,13 @@ pub struct ReportInput<'a> {
     pub detection: Option<&'a Detection>,
 }
 
-/// Builds the report from the digest of every computed method's fusion; `primary` is the
-/// run's. `series` is the recording as it was (no exclusions applied).
+/// Builds the report from the digest of every computed method's fusion (the run's own
+/// among them); `series` is the recording as it was (no exclusions applied). Fails only
+/// if the digest's temporary files cannot be read back.
 ///
 /// # Panics
-/// If the digest has no part for `primary`.
-pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) -> Report {
+/// If the digest has no part for its primary method.
+pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) -> std::io::Result<Report> {
     let p = ctx.pipeline;
     let primary = digest.primary;
     let methods_run: Vec<Method> = digest.methods.iter().map(|d| d.method).collect();
@@ -77,7 +78,9 @@ pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) 
         })
         .collect();
     let mut notes = ctx.notes;
-    let table = table3(series, digest, p.report.truth);
+    // the simple average of the series, when the `average` method did not compute it
+    let simple = digest.traces.average.is_none().then(|| simple_average(series));
+    let table = table3(series, digest, simple.as_deref(), p.report.truth)?;
     if let Some(t) = &table {
         if t.compared.runs > 1 {
             notes.push(format!(
@@ -95,9 +98,10 @@ pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) 
     };
     faults.extend(faults::from_fusion(series, fault_windows, ctx.detection.is_none()));
     faults.sort_by(|a, b| a.start_ns.cmp(&b.start_ns).then_with(|| a.gyro.cmp(&b.gyro)));
-    let average = match &digest.traces.average {
-        Some(a) => a.clone(),
-        None => Decimated::of(&simple_average(series), &digest.traces.buckets),
+    let average = match (&digest.traces.average, &simple) {
+        (Some(a), _) => a.clone(),
+        (None, Some(s)) => Decimated::of(s, &digest.traces.buckets),
+        (None, None) => unreachable!("computed above without the average method"),
     };
     let figures = figures::figure_data(
         series,
@@ -131,7 +135,7 @@ pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) 
         }
         None => (None, None, None, None, Vec::new()),
     };
-    Report {
+    Ok(Report {
         schema: REPORT_SCHEMA.into(),
         gyrofuse_version: env!("CARGO_PKG_VERSION").into(),
         input: ctx.input,
@@ -165,7 +169,7 @@ pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) 
         conventions: Conventions::default(),
         figures,
         detection: ctx.detection.map(|d| detection_summary(series, d, p)),
-    }
+    })
 }
 
 fn detection_summary(series: &ModelSeries, d: &Detection, p: &Pipeline) -> DetectionSummary {
@@ -275,18 +279,26 @@ struct Table3 {
 }
 
 /// Table 3 over the compared samples (every method has a value, none in warm-up), when the
-/// truth is known (static).
-fn table3(series: &ModelSeries, digest: &mut FusionDigest, truth: Truth) -> Option<Table3> {
+/// truth is known (static); `simple` is the series' simple average when the `average`
+/// method was not computed.
+fn table3(
+    series: &ModelSeries,
+    digest: &mut FusionDigest,
+    simple: Option<&[f64]>,
+    truth: Truth,
+) -> std::io::Result<Option<Table3>> {
+    if truth == Truth::Unknown {
+        return Ok(None);
+    }
     let rows = &digest.compared_rows;
     let n = series.gyros.len();
     let at_rows = |y: &dyn Fn(usize) -> f64| -> Vec<f64> { rows.iter().flat_map(|r| r.clone()).map(y).collect() };
+    let spilled = |d: &mut MethodDigest| d.compared.as_mut().expect("spilled unless the truth is unknown").read_all();
     // the simple average as the run computed it (over the gyros the detection kept)
-    let average: Vec<f64> = match digest.methods.iter_mut().find(|d| d.method == Method::Average) {
-        Some(d) => d.compared.read_all().ok()?,
-        None => {
-            let all = simple_average(series);
-            at_rows(&|t| all[t])
-        }
+    let average: Vec<f64> = match (digest.methods.iter_mut().find(|d| d.method == Method::Average), simple) {
+        (Some(d), _) => spilled(d)?,
+        (None, Some(all)) => at_rows(&|t| all[t]),
+        (None, None) => unreachable!("the simple average is given without the average method"),
     };
     let is_static = match truth {
         Truth::Static => true,
@@ -294,12 +306,14 @@ fn table3(series: &ModelSeries, digest: &mut FusionDigest, truth: Truth) -> Opti
         Truth::Auto => accuracy::figures(&average, series.rate_hz).is_some_and(|f| f.mean.abs() < 1.0 && f.std < 1.0),
     };
     if !is_static || average.len() < 8 {
-        return None;
+        return Ok(None);
     }
     // a run of compared rows that crosses a segment start counts as two
     let runs =
         rows.iter().map(|r| 1 + series.segments.iter().filter(|s| r.start < s.start && s.start < r.end).count()).sum();
-    let (first, last) = (rows.first()?.start, rows.last()?.end - 1);
+    let (Some(first), Some(last)) = (rows.first().map(|r| r.start), rows.last().map(|r| r.end - 1)) else {
+        return Ok(None);
+    };
     let compared = ComparedRows {
         samples: average.len(),
         start_time: format_timestamp(series.timestamps[first]),
@@ -319,11 +333,11 @@ fn table3(series: &ModelSeries, digest: &mut FusionDigest, truth: Truth) -> Opti
             allan.push(a);
         }
     }
-    let avg = accuracy::figures(&average, series.rate_hz)?;
+    let Some(avg) = accuracy::figures(&average, series.rate_hz) else { return Ok(None) };
     let refs: Vec<&Figures> = gyro_figs.iter().collect();
     let mut methods = Vec::new();
     for d in &mut digest.methods {
-        let y = d.compared.read_all().ok()?;
+        let y = spilled(d)?;
         if let Some((fig, a)) = accuracy::analyse(d.method.name(), "method", &y, series.rate_hz) {
             let imp = accuracy::improvement(&refs, &avg, &fig);
             acc.insert(d.method.name().into(), fig.clone());
@@ -334,5 +348,5 @@ fn table3(series: &ModelSeries, digest: &mut FusionDigest, truth: Truth) -> Opti
     if !acc.contains_key("average") {
         acc.insert("average".into(), avg);
     }
-    Some(Table3 { compared, accuracy: acc, methods, allan })
+    Ok(Some(Table3 { compared, accuracy: acc, methods, allan }))
 }

@@ -21,8 +21,9 @@ use crate::spill::SpilledColumn;
 pub struct MethodDigest {
     /// The method.
     pub method: Method,
-    /// Its output at the compared rows, in order.
-    pub compared: SpilledColumn,
+    /// Its output at the compared rows, in order (absent when no accuracy figures are
+    /// wanted).
+    pub compared: Option<SpilledColumn>,
     /// Compared rows where it fell back.
     pub compared_fallbacks: usize,
     /// Rows per mode over the whole series: model, warm-up, fallback.
@@ -64,8 +65,15 @@ pub struct FusionDigest {
 
 impl FusionDigest {
     /// An empty digest of the fusions of `methods` over `series` (its length and segments
-    /// fix the figures' buckets), spilling under `dir`.
-    pub fn new(series: &ModelSeries, methods: &[Method], primary: Method, dir: &Path) -> std::io::Result<Self> {
+    /// fix the figures' buckets), spilling the compared outputs under `dir` when `accuracy`
+    /// (Table 3 may be computed: the truth is not declared unknown).
+    pub fn new(
+        series: &ModelSeries,
+        methods: &[Method],
+        primary: Method,
+        accuracy: bool,
+        dir: &Path,
+    ) -> std::io::Result<Self> {
         let buckets = Buckets::of(series);
         let traces = PrimaryTraces {
             rate: Decimated::new(&buckets),
@@ -78,7 +86,7 @@ impl FusionDigest {
             .map(|&method| {
                 Ok(MethodDigest {
                     method,
-                    compared: SpilledColumn::new(dir)?,
+                    compared: if accuracy { Some(SpilledColumn::new(dir)?) } else { None },
                     compared_fallbacks: 0,
                     modes: [0; 3],
                     windows: Vec::new(),
@@ -116,7 +124,9 @@ impl FusionDigest {
                 _ => self.compared_rows.push(t..t + 1),
             }
             for (d, b) in self.methods.iter_mut().zip(blocks.iter()) {
-                d.compared.push(b.rate[i])?;
+                if let Some(c) = d.compared.as_mut() {
+                    c.push(b.rate[i])?;
+                }
                 d.compared_fallbacks += (b.mode[i] == Mode::Fallback) as usize;
             }
         }
@@ -154,11 +164,6 @@ impl FusionDigest {
     /// The part of `method`, if computed.
     pub fn method(&self, method: Method) -> Option<&MethodDigest> {
         self.methods.iter().find(|d| d.method == method)
-    }
-
-    /// The number of compared rows.
-    pub fn compared_len(&self) -> usize {
-        self.compared_rows.iter().map(|r| r.len()).sum()
     }
 }
 

@@ -1,7 +1,9 @@
 //! The report of a run: what it found, as data (`report.json`, schema
 //! `schemas/report.schema.json`), as a page (`report.html`) and as a terminal summary.
 //!
-//! - [`build`] assembles it from the model series and the fusions of every method:
+//! - [`digest`] keeps what the report needs of each block of every method's fusion as the
+//!   run advances them;
+//! - [`build`] assembles it from the model series and that digest:
 //!   ARCH-LM on every gyro (Table 1), the first window's GARCH and DCC estimates with
 //!   standard errors and their distribution over all windows (Table 2), the Engle-Sheppard
 //!   test, accuracy figures of every gyro and method with the verdict (Table 3), Allan

@@ -35,9 +35,7 @@ impl Fuser for AverageFuser {
 
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {
         let mut f = Fusion::block(Method::Average, self.n, self.done..to, self.keep);
-        for t in self.done..to {
-            f.set_average(series, t, Mode::Model);
-        }
+        f.set_average_rows(series, self.done..to, Mode::Model);
         self.done = to;
         f
     }

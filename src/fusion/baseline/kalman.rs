@@ -103,9 +103,7 @@ impl Fuser for KalmanFuser {
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {
         let mut fusion = Fusion::block(self.method, self.n, self.done..to, self.keep);
         let Some(model) = &self.model else {
-            for t in self.done..to {
-                fusion.set_average(series, t, Mode::Warmup);
-            }
+            fusion.set_average_rows(series, self.done..to, Mode::Warmup);
             self.done = to;
             return fusion;
         };

@@ -105,9 +105,7 @@ impl Fuser for StaticOlcFuser {
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {
         let mut fusion = Fusion::block(Method::StaticOlc, self.n, self.done..to, self.keep);
         let Some((included, cov, span_end)) = &self.model else {
-            for t in self.done..to {
-                fusion.set_average(series, t, Mode::Warmup);
-            }
+            fusion.set_average_rows(series, self.done..to, Mode::Warmup);
             self.done = to;
             return fusion;
         };
