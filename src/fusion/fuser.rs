@@ -26,10 +26,14 @@ pub trait Fuser {
 
     /// What the reader should know about this method's output (fallbacks, gyros left
     /// out), so far.
-    fn notes(&self) -> &[String];
+    fn notes(&self) -> &[String] {
+        &[]
+    }
 
     /// The figures' conditional covariances (rolling methods that keep them), once done.
-    fn finish(self: Box<Self>) -> Option<Conditional>;
+    fn finish(self: Box<Self>) -> Option<Conditional> {
+        None
+    }
 }
 
 /// Runs `fuser` over the whole of `series` in one block: the fusion and the notes.

@@ -811,10 +811,6 @@ impl Fuser for RollingFuser<'_> {
         f
     }
 
-    fn notes(&self) -> &[String] {
-        &[]
-    }
-
     fn finish(self: Box<Self>) -> Option<Conditional> {
         self.conditional
     }

@@ -2,7 +2,7 @@
 
 use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Conditional, Fusion, Keep, Mode};
+use crate::fusion::rolling::{Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
 /// The simple average over the whole series (every row is the method's own, mode `average`).
@@ -38,13 +38,5 @@ impl Fuser for AverageFuser {
         f.set_average_rows(series, self.done..to, Mode::Model);
         self.done = to;
         f
-    }
-
-    fn notes(&self) -> &[String] {
-        &[]
-    }
-
-    fn finish(self: Box<Self>) -> Option<Conditional> {
-        None
     }
 }

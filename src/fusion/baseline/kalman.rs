@@ -30,7 +30,7 @@ use nalgebra::{DMatrix, DVector};
 use super::{BaselineParameters, BaselineRun};
 use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Conditional, Fusion, Keep, Mode};
+use crate::fusion::rolling::{Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
 /// Diffuse prior variance of a random-walk rate, (deg/s)^2.
@@ -136,10 +136,6 @@ impl Fuser for KalmanFuser {
 
     fn notes(&self) -> &[String] {
         &self.notes
-    }
-
-    fn finish(self: Box<Self>) -> Option<Conditional> {
-        None
     }
 }
 

@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector};
 use super::{BaselineParameters, BaselineRun, CalibrationSpan, GyroNoise};
 use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Conditional, Fusion, Keep, Mode};
+use crate::fusion::rolling::{Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
 /// Covariance (ddof 1) over the span of the gyros `included`, on the span rows where all
@@ -147,9 +147,5 @@ impl Fuser for StaticOlcFuser {
 
     fn notes(&self) -> &[String] {
         &self.notes
-    }
-
-    fn finish(self: Box<Self>) -> Option<Conditional> {
-        None
     }
 }
