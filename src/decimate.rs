@@ -11,9 +11,11 @@ use crate::series::{ModelSeries, Segment};
 /// Buckets per series without gaps (each gap adds an empty bucket and may shorten one).
 pub const MAX_BUCKETS: usize = 600;
 
-/// Row ranges of the buckets of a series: runs of at most `len / MAX_BUCKETS` (rounded up)
-/// consecutive samples, never across a gap (a gap is an empty bucket, where a drawn line
-/// breaks), so a little over [`MAX_BUCKETS`] buckets when there are gaps.
+/// Row ranges of the buckets of a series: rows `[k s, (k + 1) s)` for a power of two `s`,
+/// the smallest that makes at most [`MAX_BUCKETS`] of them, cut where a gap starts (a gap
+/// is an empty bucket, where a drawn line breaks; so a little over [`MAX_BUCKETS`]
+/// buckets when there are gaps). Aligned at row 0 and a power of two so that a series
+/// still growing can be bucketed as it comes ([`Decimator`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Buckets {
     /// Per bucket: rows `[a, b)`, or `None` for a gap.
@@ -24,29 +26,48 @@ pub struct Buckets {
     filled: Vec<usize>,
 }
 
+/// The bucket size for `len` rows: the smallest power of two `s` with at most
+/// [`MAX_BUCKETS`] buckets of `s` rows.
+fn size_for(len: usize) -> usize {
+    let mut s = 1;
+    while len.div_ceil(s) > MAX_BUCKETS {
+        s *= 2;
+    }
+    s
+}
+
+/// Whether a series with `segments` segments is drawn across its gaps (very many short
+/// segments would make very many buckets).
+fn across_gaps(segments: usize) -> bool {
+    segments * 4 > MAX_BUCKETS
+}
+
 impl Buckets {
     /// The buckets of `series` (a function of its length and segments only, so a masked
     /// copy of a series has the same buckets).
     pub fn of(series: &ModelSeries) -> Buckets {
-        let size = series.len().div_ceil(MAX_BUCKETS).max(1);
-        let mut ranges = Vec::new();
-        // very many short segments would make very many buckets: then draw across the gaps
-        let segments = if series.segments.len() * 4 > MAX_BUCKETS {
+        let size = size_for(series.len());
+        let segments = if across_gaps(series.segments.len()) {
             vec![Segment { start: 0, end: series.len() }]
         } else {
             series.segments.clone()
         };
+        let mut ranges = Vec::new();
         for (i, seg) in segments.iter().enumerate() {
             if i > 0 {
                 ranges.push(None);
             }
             let mut a = seg.start;
             while a < seg.end {
-                let b = (a + size).min(seg.end);
+                let b = ((a / size + 1) * size).min(seg.end);
                 ranges.push(Some((a, b)));
                 a = b;
             }
         }
+        Buckets::from_ranges(ranges, size)
+    }
+
+    fn from_ranges(ranges: Vec<Option<(usize, usize)>>, size: usize) -> Buckets {
         let filled = (0..ranges.len()).filter(|&k| ranges[k].is_some()).collect();
         Buckets { ranges, size, filled }
     }
@@ -98,6 +119,13 @@ impl Decimated {
         d
     }
 
+    fn push_bucket(&mut self, (min, max, sum, count): (f64, f64, f64, u32)) {
+        self.min.push(min);
+        self.max.push(max);
+        self.sum.push(sum);
+        self.count.push(count);
+    }
+
     /// Adds value `v` to bucket `k`.
     pub fn push(&mut self, k: usize, v: f64) {
         if v.is_finite() {
@@ -112,6 +140,121 @@ impl Decimated {
     pub fn summary(&self) -> impl Iterator<Item = Option<(f64, f64, f64)>> + '_ {
         (0..self.count.len())
             .map(|k| (self.count[k] > 0).then(|| (self.min[k], self.max[k], self.sum[k] / self.count[k] as f64)))
+    }
+}
+
+/// One bucket of a [`Decimator`]: its rows, its segment, one accumulator per trace.
+#[derive(Debug, Clone)]
+struct Piece {
+    start: usize,
+    end: usize,
+    segment: usize,
+    /// Per trace: min, max, sum, count.
+    stats: Vec<(f64, f64, f64, u32)>,
+}
+
+/// [`Buckets`] and [`Decimated`] traces of a series that is still growing: rows come in
+/// order, and whenever the series outgrows [`MAX_BUCKETS`] buckets of the current size,
+/// the size doubles and neighbouring buckets merge (minimum, maximum, sum and count merge
+/// exactly; the means differ from a sum in row order only in rounding). At the end the
+/// buckets are those of [`Buckets::of`] on the final series.
+#[derive(Debug, Clone)]
+pub struct Decimator {
+    traces: usize,
+    size: usize,
+    pieces: Vec<Piece>,
+    /// Rows pushed.
+    rows: usize,
+    /// Segments seen; past [`MAX_BUCKETS`] / 4 the buckets run across gaps.
+    segments: usize,
+}
+
+impl Decimator {
+    /// An empty decimator of `traces` series sharing one bucketing.
+    pub fn new(traces: usize) -> Self {
+        Decimator { traces, size: 1, pieces: Vec::new(), rows: 0, segments: 0 }
+    }
+
+    /// Adds the next row (`values`, one per trace; values that are not finite are
+    /// skipped), the first of a new segment when `new_segment` (the first row always is).
+    pub fn push(&mut self, new_segment: bool, values: &[f64]) {
+        debug_assert_eq!(values.len(), self.traces);
+        let t = self.rows;
+        if new_segment || t == 0 {
+            self.segments += 1;
+            if across_gaps(self.segments) && !across_gaps(self.segments - 1) {
+                self.merge(self.size); // from now on one segment
+            }
+        }
+        let segment = if across_gaps(self.segments) { 0 } else { self.segments };
+        let g = t / self.size;
+        let fresh = match self.pieces.last() {
+            Some(p) => p.segment != segment || p.start / self.size != g,
+            None => true,
+        };
+        if fresh {
+            let empty = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0);
+            self.pieces.push(Piece { start: t, end: t, segment, stats: vec![empty; self.traces] });
+        }
+        let p = self.pieces.last_mut().expect("pushed above");
+        p.end = t + 1;
+        for (s, &v) in p.stats.iter_mut().zip(values) {
+            if v.is_finite() {
+                s.0 = s.0.min(v);
+                s.1 = s.1.max(v);
+                s.2 += v;
+                s.3 += 1;
+            }
+        }
+        self.rows += 1;
+        if self.rows.div_ceil(self.size) > MAX_BUCKETS {
+            self.merge(self.size * 2);
+        }
+    }
+
+    /// Merges the pieces into buckets of `size` rows.
+    fn merge(&mut self, size: usize) {
+        let across = across_gaps(self.segments);
+        let mut out: Vec<Piece> = Vec::with_capacity(self.pieces.len() / 2 + 1);
+        for mut p in std::mem::take(&mut self.pieces) {
+            if across {
+                p.segment = 0;
+            }
+            match out.last_mut() {
+                Some(q) if q.segment == p.segment && q.start / size == p.start / size => {
+                    q.end = p.end;
+                    for (a, b) in q.stats.iter_mut().zip(&p.stats) {
+                        *a = (a.0.min(b.0), a.1.max(b.1), a.2 + b.2, a.3 + b.3);
+                    }
+                }
+                _ => out.push(p),
+            }
+        }
+        self.pieces = out;
+        self.size = size;
+    }
+
+    /// The buckets and one decimated trace per series.
+    pub fn finish(self) -> (Buckets, Vec<Decimated>) {
+        let mut ranges = Vec::new();
+        let mut traces: Vec<Decimated> = (0..self.traces)
+            .map(|_| Decimated { min: Vec::new(), max: Vec::new(), sum: Vec::new(), count: Vec::new() })
+            .collect();
+        let mut last_segment = None;
+        for p in &self.pieces {
+            if last_segment.is_some_and(|s| s != p.segment) {
+                ranges.push(None);
+                for d in &mut traces {
+                    d.push_bucket((f64::INFINITY, f64::NEG_INFINITY, 0.0, 0));
+                }
+            }
+            last_segment = Some(p.segment);
+            ranges.push(Some((p.start, p.end)));
+            for (d, &s) in traces.iter_mut().zip(&p.stats) {
+                d.push_bucket(s);
+            }
+        }
+        (Buckets::from_ranges(ranges, self.size), traces)
     }
 }
 
@@ -143,6 +286,44 @@ mod tests {
             assert!(a <= t && t < e, "row {t} in bucket {k} = [{a}, {e})");
         }
         assert_eq!(b.bucket_of(2000), None);
+    }
+
+    #[test]
+    fn a_growing_series_ends_with_the_buckets_of_the_whole() {
+        for (len, segments) in [
+            (1500, vec![Segment { start: 0, end: 1500 }]),
+            (2000, vec![Segment { start: 0, end: 1000 }, Segment { start: 1000, end: 2000 }]),
+            (
+                100_003,
+                vec![
+                    Segment { start: 0, end: 777 },
+                    Segment { start: 777, end: 60_001 },
+                    Segment { start: 60_001, end: 100_003 },
+                ],
+            ),
+            // many short segments: drawn across the gaps
+            (20_000, (0..200).map(|k| Segment { start: k * 100, end: (k + 1) * 100 }).collect()),
+        ] {
+            let s = series(len, segments.clone());
+            let y: Vec<f64> = (0..len).map(|i| if i % 7 == 0 { f64::NAN } else { (i as f64 * 0.37).sin() }).collect();
+            let mut d = Decimator::new(2);
+            for t in 0..len {
+                let new_segment = segments.iter().any(|g| g.start == t);
+                d.push(new_segment, &[y[t], -y[t]]);
+            }
+            let (buckets, traces) = d.finish();
+            let whole = Buckets::of(&s);
+            assert_eq!(buckets, whole, "{len} rows");
+            let batch = Decimated::of(&y, &whole);
+            assert_eq!((&traces[0].min, &traces[0].max, &traces[0].count), (&batch.min, &batch.max, &batch.count));
+            for (a, b) in traces[0].summary().zip(batch.summary()) {
+                match (a, b) {
+                    (Some(a), Some(b)) => assert!((a.2 - b.2).abs() < 1e-12, "mean {} vs {}", a.2, b.2),
+                    (a, b) => assert_eq!(a.is_some(), b.is_some()),
+                }
+            }
+            assert!(buckets.ranges().iter().flatten().count() <= MAX_BUCKETS + segments.len());
+        }
     }
 
     #[test]
