@@ -63,7 +63,7 @@ fn reference_windows() {
         timestamps: (0..3600).map(|k| k * 1_000_000_000).collect(),
         rates: common::paper_rates(),
         segments: vec![Segment { start: 0, end: 3600 }],
-        temperatures: Vec::new(),
+        temperatures: None,
     };
     let opts = RollingOptions::default();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();

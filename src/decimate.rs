@@ -4,7 +4,9 @@
 //! A 24 h recording has far more samples than a figure has pixels, and some series (the
 //! conditional standard deviations and correlations of the rolling fusion: 21 numbers per
 //! sample for six gyros) are only ever drawn. Accumulating them bucket by bucket as they are
-//! computed keeps a day at a high model rate from holding them whole.
+//! computed keeps a day at a high model rate from holding them whole; [`Decimator`] does
+//! the same for a series that is still growing (the temperatures, as the recording is
+//! read), ending with the buckets the whole series would have.
 
 use crate::series::{ModelSeries, Segment};
 
@@ -144,7 +146,7 @@ impl Decimated {
 }
 
 /// One bucket of a [`Decimator`]: its rows, its segment, one accumulator per trace.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 struct Piece {
     start: usize,
     end: usize,
@@ -158,7 +160,7 @@ struct Piece {
 /// the size doubles and neighbouring buckets merge (minimum, maximum, sum and count merge
 /// exactly; the means differ from a sum in row order only in rounding). At the end the
 /// buckets are those of [`Buckets::of`] on the final series.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Decimator {
     traces: usize,
     size: usize,
@@ -269,7 +271,7 @@ mod tests {
             timestamps: (0..len as i64).collect(),
             rates: vec![vec![0.0; len]],
             segments,
-            temperatures: Vec::new(),
+            temperatures: None,
         }
     }
 

@@ -13,7 +13,8 @@
 
 use thiserror::Error;
 
-use crate::series::{Batch, ModelSeries, Segment};
+use crate::decimate::Decimator;
+use crate::series::{Batch, ModelSeries, Segment, Temperatures};
 
 /// Settings of the resampler.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -73,6 +74,10 @@ pub struct Resampler {
     temp_sums: Vec<f64>,
     temp_counts: Vec<u32>,
     has_temp: Vec<bool>,
+    /// The temperatures of the row being emitted (NaN for a gyro without any so far).
+    temps: Vec<f64>,
+    /// Fig. 4's temperature traces, decimated as the rows come (never held per row).
+    temperatures: Decimator,
     in_block: u32,
     gap_pending: bool,
     out: ModelSeries,
@@ -110,6 +115,8 @@ impl Resampler {
             temp_sums: vec![0.0; n],
             temp_counts: vec![0; n],
             has_temp: vec![false; n],
+            temps: vec![f64::NAN; n],
+            temperatures: Decimator::new(n),
             in_block: 0,
             gap_pending: false,
             out: ModelSeries {
@@ -118,7 +125,7 @@ impl Resampler {
                 timestamps: Vec::new(),
                 rates: vec![Vec::new(); n],
                 segments: Vec::new(),
-                temperatures: vec![Vec::new(); n],
+                temperatures: None,
             },
             last_emitted: None,
             stats: ResampleStats { nan_samples: vec![0; n], nan_blocks: vec![0; n], ..Default::default() },
@@ -149,10 +156,9 @@ impl Resampler {
         let period = self.period_ns.unwrap_or(self.block_ns);
         self.stats.input_period_ns = period;
         for (k, col) in batch.temperatures.iter().enumerate() {
-            if k < self.has_temp.len() && !col.is_empty() && !self.has_temp[k] {
+            if k < self.has_temp.len() && !col.is_empty() {
                 // a temperature channel seen for the first time: earlier samples had none
                 self.has_temp[k] = true;
-                self.out.temperatures[k] = vec![f32::NAN; self.out.timestamps.len()];
             }
         }
         for i in 0..batch.len() {
@@ -214,11 +220,10 @@ impl Resampler {
                     self.stats.nan_blocks[k] += 1;
                 }
                 self.out.rates[k].push(v);
-                if self.has_temp[k] {
-                    let c = self.temp_counts[k];
-                    self.out.temperatures[k].push(if c > 0 { (self.temp_sums[k] / c as f64) as f32 } else { f32::NAN });
-                }
+                let c = self.temp_counts[k];
+                self.temps[k] = if self.has_temp[k] && c > 0 { self.temp_sums[k] / c as f64 } else { f64::NAN };
             }
+            self.temperatures.push(!continues, &self.temps);
             if let Some(s) = self.out.segments.last_mut() {
                 s.end = self.out.timestamps.len();
             }
@@ -240,6 +245,9 @@ impl Resampler {
     /// The model-rate series and the statistics.
     pub fn finish(mut self) -> (ModelSeries, ResampleStats) {
         self.close_block();
+        if self.has_temp.iter().any(|&h| h) {
+            self.out.temperatures = Some(Temperatures { present: self.has_temp, decimated: self.temperatures });
+        }
         (self.out, self.stats)
     }
 }

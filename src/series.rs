@@ -9,6 +9,8 @@
 //!
 //! Missing samples are NaN and stay NaN: nothing here fills them.
 
+use crate::decimate::Decimator;
+
 /// What a gyro channel holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Quantity {
@@ -114,6 +116,16 @@ impl Segment {
     }
 }
 
+/// The temperatures of a [`ModelSeries`]: one trace per gyro, bucketed as the series'
+/// figures are ([`crate::decimate::Buckets::of`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Temperatures {
+    /// Which gyros have a temperature channel.
+    pub present: Vec<bool>,
+    /// Every row of the series, one trace per gyro (NaN where a gyro has none).
+    pub decimated: Decimator,
+}
+
 /// The calibrated, evenly sampled series at the model rate (deg/s).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelSeries {
@@ -127,11 +139,10 @@ pub struct ModelSeries {
     pub rates: Vec<Vec<f64>>,
     /// Gap-free runs; no estimation window may cross from one to the next.
     pub segments: Vec<Segment>,
-    /// Block-mean temperature per gyro, deg C: a column as long as `timestamps`, or empty
-    /// for a gyro without temperature (the vector itself may be empty: none at all). Single
-    /// precision: only Fig. 4 reads it (sensors resolve a few hundredths of a degree), and a
-    /// day at a high model rate holds it whole.
-    pub temperatures: Vec<Vec<f32>>,
+    /// Block-mean temperature per gyro, deg C, decimated for Fig. 4 (its only reader) as
+    /// the series grows: a day at a high model rate does not hold it per sample. `None`
+    /// without any temperature channel.
+    pub temperatures: Option<Temperatures>,
 }
 
 impl ModelSeries {
@@ -142,11 +153,6 @@ impl ModelSeries {
             Some(t) => *t,
             None => self.timestamps.last().copied().unwrap_or(0) + (1e9 / self.rate_hz) as i64,
         }
-    }
-
-    /// The temperature column of gyro `g`, if it has one.
-    pub fn temperature(&self, g: usize) -> Option<&[f32]> {
-        self.temperatures.get(g).filter(|t| !t.is_empty() && t.len() == self.len()).map(Vec::as_slice)
     }
 
     /// Number of model samples.

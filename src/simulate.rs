@@ -393,7 +393,7 @@ impl Simulation {
             timestamps: Vec::new(),
             rates: vec![Vec::new(); self.layout().gyros.len()],
             segments: Vec::new(),
-            temperatures: Vec::new(),
+            temperatures: None,
         };
         while let Some(b) = self.next_batch(65_536) {
             s.timestamps.extend_from_slice(&b.timestamps);

@@ -18,7 +18,7 @@ fn series_of(rates: Vec<Vec<f64>>) -> ModelSeries {
         timestamps: (0..n as i64).map(|t| 1_433_145_600_000_000_000 + t * 1_000_000_000).collect(),
         rates,
         segments: vec![Segment { start: 0, end: n }],
-        temperatures: Vec::new(),
+        temperatures: None,
     }
 }
 

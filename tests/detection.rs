@@ -250,7 +250,7 @@ fn reference_series() -> ModelSeries {
         timestamps: (0..len as i64).map(|t| 1_433_145_600_000_000_000 + t * 1_000_000_000).collect(),
         rates,
         segments: vec![Segment { start: 0, end: len }],
-        temperatures: Vec::new(),
+        temperatures: None,
     }
 }
 
@@ -313,7 +313,7 @@ fn streaming_detection_equals_the_whole_series_pass() {
             timestamps: s.timestamps[..end].to_vec(),
             rates: s.rates.iter().map(|r| r[..end].to_vec()).collect(),
             segments: vec![Segment { start: 0, end }],
-            temperatures: Vec::new(),
+            temperatures: None,
         };
         d.push(&part);
         // what was final then stays so

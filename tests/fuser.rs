@@ -52,7 +52,7 @@ fn series() -> ModelSeries {
         timestamps,
         rates,
         segments: vec![Segment { start: 0, end: 1200 }, Segment { start: 1200, end: t }],
-        temperatures: Vec::new(),
+        temperatures: None,
     }
 }
 

@@ -25,7 +25,7 @@ fn series() -> ModelSeries {
         timestamps: (0..3600).map(|k| 1_433_145_600_000_000_000 + k * 1_000_000_000).collect(),
         rates,
         segments: vec![Segment { start: 0, end: 3600 }],
-        temperatures: Vec::new(),
+        temperatures: None,
     }
 }
 
@@ -223,7 +223,7 @@ fn first_rows(s: &ModelSeries, len: usize) -> ModelSeries {
         timestamps: s.timestamps[..len].to_vec(),
         rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
         segments: if len > 0 { vec![Segment { start: 0, end: len }] } else { vec![] },
-        temperatures: Vec::new(),
+        temperatures: None,
     }
 }
 

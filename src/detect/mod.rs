@@ -283,7 +283,7 @@ impl Detection {
             timestamps: series.timestamps.clone(),
             rates: series.rates.clone(),
             segments: series.segments.clone(),
-            temperatures: Vec::new(),
+            temperatures: None,
         };
         drop(self.mask(&mut out)); // a copy: nothing to put back
         out

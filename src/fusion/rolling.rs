@@ -625,7 +625,7 @@ impl ShardPlanner {
                     timestamps: series.timestamps[lo..hi].to_vec(),
                     rates: (0..series.gyros.len()).map(column).collect(),
                     segments: vec![Segment { start: 0, end: hi - lo }],
-                    temperatures: Vec::new(),
+                    temperatures: None,
                 };
                 let local = ws.iter().map(|&(s, e, c)| (s - lo, e - lo, c.min(hi) - lo)).collect();
                 jobs.push(ShardJob { key: (seg.start, *done), windows: local, offset: lo, rows });

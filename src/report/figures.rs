@@ -1,9 +1,11 @@
 //! The series behind Figs. 3-8, decimated for drawing.
 //!
 //! A 24 h recording has far more samples than a figure has pixels, so every series is cut
-//! into about [`MAX_BUCKETS`] buckets of consecutive samples (never across a gap, see
-//! [`crate::decimate`]) and each bucket keeps its minimum, maximum and mean: the figures draw the min-max band and
-//! the mean line, so a one-sample spike stays visible however long the recording. A gap
+//! into buckets of a power-of-two number of consecutive samples, between half of
+//! [`MAX_BUCKETS`] and [`MAX_BUCKETS`] of them (never across a gap, see
+//! [`crate::decimate`]), and each bucket keeps its minimum, maximum and mean: the figures
+//! draw the min-max band and the mean line, so a one-sample spike stays visible however
+//! long the recording. A gap
 //! between segments is an empty bucket, where lines break. The full-resolution series are
 //! in the output tables.
 
@@ -127,8 +129,14 @@ pub fn figure_data(
         .collect();
     let names = &series.gyros;
     let outputs = names.iter().zip(&series.rates).map(|(g, r)| trace(g, r, buckets)).collect();
-    let temperatures =
-        (0..names.len()).filter_map(|g| series.temperature(g).map(|t| trace(&names[g], t, buckets))).collect();
+    let temperatures = match &series.temperatures {
+        Some(t) => {
+            let (tb, traces) = t.decimated.clone().finish();
+            debug_assert_eq!(&tb, buckets, "the temperatures are bucketed as the series");
+            names.iter().zip(&t.present).zip(&traces).filter(|(g, _)| *g.1).map(|((g, _), d)| Trace::of(g, d)).collect()
+        }
+        None => Vec::new(),
+    };
     let (mut sd, mut corr) = (Vec::new(), Vec::new());
     if let Some(c) = rolling.and_then(|r| r.1) {
         sd = names.iter().zip(&c.sd).map(|(g, v)| Trace::of(g, v)).collect();
