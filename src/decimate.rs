@@ -111,11 +111,11 @@ impl Decimated {
     }
 
     /// The buckets of a whole series at once.
-    pub fn of<T: Copy + Into<f64>>(y: &[T], buckets: &Buckets) -> Decimated {
+    pub fn of(y: &[f64], buckets: &Buckets) -> Decimated {
         let mut d = Decimated::new(buckets);
         for (k, r) in buckets.ranges.iter().enumerate() {
             if let Some((a, b)) = *r {
-                y[a..b].iter().for_each(|&v| d.push(k, v.into()));
+                y[a..b].iter().for_each(|&v| d.push(k, v));
             }
         }
         d
@@ -236,8 +236,8 @@ impl Decimator {
         self.size = size;
     }
 
-    /// The buckets and one decimated trace per series.
-    pub fn finish(self) -> (Buckets, Vec<Decimated>) {
+    /// The buckets and one decimated trace per series, of the rows pushed so far.
+    pub fn finish(&self) -> (Buckets, Vec<Decimated>) {
         let mut ranges = Vec::new();
         let mut traces: Vec<Decimated> = (0..self.traces)
             .map(|_| Decimated { min: Vec::new(), max: Vec::new(), sum: Vec::new(), count: Vec::new() })

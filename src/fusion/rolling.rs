@@ -315,11 +315,6 @@ impl Fusion {
         }
     }
 
-    /// Sets row `t`'s mode only (a weighting that failed falls back on the same row).
-    pub fn set_mode(&mut self, t: usize, mode: Mode) {
-        self.mode[t - self.start] = mode;
-    }
-
     /// Sets every row of `rows` to the simple average (see [`Fusion::set_average`]).
     pub fn set_average_rows(&mut self, series: &ModelSeries, rows: std::ops::Range<usize>, mode: Mode) {
         for t in rows {

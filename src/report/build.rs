@@ -46,7 +46,7 @@ pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) 
     let primary = digest.primary;
     let methods_run: Vec<Method> = digest.methods.iter().map(|d| d.method).collect();
     assert!(methods_run.contains(&primary), "the run's method was computed");
-    let rolling_method = rolling_source(&methods_run, primary).filter(|m| methods_run.contains(m));
+    let rolling_method = rolling_source(&methods_run, primary);
     let mut summary = WindowSummary::default();
     if let Some(r) = rolling_method.and_then(|m| digest.method(m)) {
         for w in &r.windows {

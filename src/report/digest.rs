@@ -131,23 +131,19 @@ impl FusionDigest {
             }
         }
         let tr = &mut self.traces;
-        for (d, b) in self.methods.iter().zip(blocks.iter()) {
-            if d.method == self.primary {
-                for t in rows.clone() {
-                    let Some(k) = tr.buckets.bucket_of(t) else { continue };
-                    let i = t - rows.start;
-                    tr.rate.push(k, b.rate[i]);
-                    for (acc, w) in tr.weights.iter_mut().zip(&b.weights) {
-                        acc.push(k, if b.mode[i] == Mode::Warmup { f64::NAN } else { w[i] });
-                    }
+        let primary = self.methods.iter().position(|d| d.method == self.primary).map(|i| &blocks[i]);
+        let average = self.methods.iter().position(|d| d.method == Method::Average).map(|i| &blocks[i]);
+        for t in rows.clone() {
+            let Some(k) = tr.buckets.bucket_of(t) else { continue };
+            let i = t - rows.start;
+            if let Some(b) = primary {
+                tr.rate.push(k, b.rate[i]);
+                for (acc, w) in tr.weights.iter_mut().zip(&b.weights) {
+                    acc.push(k, if b.mode[i] == Mode::Warmup { f64::NAN } else { w[i] });
                 }
             }
-            if let (Method::Average, Some(avg)) = (d.method, tr.average.as_mut()) {
-                for t in rows.clone() {
-                    if let Some(k) = tr.buckets.bucket_of(t) {
-                        avg.push(k, b.rate[t - rows.start]);
-                    }
-                }
+            if let (Some(b), Some(avg)) = (average, tr.average.as_mut()) {
+                avg.push(k, b.rate[i]);
             }
         }
         self.done = rows.end;

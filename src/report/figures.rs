@@ -94,7 +94,7 @@ impl Trace {
     }
 }
 
-fn trace<T: Copy + Into<f64>>(name: &str, y: &[T], buckets: &Buckets) -> Trace {
+fn trace(name: &str, y: &[f64], buckets: &Buckets) -> Trace {
     Trace::of(name, &Decimated::of(y, buckets))
 }
 
@@ -131,7 +131,7 @@ pub fn figure_data(
     let outputs = names.iter().zip(&series.rates).map(|(g, r)| trace(g, r, buckets)).collect();
     let temperatures = match &series.temperatures {
         Some(t) => {
-            let (tb, traces) = t.decimated.clone().finish();
+            let (tb, traces) = t.decimated.finish();
             debug_assert_eq!(&tb, buckets, "the temperatures are bucketed as the series");
             names.iter().zip(&t.present).zip(&traces).filter(|(g, _)| *g.1).map(|((g, _), d)| Trace::of(g, d)).collect()
         }

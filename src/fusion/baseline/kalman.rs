@@ -27,8 +27,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{BaselineParameters, BaselineRun};
-use crate::fusion::fuser::{fuse_whole, Fuser};
+use super::BaselineParameters;
+use crate::fusion::fuser::Fuser;
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Fusion, Keep, Mode};
 use crate::series::ModelSeries;
@@ -36,13 +36,8 @@ use crate::series::ModelSeries;
 /// Diffuse prior variance of a random-walk rate, (deg/s)^2.
 const DIFFUSE: f64 = 1e6;
 
-/// Runs the filter of `method` (`KalmanRw` or `KalmanMarkov`).
-pub fn fuse(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> BaselineRun {
-    let (fusion, notes) = fuse_whole(Box::new(KalmanFuser::new(method, series, params, keep)), series);
-    BaselineRun { fusion, notes }
-}
-
-/// [`fuse`] block by block: the filter's state carries over from one block to the next.
+/// The filter of `kalman_rw` or `kalman_markov`, block by block: its state carries over
+/// from one block to the next.
 pub struct KalmanFuser {
     method: Method,
     n: usize,

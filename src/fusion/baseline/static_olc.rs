@@ -8,8 +8,8 @@ use std::collections::HashMap;
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{BaselineParameters, BaselineRun, CalibrationSpan, GyroNoise};
-use crate::fusion::fuser::{fuse_whole, Fuser};
+use super::{BaselineParameters, CalibrationSpan, GyroNoise};
+use crate::fusion::fuser::Fuser;
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Fusion, Keep, Mode};
 use crate::series::ModelSeries;
@@ -54,13 +54,7 @@ pub fn weights(series: &ModelSeries, span: &CalibrationSpan, noise: &[GyroNoise]
     Ok(out)
 }
 
-/// The fixed-weight fusion.
-pub fn fuse(series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> BaselineRun {
-    let (fusion, notes) = fuse_whole(Box::new(StaticOlcFuser::new(series, params, keep)), series);
-    BaselineRun { fusion, notes }
-}
-
-/// [`fuse`] block by block.
+/// The fixed-weight fusion, block by block.
 pub struct StaticOlcFuser {
     n: usize,
     keep: Keep,
