@@ -44,6 +44,11 @@ fn across_gaps(segments: usize) -> bool {
     segments * 4 > MAX_BUCKETS
 }
 
+/// Whether row `t` starts one of `segments`.
+pub fn starts_segment(segments: &[Segment], t: usize) -> bool {
+    segments.binary_search_by_key(&t, |s| s.start).is_ok()
+}
+
 impl Buckets {
     /// The buckets of `series` (a function of its length and segments only, so a masked
     /// copy of a series has the same buckets).
@@ -211,6 +216,26 @@ impl Decimator {
         self.rows += 1;
         if self.rows.div_ceil(self.size) > MAX_BUCKETS {
             self.merge(self.size * 2);
+        }
+    }
+
+    /// Rows pushed so far.
+    pub fn rows(&self) -> usize {
+        self.rows
+    }
+
+    /// Pushes row `t` of a series with `segments`, after rows without values up to it (for
+    /// traces that have values at some rows only; see [`Decimator::skip_to`]).
+    pub fn push_row(&mut self, segments: &[Segment], t: usize, values: &[f64]) {
+        self.skip_to(segments, t);
+        self.push(starts_segment(segments, t), values);
+    }
+
+    /// Pushes rows without values up to row `t` (exclusive) of a series with `segments`.
+    pub fn skip_to(&mut self, segments: &[Segment], t: usize) {
+        let blank = vec![f64::NAN; self.traces];
+        while self.rows < t {
+            self.push(starts_segment(segments, self.rows), &blank);
         }
     }
 

@@ -60,13 +60,14 @@ pub fn ingest(
 }
 
 /// [`ingest`], showing the model series as it grows to `progress` after every input batch
-/// (so that estimation can start before the file is read to the end).
+/// (so that estimation and fusion can start before the file is read to the end; it may set
+/// samples missing, see [`Resampler::partial_mut`]).
 pub fn ingest_with(
     path: &Path,
     read: &ReadOptions,
     calibration: Option<&CalibrationFile>,
     resample: ResampleOptions,
-    progress: &mut dyn FnMut(&ModelSeries),
+    progress: &mut dyn FnMut(&mut ModelSeries),
 ) -> Result<Ingested, IngestError> {
     let mut reader = io::open(path, read)?;
     let layout = reader.layout().clone();
@@ -78,7 +79,7 @@ pub fn ingest_with(
     while let Some(mut b) = reader.next_batch()? {
         cal.apply(&mut b);
         rs.push(&b).map_err(|source| IngestError::Resample { path: name(), source })?;
-        progress(rs.partial());
+        progress(rs.partial_mut());
     }
     let (series, stats) = rs.finish();
     if series.is_empty() {

@@ -242,6 +242,13 @@ impl Resampler {
         &self.out
     }
 
+    /// [`Resampler::partial`], for a caller that sets samples it has read missing (a run
+    /// masks the faulty samples as their detection becomes final): the resampler only
+    /// appends rows, it never reads them back.
+    pub fn partial_mut(&mut self) -> &mut ModelSeries {
+        &mut self.out
+    }
+
     /// The model-rate series and the statistics.
     pub fn finish(mut self) -> (ModelSeries, ResampleStats) {
         self.close_block();

@@ -18,18 +18,17 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::calibrate::{CalibrationError, CalibrationFile, Calibrator};
-use crate::detect::Detector;
-use crate::fusion::baseline::{self, BaselineParameters};
-use crate::fusion::fuser::Fuser;
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{self, Correlation, Fusion, Keep, RollingOptions};
+use crate::fusion::rolling::{self, Correlation, Fusion, RollingOptions};
 use crate::ingest::{ingest_with, IngestError, Ingested};
 use crate::io::{self, IoError};
-use crate::output::{mcap_out, tables};
+use crate::output::tables;
 use crate::pipeline::Pipeline;
-use crate::report::digest::FusionDigest;
 use crate::report::{self, InputInfo, ReportInput};
 use crate::series::ModelSeries;
+
+mod stream;
+use stream::{Fused, Reader, StreamOptions};
 
 /// Which result files to write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -247,6 +246,7 @@ pub fn run_job(
     }
     let (size, modified) = stat(input)?;
     let methods = p.methods();
+    let primary = p.fusion.method;
     let ropts = RollingOptions {
         window: p.rolling.window,
         step: p.rolling.step,
@@ -258,14 +258,46 @@ pub fn run_job(
         correlation: if methods.contains(&Method::Dcc) { Correlation::Dynamic } else { Correlation::Constant },
     };
     let rolling_needed = methods.iter().any(|m| m.is_rolling());
-    // read, hash and estimate at once: shards are estimated on the other threads as soon as
-    // their rows are in (the shards are those of the whole series, so results do not depend
-    // on when they ran)
+    let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let mut meta = vec![
+        ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("pipeline".to_string(), p.to_toml()),
+        ("input_file".to_string(), file_name.clone()),
+        ("input_size".to_string(), size.to_string()),
+    ];
+
+    // everything is written under a temporary folder (in the output folder `claim` made),
+    // then moved into place
+    let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
+    let guard = TmpDir(tmp.clone());
+    let parquet = matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both);
+    let mcap_name = format!("{name}.mcap");
+    // the input-rate output applies the model-rate weights afterwards: it keeps them whole
+    let input_rate = parquet && p.fusion.input_rate_output;
+    let stream_opts = StreamOptions {
+        methods: methods.clone(),
+        primary,
+        rolling: ropts.clone(),
+        baselines: &p.baselines,
+        accuracy: p.report.truth != crate::pipeline::Truth::Unknown,
+        dir: tmp.clone(),
+        parquet,
+        mcap: (opts.format != OutputFormat::Parquet).then(|| mcap_name.clone()),
+        keep_own: input_rate,
+        meta: meta.clone(),
+    };
+    // read, hash, estimate and fuse at once: shards are estimated on the other threads as
+    // soon as their rows are in (the shards are those of the whole series, so results do
+    // not depend on when they ran), and the fusions advance on this one as their estimates
+    // come back
     let (tx, rx) = std::sync::mpsc::channel();
+    // (only this thread receives; the lock makes the receiver shareable with the scope)
+    let rx = std::sync::Mutex::new(rx);
     let mut hash = None;
     let mut ingested = None;
     let mut detection = None;
-    let mut masked = None;
+    let mut reader = Reader::new(stream_opts, p.detect.enabled.then_some(&p.detect));
     let queued = std::sync::atomic::AtomicUsize::new(0);
     rayon::scope(|sc| {
         sc.spawn(|_| hash = Some(content_hash(input)));
@@ -293,38 +325,28 @@ pub fn run_job(
                     // or the reader would wait for it forever
                     let _done = Dequeue(queued);
                     let est = job.run(ropts, on_window);
-                    let _ = tx.send((job.key, est));
+                    let _ = tx.send(est);
                 });
             }
         };
-        // the detection runs as the rows come in; estimation starts on its final rows
-        let mut detector: Option<Detector> = None;
-        let new_detector = |s: &ModelSeries| Detector::new(&p.detect, s.gyros.len(), s.rate_hz);
         let mut got =
             ingest_with(input, &p.read_options(), calibration.as_ref(), p.resample_options(), &mut |partial| {
-                if !rolling_needed {
-                    return;
+                if partial.gyros.len() < 2 {
+                    return; // refused below
                 }
-                if p.detect.enabled {
-                    let d = detector.get_or_insert_with(|| new_detector(partial));
-                    d.push(partial);
-                    dispatch(planner.ready_masked(partial, d.final_rows(), d.excluded()));
-                } else {
-                    dispatch(planner.ready(partial, false));
+                let rows = reader.decide(partial);
+                if rolling_needed {
+                    dispatch(planner.ready_within(partial, rows));
                 }
+                reader.fuse(partial, rows, rx.lock().expect("not poisoned").try_iter());
             });
         if let Ok(g) = &mut got {
-            if p.detect.enabled {
-                let mut d = detector.take().unwrap_or_else(|| new_detector(&g.series));
-                d.push(&g.series);
-                let found = d.finish();
-                // what the fusion sees: excluded samples missing (put back before the report)
-                masked = Some(found.mask(&mut g.series));
-                detection = Some(found);
-            }
-            if rolling_needed {
-                on_plan(rolling::window_plan(&g.series, ropts).len() as u64);
-                dispatch(planner.ready(&g.series, true));
+            if g.series.gyros.len() >= 2 {
+                detection = reader.end_reading(&mut g.series);
+                if rolling_needed {
+                    on_plan(rolling::window_plan(&g.series, ropts).len() as u64);
+                    dispatch(planner.ready(&g.series, true));
+                }
             }
         }
         ingested = Some(got);
@@ -335,82 +357,14 @@ pub fn run_job(
     if series.gyros.len() < 2 {
         return Err(RunError::TooFewGyros { path: input.to_path_buf(), gyros: series.gyros.clone() });
     }
-    let estimates = rolling::assemble(&series, &ropts, rx.into_iter().collect());
+    let (Fused { mut digest, tables, mcap, own: whole_own, notes: fusion_notes, params: baselines }, mut recorded) =
+        reader.finish(&series, rx.into_inner().expect("not poisoned").into_iter())?;
+    // from here on the report reads the rates as recorded, one gyro at a time
+    series.rates = Vec::new();
     let mut notes = info.notes.clone();
-    let primary = p.fusion.method;
-    let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let meta = vec![
-        ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("pipeline".to_string(), p.to_toml()),
-        ("input_file".to_string(), file_name.clone()),
-        ("input_size".to_string(), size.to_string()),
-        ("input_hash".to_string(), hash.clone()),
-    ];
-
-    // write everything under a temporary folder (in the output folder `claim` made), then
-    // move it into place
-    let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
-    std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
-    let guard = TmpDir(tmp.clone());
-    let parquet = matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both);
-    let mcap_name = format!("{name}.mcap");
-    let mut tables = match parquet {
-        true => {
-            Some(tables::FusedTables::create(&tmp.join("fused.parquet"), &tmp.join("weights.parquet"), &series, &meta)?)
-        }
-        false => None,
-    };
-    let mut mcap = match opts.format {
-        OutputFormat::Mcap | OutputFormat::Both => Some(mcap_out::McapResults::create(&tmp.join(&mcap_name))?),
-        OutputFormat::Parquet => None,
-    };
-    // every method advances block by block; each block goes to the result files and the
-    // report's digest, then is dropped: no method's output is held for the whole recording
-    let figures_from = report::rolling_source(&methods, primary);
-    let params = baseline::parameters(&series, &p.baselines);
-    let mut fusers = fusers(&series, &ropts, &estimates, &methods, primary, figures_from, &params);
-    let spill = |e: std::io::Error| IoError::new(&tmp, e);
-    let accuracy = p.report.truth != crate::pipeline::Truth::Unknown;
-    let mut digest = FusionDigest::new(&series, &methods, primary, accuracy, &tmp).map_err(spill)?;
-    let own = methods.iter().position(|&m| m == primary).expect("the run's method is computed");
-    // the input-rate output applies the model-rate weights afterwards: it keeps them whole
-    let input_rate = parquet && p.fusion.input_rate_output;
-    let mut whole_own: Option<Fusion> = None;
-    let mut done = 0;
-    while done < series.len() {
-        let to = (done + tables::BATCH_ROWS).min(series.len());
-        let mut blocks: Vec<Fusion> = fusers.iter_mut().map(|f| f.advance(&series, to)).collect();
-        blocks[own].set_usable(&series);
-        if let Some(t) = tables.as_mut() {
-            t.write(&series, &blocks[own])?;
-        }
-        if let Some(m) = mcap.as_mut() {
-            m.write(&series, &blocks[own])?;
-        }
-        if input_rate {
-            let windows = std::mem::take(&mut blocks[own].windows);
-            let block = blocks[own].clone();
-            blocks[own].windows = windows;
-            match whole_own.as_mut() {
-                Some(w) => w.append(block),
-                None => whole_own = Some(block),
-            }
-        }
-        digest.push(&mut blocks).map_err(spill)?;
-        done = to;
-    }
-    for f in fusers {
-        notes.extend(f.notes().iter().cloned());
-        let method = f.method();
-        digest.set_conditional(method, f.finish());
-    }
-    drop(estimates);
-    let span_methods = [Method::KalmanRw, Method::KalmanMarkov, Method::StaticOlc];
-    let baselines = methods.iter().any(|m| span_methods.contains(m)).then_some(params);
-    // the report reads the recording as it was
-    if let Some(m) = masked {
-        m.restore(&mut series);
-    }
+    notes.extend(fusion_notes);
+    let hash_meta = ("input_hash".to_string(), hash.clone());
+    meta.push(hash_meta.clone());
     if let Some(&(a, b)) = stats.gaps.iter().max_by_key(|(a, b)| b - a) {
         notes.push(format!(
             "{} gaps split the recording into {} segments (longest {:.1} s from {}); no window spans a gap",
@@ -441,6 +395,7 @@ pub fn run_job(
     }
     let rep = report::build(
         &series,
+        &mut recorded,
         &mut digest,
         ReportInput {
             input: InputInfo {
@@ -456,12 +411,12 @@ pub fn run_job(
             detection: detection.as_ref(),
         },
     )
-    .map_err(spill)?;
+    .map_err(|e| IoError::new(&tmp, e))?;
     let report_json = report::json::to_json(&rep).expect("report serialises");
     let own_windows = &digest.method(primary).expect("the run's method is computed").windows;
     let mut files = Vec::new();
     if let Some(t) = tables {
-        t.finish()?;
+        t.finish(&[hash_meta])?;
         tables::write_windows(&tmp.join("windows.parquet"), &series, own_windows, &meta)?;
         tables::write_faults(&tmp.join("faults.parquet"), &rep.faults, &meta)?;
         files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
@@ -521,40 +476,6 @@ pub fn run_job(
         summary: Some(report::summary::summary(&rep)),
         warnings: rep.notes.clone(),
     })
-}
-
-/// The fusers of every method of `methods`, in `methods` order (the rolling ones from
-/// `estimates`), each keeping what the run reads of it: all of the run's own method, the
-/// window records and conditional covariances of the figures' rolling method, only the
-/// rate and modes of the others.
-fn fusers<'a>(
-    series: &ModelSeries,
-    ropts: &RollingOptions,
-    estimates: &'a [rolling::WindowEstimate],
-    methods: &[Method],
-    primary: Method,
-    figures_from: Option<Method>,
-    params: &BaselineParameters,
-) -> Vec<Box<dyn Fuser + 'a>> {
-    let keep = |m: Method| {
-        if m == primary {
-            Keep::All
-        } else {
-            Keep::Comparison { figures: Some(m) == figures_from }
-        }
-    };
-    methods
-        .iter()
-        .map(|&m| -> Box<dyn Fuser + 'a> {
-            if m.is_rolling() {
-                let correlation = if m == Method::Dcc { Correlation::Dynamic } else { Correlation::Constant };
-                let opts = RollingOptions { correlation, ..ropts.clone() };
-                Box::new(rolling::RollingFuser::new(series, &opts, estimates, keep(m)))
-            } else {
-                baseline::fuser(m, series, params, keep(m))
-            }
-        })
-        .collect()
 }
 
 /// Takes the exclusive claim on output `name` in `out_dir` (an advisory lock on

@@ -38,6 +38,16 @@ impl SpilledColumn {
         self.writer().write_all(&v.to_le_bytes())
     }
 
+    /// Appends every value of `values`.
+    pub fn push_all(&mut self, values: &[f64]) -> std::io::Result<()> {
+        let w = self.file.as_mut().expect("open until dropped");
+        for v in values {
+            w.write_all(&v.to_le_bytes())?;
+        }
+        self.len += values.len();
+        Ok(())
+    }
+
     fn writer(&mut self) -> &mut BufWriter<File> {
         self.file.as_mut().expect("open until dropped")
     }
@@ -59,10 +69,16 @@ impl SpilledColumn {
         w.flush()?;
         let f = w.get_mut();
         f.seek(SeekFrom::Start(0))?;
-        let mut bytes = vec![0u8; len * 8];
-        f.read_exact(&mut bytes)?;
+        // in pieces: the values, not twice their size, in memory
+        let mut out = Vec::with_capacity(len);
+        let mut bytes = vec![0u8; 8 << 13];
+        while out.len() < len {
+            let n = (len - out.len()).min(bytes.len() / 8);
+            f.read_exact(&mut bytes[..n * 8])?;
+            out.extend(bytes[..n * 8].chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))));
+        }
         f.seek(SeekFrom::End(0))?;
-        Ok(bytes.chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))).collect())
+        Ok(out)
     }
 }
 

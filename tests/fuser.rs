@@ -141,3 +141,82 @@ fn the_blocks_cover_what_the_test_means_to_cut() {
     assert!(f.windows.iter().any(|w| w.gyros[2].excluded.is_some()), "the stuck gyro is left out");
     assert!(cuts(s.len(), 1).iter().any(|&c| f.windows.iter().any(|w| w.end < c && c < w.cover_end)));
 }
+
+/// The first `len` rows of `s`, as a run sees the series while it is still being read.
+fn first_rows(s: &ModelSeries, len: usize) -> ModelSeries {
+    ModelSeries {
+        gyros: s.gyros.clone(),
+        rate_hz: s.rate_hz,
+        timestamps: s.timestamps[..len].to_vec(),
+        rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
+        segments: s
+            .segments
+            .iter()
+            .filter(|g| g.start < len)
+            .map(|g| Segment { start: g.start, end: g.end.min(len) })
+            .collect(),
+        temperatures: None,
+    }
+}
+
+/// What a run does while it reads: shards cut from the final rows of the growing series,
+/// their estimates coming back late and out of order, released in time order by the
+/// assembler, and the fusion advanced as far as they allow. The result equals estimating
+/// and fusing the whole series.
+#[test]
+fn fused_while_the_series_grows_equals_the_whole() {
+    use gyrofuse::fusion::rolling::{Assembler, ShardPlanner};
+    let s = series();
+    let opts = RollingOptions { window: 200, step: 25, shard_windows: 3, ..RollingOptions::default() };
+    for keep in [Keep::All, Keep::Comparison { figures: false }] {
+        let whole = fuse_keeping(&s, &opts, &estimate_windows(&s, &opts), keep);
+        for seed in [4, 5] {
+            let mut planner = ShardPlanner::new(&opts);
+            let mut assembler = Assembler::new(&opts);
+            let mut fuser = RollingFuser::new(&s, &opts, &[], keep);
+            let mut late = Vec::new();
+            let mut fused: Option<Fusion> = None;
+            let mut advanced = 0;
+            for (i, len) in cuts(s.len(), seed).into_iter().enumerate() {
+                let prefix = first_rows(&s, len);
+                // the decisions lag the rows read (by less than a step, or more)
+                let rows = len.saturating_sub(if seed == 4 { 10 } else { 30 });
+                late.extend(planner.ready_within(&prefix, rows).iter().map(|j| j.run(&opts, &|| {})));
+                // every other time, the shards finished so far come back, newest first
+                if i % 2 == 1 {
+                    while let Some(shard) = late.pop() {
+                        assembler.add(shard);
+                    }
+                }
+                fuser.feed(&assembler.release(&prefix, rows, false));
+                let to = assembler.fusable(&prefix, rows, false);
+                assert!(to <= rows && to >= fuser.done());
+                if to > fuser.done() {
+                    let b = fuser.advance(&prefix, to);
+                    advanced += 1;
+                    match fused.as_mut() {
+                        Some(w) => w.append(b),
+                        None => fused = Some(b),
+                    }
+                }
+            }
+            assert!(advanced > 5, "the fusion advanced while the series grew ({advanced} times)");
+            late.extend(planner.ready(&s, true).iter().map(|j| j.run(&opts, &|| {})));
+            for shard in late {
+                assembler.add(shard);
+            }
+            fuser.feed(&assembler.release(&s, s.len(), true));
+            assert_eq!(assembler.fusable(&s, s.len(), true), s.len());
+            let b = fuser.advance(&s, s.len());
+            let mut fused = match fused {
+                Some(mut w) => {
+                    w.append(b);
+                    w
+                }
+                None => b,
+            };
+            fused.conditional = Box::new(fuser).finish();
+            assert_same(&fused, &whole, &format!("{keep:?} grown {seed}"));
+        }
+    }
+}

@@ -250,8 +250,9 @@ fn shards_planned_while_reading_give_the_same_result() {
     }
 }
 
-/// Shards cut while the fault detection is still deciding (final rows only, excluded
-/// samples copied in as missing) equal the estimation of the masked series in one pass.
+/// Shards cut while the fault detection is still deciding (final rows only, their
+/// excluded samples set missing in place as a run does) equal the estimation of the
+/// masked series in one pass.
 #[test]
 fn masked_shards_planned_while_reading_give_the_same_result() {
     use gyrofuse::fusion::rolling::{assemble, ShardPlanner};
@@ -268,11 +269,15 @@ fn masked_shards_planned_while_reading_give_the_same_result() {
     let whole = run_rolling(&masked, &opts);
     let mut planner = ShardPlanner::new(&opts);
     let mut parts = Vec::new();
-    for len in (0..=3600).step_by(437).chain([3600]) {
-        let prefix = first_rows(&s, len);
-        // decisions lag the rows read by 100 rows, as the detector's do
-        let upto: Vec<Vec<bool>> = excluded.iter().map(|x| x[..len].to_vec()).collect();
-        for job in planner.ready_masked(&prefix, len.saturating_sub(100), &upto) {
+    for len in (0..=3600usize).step_by(437).chain([3600]) {
+        // decisions lag the rows read by 100 rows, as the detector's do: only those rows
+        // are masked yet
+        let final_rows = len.saturating_sub(100);
+        let mut prefix = first_rows(&s, len);
+        for (g, col) in prefix.rates.iter_mut().enumerate() {
+            col[..final_rows].iter_mut().zip(&excluded[g]).filter(|(_, x)| **x).for_each(|(v, _)| *v = f64::NAN);
+        }
+        for job in planner.ready_within(&prefix, final_rows) {
             parts.push((job.key, job.run(&opts, &|| {})));
         }
     }

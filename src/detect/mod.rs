@@ -293,16 +293,9 @@ impl Detection {
     /// and returns the values taken out, for [`MaskedValues::restore`]: a long recording is
     /// then held once, not once more masked.
     pub fn mask(&self, series: &mut ModelSeries) -> MaskedValues {
-        let mut values = Vec::new();
-        for (g, col) in series.rates.iter_mut().enumerate() {
-            for (t, v) in col.iter_mut().enumerate() {
-                if self.excluded[g].get(t).copied().unwrap_or(false) && !v.is_nan() {
-                    values.push((g, t, *v));
-                    *v = f64::NAN;
-                }
-            }
-        }
-        MaskedValues { values }
+        let mut out = MaskedValues::default();
+        mask_rows(&self.excluded, series, 0..series.len(), &mut out);
+        out
     }
 
     /// Gyros in use at row `t` (present and not excluded).
@@ -378,8 +371,22 @@ struct GyroState {
     bias: running::Running,
 }
 
-/// The samples [`Detection::mask`] set missing, with their values.
-#[derive(Debug, Clone, PartialEq)]
+/// Sets the samples `excluded[g][t]` of `rows` missing in `series`, keeping their values
+/// in `out`.
+fn mask_rows(excluded: &[Vec<bool>], series: &mut ModelSeries, rows: std::ops::Range<usize>, out: &mut MaskedValues) {
+    for (g, col) in series.rates.iter_mut().enumerate() {
+        for t in rows.clone() {
+            let v = &mut col[t];
+            if excluded[g].get(t).copied().unwrap_or(false) && !v.is_nan() {
+                out.values.push((g, t, *v));
+                *v = f64::NAN;
+            }
+        }
+    }
+}
+
+/// The samples [`Detection::mask`] (or [`Detector::mask`]) set missing, with their values.
+#[derive(Debug, Clone, Default, PartialEq)]
 #[must_use = "the series stays masked until restored"]
 pub struct MaskedValues {
     /// `(gyro, row, value)`.
@@ -455,6 +462,16 @@ impl Detector {
     /// `stuck_window` rows.
     pub fn final_rows(&self) -> usize {
         self.done.saturating_sub(self.opts.stuck_window.max(self.opts.stuck_repeats))
+    }
+
+    /// Sets the excluded samples of `rows` missing in `series` (the one pushed, while it is
+    /// still read; the rows must be final, see [`Detector::final_rows`], and are not read
+    /// again) and returns their values.
+    pub fn mask(&self, series: &mut ModelSeries, rows: std::ops::Range<usize>) -> MaskedValues {
+        debug_assert!(rows.end <= self.final_rows(), "only final rows are masked");
+        let mut out = MaskedValues::default();
+        mask_rows(&self.excluded, series, rows, &mut out);
+        out
     }
 
     /// Processes the rows of `series` not seen yet (the series may keep growing).

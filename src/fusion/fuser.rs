@@ -8,7 +8,7 @@
 //! recording.
 
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Conditional, Fusion};
+use crate::fusion::rolling::{Conditional, Fusion, WindowEstimate};
 use crate::series::ModelSeries;
 
 /// One method's fusion, advanced in consecutive blocks of rows.
@@ -19,9 +19,14 @@ pub trait Fuser {
     /// Rows fused so far: the next block starts here.
     fn done(&self) -> usize;
 
+    /// Takes the next window estimates, in time order, as they are released
+    /// ([`crate::fusion::rolling::Assembler`]); the methods without windows ignore them.
+    fn feed(&mut self, _estimates: &[WindowEstimate]) {}
+
     /// Fuses rows `[done, to)` of `series` (`done <= to <= series.len()`; `series` holds
     /// at least those rows and, for a rolling method, the estimation rows of the windows
-    /// they need) and returns them, with the windows completed in them.
+    /// they need; a rolling method must have been fed every window that ends by `to`) and
+    /// returns them, with the windows completed in them.
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion;
 
     /// What the reader should know about this method's output (fallbacks, gyros left

@@ -72,6 +72,12 @@ impl Method {
         matches!(self, Method::Ccc | Method::Dcc)
     }
 
+    /// Whether it needs the calibration span's noise figures
+    /// ([`crate::fusion::baseline::BaselineParameters`]).
+    pub fn uses_span(self) -> bool {
+        matches!(self, Method::KalmanRw | Method::KalmanMarkov | Method::StaticOlc)
+    }
+
     /// Where it comes from, for the report.
     pub fn citation(self) -> &'static str {
         match self {

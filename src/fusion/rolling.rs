@@ -24,7 +24,7 @@
 use nalgebra::DMatrix;
 use rayon::prelude::*;
 
-use crate::decimate::{Buckets, Decimated};
+use crate::decimate::{Buckets, Decimated, Decimator};
 use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
 use crate::fusion::weights::{fused_variance, solve_clarabel, ActiveSetSolver};
@@ -324,18 +324,28 @@ impl Fusion {
 
     /// Sets row `t` to the simple average of the gyros that have a value.
     pub fn set_average(&mut self, series: &ModelSeries, t: usize, mode: Mode) {
-        let vals: Vec<(usize, f64)> =
-            series.rates.iter().enumerate().filter_map(|(k, r)| r[t].is_finite().then_some((k, r[t]))).collect();
-        if vals.is_empty() {
-            self.set_row(t, mode, f64::NAN, f64::NAN);
-            return;
-        }
-        let wt = 1.0 / vals.len() as f64;
-        self.set_row(t, mode, vals.iter().map(|v| v.1).sum::<f64>() * wt, f64::NAN);
-        for (k, _) in vals {
-            self.set_weight(k, t, wt);
+        let (rate, present) = average_at(series, t);
+        self.set_row(t, mode, rate, f64::NAN);
+        if present > 0 {
+            let wt = 1.0 / present as f64;
+            for (k, r) in series.rates.iter().enumerate() {
+                if r[t].is_finite() {
+                    self.set_weight(k, t, wt);
+                }
+            }
         }
     }
+}
+
+/// The simple average of the gyros that have a value at row `t` of `series` (NaN if none)
+/// and how many they are.
+pub fn average_at(series: &ModelSeries, t: usize) -> (f64, usize) {
+    let vals: Vec<f64> = series.rates.iter().map(|r| r[t]).filter(|v| v.is_finite()).collect();
+    if vals.is_empty() {
+        return (f64::NAN, 0);
+    }
+    let wt = 1.0 / vals.len() as f64;
+    (vals.iter().sum::<f64>() * wt, vals.len())
 }
 
 /// The conditional standard deviations and correlations behind the weights, per bucket of
@@ -569,23 +579,16 @@ impl ShardPlanner {
     /// The shards that can be estimated from `series` now and were not handed out yet.
     /// With `complete`, the series is final and every remaining shard is ready.
     pub fn ready(&mut self, series: &ModelSeries, complete: bool) -> Vec<ShardJob> {
-        self.cut(series, series.len(), None, complete)
+        self.cut(series, series.len(), complete)
     }
 
-    /// [`ShardPlanner::ready`] while the fault detection is still deciding: only the first
-    /// `rows` rows are final, and the samples `excluded[g][t]` are copied into the shards as
-    /// missing (what the fusion will see), so no masked copy of the series is needed.
-    pub fn ready_masked(&mut self, series: &ModelSeries, rows: usize, excluded: &[Vec<bool>]) -> Vec<ShardJob> {
-        self.cut(series, rows.min(series.len()), Some(excluded), false)
+    /// [`ShardPlanner::ready`] when only the first `rows` rows of `series` are final (the
+    /// rest may still change: the fault detection has not decided them yet).
+    pub fn ready_within(&mut self, series: &ModelSeries, rows: usize) -> Vec<ShardJob> {
+        self.cut(series, rows.min(series.len()), false)
     }
 
-    fn cut(
-        &mut self,
-        series: &ModelSeries,
-        rows: usize,
-        excluded: Option<&[Vec<bool>]>,
-        complete: bool,
-    ) -> Vec<ShardJob> {
+    fn cut(&mut self, series: &ModelSeries, rows: usize, complete: bool) -> Vec<ShardJob> {
         let mut jobs = Vec::new();
         let segments: Vec<Segment> = series
             .segments
@@ -610,10 +613,7 @@ impl ShardPlanner {
                 }
                 let ws = &windows[a..b];
                 let (lo, hi) = (ws[0].0, ws[ws.len() - 1].1);
-                let column = |g: usize| match excluded {
-                    Some(x) => (lo..hi).map(|t| if x[g][t] { f64::NAN } else { series.rates[g][t] }).collect(),
-                    None => series.rates[g][lo..hi].to_vec(),
-                };
+                let column = |g: usize| series.rates[g][lo..hi].to_vec();
                 let rows = ModelSeries {
                     gyros: series.gyros.clone(),
                     rate_hz: series.rate_hz,
@@ -640,24 +640,118 @@ impl ShardJob {
 }
 
 /// Puts streamed shard results in time order and restores the window indices and the
-/// covered rows of the final series.
+/// covered rows of the final series (an [`Assembler`] given everything at once).
 pub fn assemble(
     series: &ModelSeries,
     opts: &RollingOptions,
-    mut shards: Vec<((usize, usize), Vec<WindowEstimate>)>,
+    shards: Vec<((usize, usize), Vec<WindowEstimate>)>,
 ) -> Vec<WindowEstimate> {
-    shards.sort_by_key(|s| s.0);
-    let plan = window_plan(series, opts);
-    let mut out: Vec<WindowEstimate> = shards.into_iter().flat_map(|s| s.1).collect();
-    for (i, e) in out.iter_mut().enumerate() {
-        if let Some(&(_, _, c)) = plan.get(i) {
-            e.record.cover_end = c;
-        }
-        if let Some(m) = e.model.as_mut() {
-            m.window = i;
+    let mut a = Assembler::new(opts);
+    for (_, shard) in shards {
+        a.add(shard);
+    }
+    let out = a.release(series, series.len(), true);
+    debug_assert!(a.pending.is_empty(), "every shard is of the plan");
+    out
+}
+
+/// Releases the estimates of shards, which finish in any order, in time order and as
+/// soon as the rolling fusion can use them, while the series is still being read: each
+/// with its index among all windows and its covered rows in the final series (a shard cut
+/// while its segment was growing does not know where its last window's cover ends).
+#[derive(Debug)]
+pub struct Assembler {
+    window: usize,
+    step: usize,
+    /// Shards estimated and not released yet, by the end of their first window.
+    pending: std::collections::BTreeMap<usize, std::collections::VecDeque<WindowEstimate>>,
+    /// The next window to release: its segment (index in the series) and its end.
+    next: Option<(usize, usize)>,
+    /// Windows released so far.
+    released: usize,
+}
+
+impl Assembler {
+    /// An assembler for the windows of `opts`.
+    pub fn new(opts: &RollingOptions) -> Self {
+        Assembler { window: opts.window, step: opts.step, pending: Default::default(), next: None, released: 0 }
+    }
+
+    /// Takes the estimates of one shard ([`ShardJob::run`]).
+    pub fn add(&mut self, shard: Vec<WindowEstimate>) {
+        if let Some(first) = shard.first() {
+            self.pending.insert(first.record.end, shard.into());
         }
     }
-    out
+
+    /// The end of the next window to release, and its segment, if the first `rows` rows of
+    /// `series` (all of it when `complete`) show that it exists.
+    fn next_window(&mut self, series: &ModelSeries, rows: usize, complete: bool) -> Option<(usize, usize, usize)> {
+        let segs = &series.segments;
+        let (mut si, mut k) = self.next.unwrap_or((0, segs.first()?.start + self.window));
+        loop {
+            let seg = segs.get(si)?;
+            if seg.start >= rows {
+                return None;
+            }
+            let end = seg.end.min(rows);
+            if k < end {
+                self.next = Some((si, k));
+                // its cover ends `step` rows on, or where its segment does
+                let closed = complete || (si + 1 < segs.len() && segs[si + 1].start < rows);
+                let cover = (k + self.step <= end || closed).then(|| (k + self.step).min(seg.end));
+                return Some((si, k, cover.unwrap_or(usize::MAX)));
+            }
+            let closed = complete || (si + 1 < segs.len() && segs[si + 1].start < rows);
+            if !closed {
+                return None; // the segment may still grow into a window
+            }
+            si += 1;
+            k = segs.get(si)?.start + self.window;
+            self.next = Some((si, k));
+        }
+    }
+
+    /// The windows that can be released now, in time order: their estimates are in and
+    /// their covered rows are final, given that the first `rows` rows of `series` are
+    /// final (all of them when `complete`, when every shard must have been added).
+    pub fn release(&mut self, series: &ModelSeries, rows: usize, complete: bool) -> Vec<WindowEstimate> {
+        let mut out = Vec::new();
+        while let Some((si, k, cover)) = self.next_window(series, rows, complete) {
+            if cover == usize::MAX {
+                break;
+            }
+            let Some(mut entry) = self.pending.first_entry() else { break };
+            if *entry.key() != k {
+                break; // the shard holding window `k` is not estimated yet
+            }
+            let mut est = entry.get_mut().pop_front().expect("shards are not empty");
+            if entry.get().is_empty() {
+                entry.remove();
+            } else {
+                let rest = entry.remove();
+                self.pending.insert(rest[0].record.end, rest);
+            }
+            debug_assert_eq!(est.record.end, k, "windows in plan order");
+            est.record.cover_end = cover;
+            if let Some(m) = est.model.as_mut() {
+                m.window = self.released;
+            }
+            self.released += 1;
+            self.next = Some((si, k + self.step));
+            out.push(est);
+        }
+        out
+    }
+
+    /// Rows of `series` the released windows cover to the end: the rolling fusion can
+    /// advance to here (the first `rows` rows final, all when `complete`).
+    pub fn fusable(&mut self, series: &ModelSeries, rows: usize, complete: bool) -> usize {
+        match self.next_window(series, rows, complete) {
+            Some((_, k, _)) => k.min(rows),
+            None => rows,
+        }
+    }
 }
 
 /// Turns window estimates (in time order) into weights and the fused series, with the
@@ -673,44 +767,41 @@ pub fn fuse_keeping(series: &ModelSeries, opts: &RollingOptions, estimates: &[Wi
 
 /// The rolling fusion advanced block by block over a series (see
 /// [`crate::fusion::fuser`]): each call fuses the next rows, whatever window boundaries
-/// they cut, with exactly the result of fusing the series at once.
-pub struct RollingFuser<'e> {
+/// they cut, with exactly the result of fusing the series at once. The window estimates
+/// come in time order, all at once or as the series is read ([`Fuser::feed`]); each is
+/// dropped once its rows are fused.
+pub struct RollingFuser {
     opts: RollingOptions,
     keep: Keep,
-    estimates: &'e [WindowEstimate],
-    /// The next window to apply.
-    next: usize,
+    /// Windows fed and not begun yet, in time order.
+    estimates: std::collections::VecDeque<WindowEstimate>,
     /// The window being applied, whose covered rows are not all fused yet.
     current: Option<(WindowRecord, Option<WindowFilter>)>,
     /// The last window with a model of its own.
     last_good: Option<WindowModel>,
     /// Rows fused so far.
     done: usize,
-    conditional: Option<Conditional>,
+    /// Gyros.
+    n: usize,
+    /// The figures' conditional standard deviations (one trace per gyro), then
+    /// correlations (per pair), bucketed as the rows are fused.
+    conditional: Option<Decimator>,
 }
 
-impl<'e> RollingFuser<'e> {
-    /// A fuser of `series` (its length and segments fix the figures' buckets) from
-    /// `estimates`, the windows of [`window_plan`] in time order.
-    pub fn new(series: &ModelSeries, opts: &RollingOptions, estimates: &'e [WindowEstimate], keep: Keep) -> Self {
+impl RollingFuser {
+    /// A fuser of the gyros of `series` from `estimates`, the first windows of
+    /// [`window_plan`] in time order (more may be fed later).
+    pub fn new(series: &ModelSeries, opts: &RollingOptions, estimates: &[WindowEstimate], keep: Keep) -> Self {
         let n = series.gyros.len();
-        let conditional = keep.figures().then(|| {
-            let buckets = Buckets::of(series);
-            Conditional {
-                sd: vec![Decimated::new(&buckets); n],
-                corr: vec![Decimated::new(&buckets); n * n.saturating_sub(1) / 2],
-                buckets,
-            }
-        });
         RollingFuser {
             opts: opts.clone(),
             keep,
-            estimates,
-            next: 0,
+            estimates: estimates.iter().cloned().collect(),
             current: None,
             last_good: None,
             done: 0,
-            conditional,
+            n,
+            conditional: keep.figures().then(|| Decimator::new(n + n * n.saturating_sub(1) / 2)),
         }
     }
 
@@ -758,13 +849,17 @@ impl<'e> RollingFuser<'e> {
     }
 }
 
-impl Fuser for RollingFuser<'_> {
+impl Fuser for RollingFuser {
     fn method(&self) -> Method {
         self.opts.correlation.method()
     }
 
     fn done(&self) -> usize {
         self.done
+    }
+
+    fn feed(&mut self, estimates: &[WindowEstimate]) {
+        self.estimates.extend(estimates.iter().cloned());
     }
 
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {
@@ -779,11 +874,10 @@ impl Fuser for RollingFuser<'_> {
         }
         loop {
             if self.current.is_none() {
-                let estimates = self.estimates;
-                match estimates.get(self.next) {
+                match self.estimates.front() {
                     Some(est) if est.record.end <= to => {
-                        self.current = Some(self.begin(series, est));
-                        self.next += 1;
+                        let est = self.estimates.pop_front().expect("checked above");
+                        self.current = Some(self.begin(series, &est));
                     }
                     _ => break,
                 }
@@ -802,12 +896,18 @@ impl Fuser for RollingFuser<'_> {
                 f.windows.push(rec);
             }
         }
+        if let Some(c) = self.conditional.as_mut() {
+            c.skip_to(&series.segments, to);
+        }
         self.done = to;
         f
     }
 
     fn finish(self: Box<Self>) -> Option<Conditional> {
-        self.conditional
+        let n = self.n;
+        let (buckets, mut traces) = self.conditional?.finish();
+        let corr = traces.split_off(n);
+        Some(Conditional { buckets, sd: traces, corr })
     }
 }
 
@@ -981,7 +1081,7 @@ impl WindowFilter {
         series: &ModelSeries,
         rows: std::ops::Range<usize>,
         opts: &RollingOptions,
-        mut conditional: Option<&mut Conditional>,
+        mut conditional: Option<&mut Decimator>,
         f: &mut Fusion,
     ) {
         let m = &self.model;
@@ -1026,7 +1126,7 @@ fn weigh_row(
     cov: &mut [f64],
     opts: &RollingOptions,
     solver: &mut ActiveSetSolver,
-    conditional: Option<&mut Conditional>,
+    conditional: Option<&mut Decimator>,
     f: &mut Fusion,
 ) {
     let Row { t, h, dcc, mode } = row;
@@ -1036,16 +1136,17 @@ fn weigh_row(
         None => cov[0] = h[0],
     }
     if let Some(c) = conditional {
+        // per gyro sd, then per pair correlation; gyros not in the model have none
         let n = series.gyros.len();
-        if let Some(b) = c.buckets.bucket_of(t) {
-            for (i, &gi) in m.included.iter().enumerate() {
-                let si = cov[i * k + i].sqrt();
-                c.sd[gi].push(b, si);
-                for (j, &gj) in m.included.iter().enumerate().skip(i + 1) {
-                    c.corr[pair_index(n, gi, gj)].push(b, cov[i * k + j] / (si * cov[j * k + j].sqrt()));
-                }
+        let mut values = vec![f64::NAN; n + n * n.saturating_sub(1) / 2];
+        for (i, &gi) in m.included.iter().enumerate() {
+            let si = cov[i * k + i].sqrt();
+            values[gi] = si;
+            for (j, &gj) in m.included.iter().enumerate().skip(i + 1) {
+                values[n + pair_index(n, gi, gj)] = cov[i * k + j] / (si * cov[j * k + j].sqrt());
             }
         }
+        c.push_row(&series.segments, t, &values);
     }
     // gyros of the model that have a value at t
     let present: Vec<usize> = (0..k).filter(|&j| series.rates[m.included[j]][t].is_finite()).collect();

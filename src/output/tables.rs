@@ -63,7 +63,12 @@ impl TableWriter {
         self.writer.write(&batch).map_err(|e| err(e.to_string()))
     }
 
-    fn finish(self) -> IoResult<()> {
+    /// Closes the file, adding `extra` to the footer metadata (what was not known when the
+    /// table was created).
+    fn finish(mut self, extra: &[(String, String)]) -> IoResult<()> {
+        for (k, v) in extra {
+            self.writer.append_key_value_metadata(parquet::file::metadata::KeyValue::new(k.clone(), v.clone()));
+        }
         let path = self.path;
         let file = self.writer.into_inner().map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
         file.sync_all().map_err(|e| IoError::new(&path, e))
@@ -79,7 +84,7 @@ pub fn write_table(
 ) -> IoResult<()> {
     let mut w = TableWriter::create(path, fields, metadata)?;
     w.write(columns)?;
-    w.finish()
+    w.finish(&[])
 }
 
 /// Rows per batch of the per-sample tables: a run writes them one block of the fusion at a
@@ -139,10 +144,11 @@ impl FusedTables {
         Ok(())
     }
 
-    /// Closes both files.
-    pub fn finish(self) -> IoResult<()> {
-        self.fused.finish()?;
-        self.weights.finish()
+    /// Closes both files, adding `extra` to their footer metadata (the input's hash, known
+    /// only once the file is read).
+    pub fn finish(self, extra: &[(String, String)]) -> IoResult<()> {
+        self.fused.finish(extra)?;
+        self.weights.finish(extra)
     }
 }
 
@@ -261,6 +267,6 @@ impl InputRateWriter {
 
     /// Closes the file.
     pub fn finish(self) -> IoResult<()> {
-        self.0.finish()
+        self.0.finish(&[])
     }
 }

@@ -20,6 +20,9 @@ use crate::model::engle_sheppard::engle_sheppard;
 use crate::model::garch::{self, FitOptions};
 use crate::pipeline::{Pipeline, Truth};
 use crate::series::ModelSeries;
+use std::ops::Range;
+
+use super::recorded::RecordedRates;
 
 /// Everything the report needs besides the data.
 pub struct ReportInput<'a> {
@@ -36,12 +39,18 @@ pub struct ReportInput<'a> {
 }
 
 /// Builds the report from the digest of every computed method's fusion (the run's own
-/// among them); `series` is the recording as it was (no exclusions applied). Fails only
-/// if the digest's temporary files cannot be read back.
+/// among them) and the rates as recorded (`recorded`, no exclusions applied; read one gyro
+/// at a time). `series` gives the timestamps, segments and gyros (its rates are not read).
+/// Fails only if the temporary files cannot be read back.
 ///
 /// # Panics
 /// If the digest has no part for its primary method.
-pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) -> std::io::Result<Report> {
+pub fn build(
+    series: &ModelSeries,
+    recorded: &mut RecordedRates,
+    digest: &mut FusionDigest,
+    ctx: ReportInput,
+) -> std::io::Result<Report> {
     let p = ctx.pipeline;
     let primary = digest.primary;
     let methods_run: Vec<Method> = digest.methods.iter().map(|d| d.method).collect();
@@ -60,27 +69,29 @@ pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) 
         summary.samples_warmup = r.modes[1];
         summary.samples_fallback = r.modes[2];
     }
-    let arch = series
-        .gyros
-        .iter()
-        .zip(&series.rates)
-        .filter_map(|(g, r)| {
-            let v: Vec<f64> = r.iter().copied().filter(|x| x.is_finite()).collect();
-            let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
-            let e: Vec<f64> = v.iter().map(|x| x - m).collect();
-            arch_lm(&e, p.report.arch_lm_lags).ok().map(|t| ArchLmEntry {
-                gyro: g.clone(),
-                lags: t.lags,
-                statistic: t.statistic,
-                p_value: t.p_value,
-                nobs: t.nobs,
-            })
-        })
-        .collect();
+    let traces = digest.traces();
+    // the simple average of the recording, when the `average` method did not compute it
+    let simple = if traces.average.is_none() { recorded.average()? } else { None };
+    let first = rolling_method
+        .and_then(|m| digest.method(m))
+        .and_then(|r| r.windows.iter().find(|w| matches!(w.outcome, Outcome::Fitted)).cloned());
+    let mut table = Table3Builder::new(series, digest, simple.as_deref(), p.report.truth)?;
+    // what the report reads of each gyro, one gyro's rates in memory at a time
+    let (mut arch, mut gyro_traces, mut first_rows) = (Vec::new(), Vec::new(), Vec::new());
+    for (g, name) in series.gyros.iter().enumerate() {
+        let y = recorded.gyro(g)?;
+        arch.extend(arch_lm_entry(name, &y, p.report.arch_lm_lags));
+        gyro_traces.push(Decimated::of(&y, &traces.buckets));
+        first_rows.push(first.as_ref().filter(|w| w.gyros[g].excluded.is_none()).map(|w| y[w.start..w.end].to_vec()));
+        if let Some(t) = table.as_mut() {
+            t.add_gyro(name, &y, &digest.compared_rows);
+        }
+    }
     let mut notes = ctx.notes;
-    // the simple average of the series, when the `average` method did not compute it
-    let simple = digest.traces.average.is_none().then(|| simple_average(series));
-    let table = table3(series, digest, simple.as_deref(), p.report.truth)?;
+    let table = match table {
+        Some(t) => t.finish(digest)?,
+        None => None,
+    };
     if let Some(t) = &table {
         if t.compared.runs > 1 {
             notes.push(format!(
@@ -98,15 +109,16 @@ pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) 
     };
     faults.extend(faults::from_fusion(series, fault_windows, ctx.detection.is_none()));
     faults.sort_by(|a, b| a.start_ns.cmp(&b.start_ns).then_with(|| a.gyro.cmp(&b.gyro)));
-    let average = match (&digest.traces.average, &simple) {
+    let average = match (&traces.average, &simple) {
         (Some(a), _) => a.clone(),
-        (None, Some(s)) => Decimated::of(s, &digest.traces.buckets),
+        (None, Some(s)) => Decimated::of(s, &traces.buckets),
         (None, None) => unreachable!("computed above without the average method"),
     };
     let figures = figures::figure_data(
         series,
+        &gyro_traces,
         primary,
-        &digest.traces,
+        &traces,
         &average,
         rolling.map(|r| (r.method, r.conditional.as_ref())),
         &faults,
@@ -154,7 +166,7 @@ pub fn build(series: &ModelSeries, digest: &mut FusionDigest, ctx: ReportInput) 
             })
             .collect(),
         arch_lm: arch,
-        first_window: rolling.and_then(|r| first_window(series, &r.windows, p)),
+        first_window: first.as_ref().and_then(|w| first_window(series, w, &first_rows, p)),
         accuracy,
         improvement_factor,
         faults,
@@ -200,23 +212,34 @@ pub fn rolling_source(methods: &[Method], primary: Method) -> Option<Method> {
     [Method::Dcc, Method::Ccc].into_iter().find(|m| methods.contains(m))
 }
 
-/// The simple mean of the gyros present at each sample.
-fn simple_average(series: &ModelSeries) -> Vec<f64> {
-    crate::fusion::baseline::average::fuse(series, crate::fusion::rolling::Keep::Comparison { figures: false }).rate
+/// Engle's ARCH-LM test on a gyro's recorded rates (missing samples left out), demeaned.
+fn arch_lm_entry(gyro: &str, y: &[f64], lags: usize) -> Option<ArchLmEntry> {
+    let v: Vec<f64> = y.iter().copied().filter(|x| x.is_finite()).collect();
+    let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
+    let e: Vec<f64> = v.iter().map(|x| x - m).collect();
+    arch_lm(&e, lags).ok().map(|t| ArchLmEntry {
+        gyro: gyro.to_string(),
+        lags: t.lags,
+        statistic: t.statistic,
+        p_value: t.p_value,
+        nobs: t.nobs,
+    })
 }
 
-/// Re-estimates the first fitted window with standard errors and runs the Engle-Sheppard
-/// test on its standardised residuals.
-fn first_window(series: &ModelSeries, windows: &[WindowRecord], p: &Pipeline) -> Option<FirstWindow> {
-    let w = windows.iter().find(|w| matches!(w.outcome, Outcome::Fitted))?;
+/// Re-estimates the first fitted window `w` with standard errors and runs the
+/// Engle-Sheppard test on its standardised residuals; `rows` holds each gyro's rates over
+/// the window (`None` for the gyros the window left out).
+fn first_window(
+    series: &ModelSeries,
+    w: &WindowRecord,
+    rows: &[Option<Vec<f64>>],
+    p: &Pipeline,
+) -> Option<FirstWindow> {
     let spec = p.model.garch_spec();
     let mut fits = Vec::new();
     let mut names = Vec::new();
     for (g, gw) in w.gyros.iter().enumerate() {
-        if gw.excluded.is_some() {
-            continue;
-        }
-        let y = &series.rates[g][w.start..w.end];
+        let Some(y) = rows[g].as_deref() else { continue };
         let start = gw.params.clone().map_or(garch::Start::Cold, garch::Start::WarmAndCold);
         // a gyro whose refit fails is left out of the section, not the whole section
         let Ok(fit) = garch::fit(y, &spec, &FitOptions { start, ..FitOptions::default() }) else { continue };
@@ -240,7 +263,7 @@ fn first_window(series: &ModelSeries, windows: &[WindowRecord], p: &Pipeline) ->
             .iter()
             .map(|(g, f)| {
                 f.params
-                    .filter(&f.spec, &series.rates[*g][w.start..w.end], f.backcast)
+                    .filter(&f.spec, rows[*g].as_deref().expect("fitted"), f.backcast)
                     .map(|x| x.standardized())
                     .unwrap_or_default()
             })
@@ -278,75 +301,112 @@ struct Table3 {
     allan: Vec<AllanEntry>,
 }
 
-/// Table 3 over the compared samples (every method has a value, none in warm-up), when the
-/// truth is known (static); `simple` is the series' simple average when the `average`
-/// method was not computed.
-fn table3(
-    series: &ModelSeries,
-    digest: &mut FusionDigest,
-    simple: Option<&[f64]>,
-    truth: Truth,
-) -> std::io::Result<Option<Table3>> {
-    if truth == Truth::Unknown {
-        return Ok(None);
+/// Table 3 over the compared samples (every method has a value, none in warm-up), built
+/// when the truth is known (static): the average and the compared rows first, then each
+/// gyro's figures as its rates are read back, then every method's.
+struct Table3Builder {
+    compared: ComparedRows,
+    /// The simple average at the compared rows.
+    average: Vec<f64>,
+    rate_hz: f64,
+    accuracy: accuracy::Accuracy,
+    allan: Vec<AllanEntry>,
+    gyro_figures: Vec<Figures>,
+}
+
+impl Table3Builder {
+    /// `None` unless Table 3 is computed; `simple` is the recording's simple average when
+    /// the `average` method was not computed.
+    fn new(
+        series: &ModelSeries,
+        digest: &mut FusionDigest,
+        simple: Option<&[f64]>,
+        truth: Truth,
+    ) -> std::io::Result<Option<Self>> {
+        if truth == Truth::Unknown {
+            return Ok(None);
+        }
+        let rows = &digest.compared_rows;
+        // the simple average as the run computed it (over the gyros the detection kept)
+        let average: Vec<f64> = match (digest.methods.iter_mut().find(|d| d.method == Method::Average), simple) {
+            (Some(d), _) => spilled(d)?,
+            (None, Some(all)) => at_rows(rows, all),
+            (None, None) => unreachable!("the simple average is given without the average method"),
+        };
+        let is_static = match truth {
+            Truth::Static => true,
+            Truth::Unknown => false,
+            Truth::Auto => {
+                accuracy::figures(&average, series.rate_hz).is_some_and(|f| f.mean.abs() < 1.0 && f.std < 1.0)
+            }
+        };
+        if !is_static || average.len() < 8 {
+            return Ok(None);
+        }
+        // a run of compared rows that crosses a segment start counts as two
+        let runs = rows
+            .iter()
+            .map(|r| 1 + series.segments.iter().filter(|s| r.start < s.start && s.start < r.end).count())
+            .sum();
+        let (Some(first), Some(last)) = (rows.first().map(|r| r.start), rows.last().map(|r| r.end - 1)) else {
+            return Ok(None);
+        };
+        let compared = ComparedRows {
+            samples: average.len(),
+            start_time: format_timestamp(series.timestamps[first]),
+            end_time: format_timestamp(series.timestamps[last]),
+            runs,
+        };
+        Ok(Some(Table3Builder {
+            compared,
+            average,
+            rate_hz: series.rate_hz,
+            accuracy: accuracy::Accuracy::new(),
+            allan: Vec::new(),
+            gyro_figures: Vec::new(),
+        }))
     }
-    let rows = &digest.compared_rows;
-    let n = series.gyros.len();
-    let at_rows = |y: &dyn Fn(usize) -> f64| -> Vec<f64> { rows.iter().flat_map(|r| r.clone()).map(y).collect() };
-    let spilled = |d: &mut MethodDigest| d.compared.as_mut().expect("spilled unless the truth is unknown").read_all();
-    // the simple average as the run computed it (over the gyros the detection kept)
-    let average: Vec<f64> = match (digest.methods.iter_mut().find(|d| d.method == Method::Average), simple) {
-        (Some(d), _) => spilled(d)?,
-        (None, Some(all)) => at_rows(&|t| all[t]),
-        (None, None) => unreachable!("the simple average is given without the average method"),
-    };
-    let is_static = match truth {
-        Truth::Static => true,
-        Truth::Unknown => false,
-        Truth::Auto => accuracy::figures(&average, series.rate_hz).is_some_and(|f| f.mean.abs() < 1.0 && f.std < 1.0),
-    };
-    if !is_static || average.len() < 8 {
-        return Ok(None);
-    }
-    // a run of compared rows that crosses a segment start counts as two
-    let runs =
-        rows.iter().map(|r| 1 + series.segments.iter().filter(|s| r.start < s.start && s.start < r.end).count()).sum();
-    let (Some(first), Some(last)) = (rows.first().map(|r| r.start), rows.last().map(|r| r.end - 1)) else {
-        return Ok(None);
-    };
-    let compared = ComparedRows {
-        samples: average.len(),
-        start_time: format_timestamp(series.timestamps[first]),
-        end_time: format_timestamp(series.timestamps[last]),
-        runs,
-    };
-    // Allan figures assume contiguous samples: the compared rows are usually one run per
-    // segment; if there are several, they are concatenated (the notes say so)
-    let mut acc = accuracy::Accuracy::new();
-    let mut allan = Vec::new();
-    let mut gyro_figs = Vec::new();
-    for g in 0..n {
-        let y: Vec<f64> = at_rows(&|t| series.rates[g][t]).into_iter().filter(|x| x.is_finite()).collect();
-        if let Some((f, a)) = accuracy::analyse(&series.gyros[g], "gyro", &y, series.rate_hz) {
-            gyro_figs.push(f.clone());
-            acc.insert(series.gyros[g].clone(), f);
-            allan.push(a);
+
+    /// Adds gyro `name`'s figures from its rates at every row, `y` (in gyro order).
+    fn add_gyro(&mut self, name: &str, y: &[f64], rows: &[Range<usize>]) {
+        // Allan figures assume contiguous samples: the compared rows are usually one run per
+        // segment; if there are several, they are concatenated (the notes say so)
+        let y: Vec<f64> = at_rows(rows, y).into_iter().filter(|x| x.is_finite()).collect();
+        if let Some((f, a)) = accuracy::analyse(name, "gyro", &y, self.rate_hz) {
+            self.gyro_figures.push(f.clone());
+            self.accuracy.insert(name.to_string(), f);
+            self.allan.push(a);
         }
     }
-    let Some(avg) = accuracy::figures(&average, series.rate_hz) else { return Ok(None) };
-    let refs: Vec<&Figures> = gyro_figs.iter().collect();
-    let mut methods = Vec::new();
-    for d in &mut digest.methods {
-        let y = spilled(d)?;
-        if let Some((fig, a)) = accuracy::analyse(d.method.name(), "method", &y, series.rate_hz) {
-            let imp = accuracy::improvement(&refs, &avg, &fig);
-            acc.insert(d.method.name().into(), fig.clone());
-            allan.push(a);
-            methods.push((d.method, fig, imp));
+
+    /// Adds every method's figures and the improvement factors.
+    fn finish(self, digest: &mut FusionDigest) -> std::io::Result<Option<Table3>> {
+        let Table3Builder { compared, average, rate_hz, mut accuracy, mut allan, gyro_figures } = self;
+        let Some(avg) = accuracy::figures(&average, rate_hz) else { return Ok(None) };
+        let refs: Vec<&Figures> = gyro_figures.iter().collect();
+        let mut methods = Vec::new();
+        for d in &mut digest.methods {
+            let y = spilled(d)?;
+            if let Some((fig, a)) = accuracy::analyse(d.method.name(), "method", &y, rate_hz) {
+                let imp = accuracy::improvement(&refs, &avg, &fig);
+                accuracy.insert(d.method.name().into(), fig.clone());
+                allan.push(a);
+                methods.push((d.method, fig, imp));
+            }
         }
+        if !accuracy.contains_key("average") {
+            accuracy.insert("average".into(), avg);
+        }
+        Ok(Some(Table3 { compared, accuracy, methods, allan }))
     }
-    if !acc.contains_key("average") {
-        acc.insert("average".into(), avg);
-    }
-    Ok(Some(Table3 { compared, accuracy: acc, methods, allan }))
+}
+
+/// The values of `y` (one per row) at `rows`, in order.
+fn at_rows(rows: &[Range<usize>], y: &[f64]) -> Vec<f64> {
+    rows.iter().flat_map(|r| y[r.clone()].iter().copied()).collect()
+}
+
+/// A method's output at the compared rows.
+fn spilled(d: &mut MethodDigest) -> std::io::Result<Vec<f64>> {
+    d.compared.as_mut().expect("spilled unless the truth is unknown").read_all()
 }

@@ -10,7 +10,7 @@
 use std::ops::Range;
 use std::path::Path;
 
-use crate::decimate::{Buckets, Decimated};
+use crate::decimate::{starts_segment, Buckets, Decimated, Decimator};
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Conditional, Fusion, Mode, WindowRecord};
 use crate::series::ModelSeries;
@@ -57,30 +57,24 @@ pub struct FusionDigest {
     pub primary: Method,
     /// The compared rows, as runs of consecutive rows.
     pub compared_rows: Vec<Range<usize>>,
-    /// The figures' traces of the run's own method.
-    pub traces: PrimaryTraces,
+    /// The figures' traces of the run's own method, bucketed as the rows come: the fused
+    /// rate, the weights per gyro, then the simple average when computed.
+    traces: Decimator,
+    /// Gyros.
+    n: usize,
+    /// Whether the `average` method is computed.
+    average: bool,
     /// Rows digested so far.
     done: usize,
 }
 
 impl FusionDigest {
-    /// An empty digest of the fusions of `methods` over `series` (its length and segments
-    /// fix the figures' buckets), spilling the compared outputs under `dir` when `accuracy`
-    /// (Table 3 may be computed: the truth is not declared unknown).
-    pub fn new(
-        series: &ModelSeries,
-        methods: &[Method],
-        primary: Method,
-        accuracy: bool,
-        dir: &Path,
-    ) -> std::io::Result<Self> {
-        let buckets = Buckets::of(series);
-        let traces = PrimaryTraces {
-            rate: Decimated::new(&buckets),
-            weights: vec![Decimated::new(&buckets); series.gyros.len()],
-            average: methods.contains(&Method::Average).then(|| Decimated::new(&buckets)),
-            buckets,
-        };
+    /// An empty digest of the fusions of `methods` for `n` gyros, spilling the compared
+    /// outputs under `dir` when `accuracy` (Table 3 may be computed: the truth is not
+    /// declared unknown). The series may still be growing: nothing here depends on its
+    /// final length.
+    pub fn new(n: usize, methods: &[Method], primary: Method, accuracy: bool, dir: &Path) -> std::io::Result<Self> {
+        let average = methods.contains(&Method::Average);
         let methods = methods
             .iter()
             .map(|&method| {
@@ -94,15 +88,16 @@ impl FusionDigest {
                 })
             })
             .collect::<std::io::Result<_>>()?;
-        Ok(FusionDigest { methods, primary, compared_rows: Vec::new(), traces, done: 0 })
+        let traces = Decimator::new(1 + n + average as usize);
+        Ok(FusionDigest { methods, primary, compared_rows: Vec::new(), traces, n, average, done: 0 })
     }
 
     /// Digests the next block of rows of every method (in the order of [`FusionDigest::new`],
-    /// all of the same rows), taking their window records.
+    /// all of the same rows of `series`), taking their window records.
     ///
     /// # Panics
     /// If the blocks are not the next rows of every method, in order.
-    pub fn push(&mut self, blocks: &mut [Fusion]) -> std::io::Result<()> {
+    pub fn push(&mut self, series: &ModelSeries, blocks: &mut [Fusion]) -> std::io::Result<()> {
         assert_eq!(blocks.len(), self.methods.len(), "a block per method");
         let Some(first) = blocks.first() else { return Ok(()) };
         let rows = first.start..first.end();
@@ -130,24 +125,34 @@ impl FusionDigest {
                 d.compared_fallbacks += (b.mode[i] == Mode::Fallback) as usize;
             }
         }
-        let tr = &mut self.traces;
-        let primary = self.methods.iter().position(|d| d.method == self.primary).map(|i| &blocks[i]);
+        let own = self.methods.iter().position(|d| d.method == self.primary).map(|i| &blocks[i]);
         let average = self.methods.iter().position(|d| d.method == Method::Average).map(|i| &blocks[i]);
+        let mut row = vec![f64::NAN; 1 + self.n + self.average as usize];
         for t in rows.clone() {
-            let Some(k) = tr.buckets.bucket_of(t) else { continue };
             let i = t - rows.start;
-            if let Some(b) = primary {
-                tr.rate.push(k, b.rate[i]);
-                for (acc, w) in tr.weights.iter_mut().zip(&b.weights) {
-                    acc.push(k, if b.mode[i] == Mode::Warmup { f64::NAN } else { w[i] });
+            if let Some(b) = own {
+                row[0] = b.rate[i];
+                for (v, w) in row[1..=self.n].iter_mut().zip(&b.weights) {
+                    *v = if b.mode[i] == Mode::Warmup { f64::NAN } else { w[i] };
                 }
             }
-            if let (Some(b), Some(avg)) = (average, tr.average.as_mut()) {
-                avg.push(k, b.rate[i]);
+            if let (Some(b), true) = (average, self.average) {
+                row[1 + self.n] = b.rate[i];
             }
+            self.traces.push(starts_segment(&series.segments, t), &row);
         }
         self.done = rows.end;
         Ok(())
+    }
+
+    /// The figures' traces of the rows digested (at the end: of the whole series, with its
+    /// [`Buckets::of`]).
+    pub fn traces(&self) -> PrimaryTraces {
+        let (buckets, mut traces) = self.traces.finish();
+        let average = self.average.then(|| traces.pop().expect("the average's trace"));
+        let weights = traces.split_off(1);
+        let rate = traces.pop().expect("the rate's trace");
+        PrimaryTraces { buckets, rate, weights, average }
     }
 
     /// Records the conditional covariances a method's fuser kept for the figures.

@@ -13,8 +13,8 @@ use serde::{Deserialize, Serialize};
 
 use super::digest::PrimaryTraces;
 use super::faults::Fault;
+use crate::decimate::Decimated;
 pub use crate::decimate::MAX_BUCKETS;
-use crate::decimate::{Buckets, Decimated};
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{pairs, Conditional};
 use crate::series::ModelSeries;
@@ -94,15 +94,13 @@ impl Trace {
     }
 }
 
-fn trace(name: &str, y: &[f64], buckets: &Buckets) -> Trace {
-    Trace::of(name, &Decimated::of(y, buckets))
-}
-
-/// Decimates the series of a run. `primary` is the run's method, with its traces (and
-/// the average's) digested as it was fused; `rolling` the method whose conditional
-/// covariances Figs. 5-6 show (the DCC when computed) and those covariances.
+/// The figures of a run: `outputs` are the gyros' recorded rates, decimated; `primary` is
+/// the run's method, with its traces (and the average's) digested as it was fused;
+/// `rolling` the method whose conditional covariances Figs. 5-6 show (the DCC when
+/// computed) and those covariances.
 pub fn figure_data(
     series: &ModelSeries,
+    outputs: &[Decimated],
     primary: Method,
     traces: &PrimaryTraces,
     average: &Decimated,
@@ -128,7 +126,7 @@ pub fn figure_data(
         })
         .collect();
     let names = &series.gyros;
-    let outputs = names.iter().zip(&series.rates).map(|(g, r)| trace(g, r, buckets)).collect();
+    let outputs = names.iter().zip(outputs).map(|(g, d)| Trace::of(g, d)).collect();
     let temperatures = match &series.temperatures {
         Some(t) => {
             let (tb, traces) = t.decimated.finish();

@@ -22,6 +22,7 @@ pub mod figures;
 pub mod html;
 pub mod json;
 mod plot;
+pub mod recorded;
 pub mod summary;
 
 pub use build::{build, rolling_source, ReportInput};

@@ -96,7 +96,7 @@ pub fn run_keeping(method: Method, series: &ModelSeries, params: &BaselineParame
 ///
 /// # Panics
 /// If `method` is a rolling method.
-pub fn fuser(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> Box<dyn Fuser> {
+pub fn fuser(method: Method, series: &ModelSeries, params: &BaselineParameters, keep: Keep) -> Box<dyn Fuser + Send> {
     match method {
         Method::Average => Box::new(average::AverageFuser::new(series.gyros.len(), keep)),
         Method::KalmanRw | Method::KalmanMarkov => Box::new(kalman::KalmanFuser::new(method, series, params, keep)),
@@ -105,10 +105,33 @@ pub fn fuser(method: Method, series: &ModelSeries, params: &BaselineParameters, 
     }
 }
 
+impl BaselineParameters {
+    /// No span: for a run that computes no method using one ([`Method::uses_span`]).
+    pub fn without_span(options: &BaselineOptions) -> Self {
+        BaselineParameters { span: None, gyros: Vec::new(), olc_weights: None, options: options.clone() }
+    }
+}
+
 /// The span and noise figures every calibration-span baseline uses.
 pub fn parameters(series: &ModelSeries, options: &BaselineOptions) -> BaselineParameters {
-    let span = CalibrationSpan::find(series, options.calibration_span);
+    parameters_within(series, series.len(), true, options).expect("a whole series decides")
+}
+
+/// [`parameters`] of a series still being read, of which only the first `rows` rows are
+/// final (all, and the series is whole, when `complete`): `None` while those rows cannot
+/// decide the calibration span yet (no segment is long enough so far, and the series may
+/// still grow one).
+pub fn parameters_within(
+    series: &ModelSeries,
+    rows: usize,
+    complete: bool,
+    options: &BaselineOptions,
+) -> Option<BaselineParameters> {
+    let span = CalibrationSpan::find_within(series, rows, options.calibration_span);
+    if span.is_none() && !complete {
+        return None;
+    }
     let gyros = span.as_ref().map(|s| s.noise(series)).unwrap_or_default();
     let olc_weights = span.as_ref().and_then(|s| static_olc::weights(series, s, &gyros).ok());
-    BaselineParameters { span, gyros, olc_weights, options: options.clone() }
+    Some(BaselineParameters { span, gyros, olc_weights, options: options.clone() })
 }
