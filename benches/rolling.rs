@@ -61,7 +61,7 @@ fn reference_windows() {
         gyros: (1..=6).map(|i| format!("gyro{i}")).collect(),
         rate_hz: 1.0,
         timestamps: (0..3600).map(|k| k * 1_000_000_000).collect(),
-        rates: common::paper_rates(),
+        rates: common::paper_rates().into_iter().map(Into::into).collect(),
         segments: vec![Segment { start: 0, end: 3600 }],
         temperatures: None,
     };

@@ -294,7 +294,7 @@ mod tests {
             gyros: vec!["g".into()],
             rate_hz: 1.0,
             timestamps: (0..len as i64).collect(),
-            rates: vec![vec![0.0; len]],
+            rates: vec![vec![0.0; len].into()],
             segments,
             temperatures: None,
         }

@@ -123,7 +123,7 @@ impl Resampler {
                 gyros,
                 rate_hz: opts.model_rate_hz,
                 timestamps: Vec::new(),
-                rates: vec![Vec::new(); n],
+                rates: vec![Default::default(); n],
                 segments: Vec::new(),
                 temperatures: None,
             },

@@ -299,8 +299,8 @@ pub fn run_job(
     let mut detection = None;
     let mut reader = Reader::new(stream_opts, p.detect.enabled.then_some(&p.detect));
     let queued = std::sync::atomic::AtomicUsize::new(0);
-    rayon::scope(|sc| {
-        sc.spawn(|_| hash = Some(content_hash(input)));
+    rayon::scope_fifo(|sc| {
+        sc.spawn_fifo(|_| hash = Some(content_hash(input)));
         let mut planner = rolling::ShardPlanner::new(&ropts);
         let ropts = &ropts;
         // a shard waiting for a thread holds a copy of its rows, and reading is faster
@@ -308,7 +308,9 @@ pub fn run_job(
         // so the copies do not grow with the recording. Meanwhile it runs work queued on
         // its own thread (its shards, or this input's hash: with one thread nobody else
         // would), never another thread's (that could be a whole other input of the run,
-        // held up behind this one).
+        // held up behind this one). Shards are queued first in, first out: the fusions
+        // wait for the oldest, and a last-in-first-out queue on one thread left it at the
+        // bottom while the estimates behind it piled up.
         let queued = &queued;
         let most_queued = 4 * rayon::current_num_threads().max(1);
         let dispatch = |jobs: Vec<rolling::ShardJob>| {
@@ -320,7 +322,7 @@ pub fn run_job(
                 }
                 queued.fetch_add(1, Ordering::AcqRel);
                 let tx = tx.clone();
-                sc.spawn(move |_| {
+                sc.spawn_fifo(move |_| {
                     // counted out even if the shard panics (the scope then reports it),
                     // or the reader would wait for it forever
                     let _done = Dequeue(queued);
@@ -339,6 +341,7 @@ pub fn run_job(
                     dispatch(planner.ready_within(partial, rows));
                 }
                 reader.fuse(partial, rows, rx.lock().expect("not poisoned").try_iter());
+                reader.trim(partial, if rolling_needed { planner.needed_from() } else { usize::MAX });
             });
         if let Ok(g) = &mut got {
             if g.series.gyros.len() >= 2 {

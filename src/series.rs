@@ -126,6 +126,121 @@ pub struct Temperatures {
     pub decimated: Decimator,
 }
 
+/// One gyro's rates, indexed by row of the whole series. A run reading a long recording
+/// keeps only the rows still to be read ([`Column::trim_before`]): indexing a dropped row
+/// panics, so a reader that would need one cannot go unnoticed.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Column {
+    /// Row of `values[0]`.
+    first: usize,
+    values: Vec<f64>,
+}
+
+impl Column {
+    /// Rows, the dropped ones included.
+    pub fn len(&self) -> usize {
+        self.first + self.values.len()
+    }
+
+    /// Whether there are no rows.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The first row still held.
+    pub fn first_row(&self) -> usize {
+        self.first
+    }
+
+    /// Appends a row.
+    pub fn push(&mut self, v: f64) {
+        self.values.push(v);
+    }
+
+    /// Drops the rows before `row` (at most all of them).
+    pub fn trim_before(&mut self, row: usize) {
+        let k = row.saturating_sub(self.first).min(self.values.len());
+        if k > 0 {
+            self.values.drain(..k);
+            self.first += k;
+        }
+    }
+
+    fn local(&self, r: std::ops::Range<usize>) -> std::ops::Range<usize> {
+        assert!(r.start >= self.first, "row {} was dropped (rows from {} are held)", r.start, self.first);
+        r.start - self.first..r.end - self.first
+    }
+}
+
+impl From<Vec<f64>> for Column {
+    fn from(values: Vec<f64>) -> Self {
+        Column { first: 0, values }
+    }
+}
+
+impl std::ops::Index<usize> for Column {
+    type Output = f64;
+    fn index(&self, t: usize) -> &f64 {
+        &self.values[self.local(t..t + 1).start]
+    }
+}
+
+impl std::ops::IndexMut<usize> for Column {
+    fn index_mut(&mut self, t: usize) -> &mut f64 {
+        let i = self.local(t..t + 1).start;
+        &mut self.values[i]
+    }
+}
+
+impl std::ops::Index<std::ops::Range<usize>> for Column {
+    type Output = [f64];
+    fn index(&self, r: std::ops::Range<usize>) -> &[f64] {
+        &self.values[self.local(r)]
+    }
+}
+
+impl std::ops::IndexMut<std::ops::Range<usize>> for Column {
+    fn index_mut(&mut self, r: std::ops::Range<usize>) -> &mut [f64] {
+        let r = self.local(r);
+        &mut self.values[r]
+    }
+}
+
+impl std::ops::Index<std::ops::RangeTo<usize>> for Column {
+    type Output = [f64];
+    fn index(&self, r: std::ops::RangeTo<usize>) -> &[f64] {
+        &self[0..r.end]
+    }
+}
+
+impl std::ops::Index<std::ops::RangeFrom<usize>> for Column {
+    type Output = [f64];
+    fn index(&self, r: std::ops::RangeFrom<usize>) -> &[f64] {
+        &self[r.start..self.len()]
+    }
+}
+
+impl std::ops::IndexMut<std::ops::RangeTo<usize>> for Column {
+    fn index_mut(&mut self, r: std::ops::RangeTo<usize>) -> &mut [f64] {
+        &mut self[0..r.end]
+    }
+}
+
+impl std::ops::IndexMut<std::ops::RangeFull> for Column {
+    fn index_mut(&mut self, _: std::ops::RangeFull) -> &mut [f64] {
+        let n = self.len();
+        &mut self[0..n]
+    }
+}
+
+/// All rows (none may have been dropped).
+impl std::ops::Index<std::ops::RangeFull> for Column {
+    type Output = [f64];
+    fn index(&self, _: std::ops::RangeFull) -> &[f64] {
+        &self[0..self.len()]
+    }
+}
+
 /// The calibrated, evenly sampled series at the model rate (deg/s).
 #[derive(Debug, Clone, PartialEq)]
 pub struct ModelSeries {
@@ -135,8 +250,9 @@ pub struct ModelSeries {
     pub rate_hz: f64,
     /// Start time of each model sample (ns since the epoch).
     pub timestamps: Vec<i64>,
-    /// One column per gyro, deg/s; NaN where a block had no valid input sample.
-    pub rates: Vec<Vec<f64>>,
+    /// One column per gyro, deg/s; NaN where a block had no valid input sample. A run
+    /// holds only recent rows of a long recording ([`ModelSeries::trim_before`]).
+    pub rates: Vec<Column>,
     /// Gap-free runs; no estimation window may cross from one to the next.
     pub segments: Vec<Segment>,
     /// Block-mean temperature per gyro, deg C, decimated for Fig. 4 (its only reader) as
@@ -158,6 +274,16 @@ impl ModelSeries {
     /// Number of model samples.
     pub fn len(&self) -> usize {
         self.timestamps.len()
+    }
+
+    /// Drops the rates before row `row` (the timestamps and segments stay whole).
+    pub fn trim_before(&mut self, row: usize) {
+        self.rates.iter_mut().for_each(|c| c.trim_before(row));
+    }
+
+    /// The first row whose rates are held.
+    pub fn first_row(&self) -> usize {
+        self.rates.first().map_or(0, Column::first_row)
     }
 
     /// Whether there are no samples.

@@ -391,14 +391,14 @@ impl Simulation {
             gyros: names,
             rate_hz,
             timestamps: Vec::new(),
-            rates: vec![Vec::new(); self.layout().gyros.len()],
+            rates: vec![Default::default(); self.layout().gyros.len()],
             segments: Vec::new(),
             temperatures: None,
         };
         while let Some(b) = self.next_batch(65_536) {
             s.timestamps.extend_from_slice(&b.timestamps);
             for (r, v) in s.rates.iter_mut().zip(&b.values) {
-                r.extend_from_slice(v);
+                v.iter().for_each(|&x| r.push(x));
             }
         }
         s.segments = vec![Segment { start: 0, end: s.timestamps.len() }];

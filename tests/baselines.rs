@@ -16,7 +16,7 @@ fn series_of(rates: Vec<Vec<f64>>) -> ModelSeries {
         gyros: (1..=rates.len()).map(|g| format!("gyro{g}")).collect(),
         rate_hz: 1.0,
         timestamps: (0..n as i64).map(|t| 1_433_145_600_000_000_000 + t * 1_000_000_000).collect(),
-        rates,
+        rates: rates.into_iter().map(Into::into).collect(),
         segments: vec![Segment { start: 0, end: n }],
         temperatures: None,
     }
@@ -148,7 +148,7 @@ fn kalman_filters_weight_the_quieter_gyros_and_read_the_noise_right() {
 #[test]
 fn a_stuck_or_missing_gyro_is_left_out_of_the_baselines() {
     let (mut s, _) = white_array(12, 1200);
-    s.rates[1] = vec![0.25; 1200]; // stuck
+    s.rates[1] = vec![0.25; 1200].into(); // stuck
     s.rates[2][100..150].iter_mut().for_each(|v| *v = f64::NAN); // a long hole in the span
     s.rates[3][200] = f64::NAN; // a single missing sample in the span: kept
     s.rates[0][800] = f64::NAN; // a hole after it

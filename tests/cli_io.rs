@@ -210,7 +210,7 @@ fn ingest_block_averages_and_keeps_the_reference_exact() {
     assert_eq!(got.series.segments.len(), 1);
     let rates = paper_rates();
     for g in 0..6 {
-        assert_eq!(got.series.rates[g], rates[g]);
+        assert_eq!(got.series.rates[g][..], rates[g][..]);
     }
     // 200 Hz in, 1 Hz out: each block is the mean of its 200 samples
     let raw = repo("testdata/raw/array6_200hz_1min.parquet");

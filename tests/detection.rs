@@ -248,7 +248,7 @@ fn reference_series() -> ModelSeries {
         gyros: (1..=6).map(|g| format!("gyro{g}")).collect(),
         rate_hz: 1.0,
         timestamps: (0..len as i64).map(|t| 1_433_145_600_000_000_000 + t * 1_000_000_000).collect(),
-        rates,
+        rates: rates.into_iter().map(Into::into).collect(),
         segments: vec![Segment { start: 0, end: len }],
         temperatures: None,
     }
@@ -311,7 +311,7 @@ fn streaming_detection_equals_the_whole_series_pass() {
             gyros: s.gyros.clone(),
             rate_hz: s.rate_hz,
             timestamps: s.timestamps[..end].to_vec(),
-            rates: s.rates.iter().map(|r| r[..end].to_vec()).collect(),
+            rates: s.rates.iter().map(|r| r[..end].to_vec().into()).collect(),
             segments: vec![Segment { start: 0, end }],
             temperatures: None,
         };
@@ -332,8 +332,8 @@ fn streaming_detection_equals_the_whole_series_pass() {
     let want = whole.masked(&s);
     let mut m = s.clone();
     let held = found.mask(&mut m);
-    assert!((0..s.gyros.len()).all(|g| same(&m.rates[g], &want.rates[g])));
-    assert!(m.rates[1].iter().any(|v| v.is_nan()), "the stuck gyro is masked");
+    assert!((0..s.gyros.len()).all(|g| same(&m.rates[g][..], &want.rates[g][..])));
+    assert!(m.rates[1][..].iter().any(|v| v.is_nan()), "the stuck gyro is masked");
     held.restore(&mut m);
-    assert!((0..s.gyros.len()).all(|g| same(&m.rates[g], &s.rates[g])));
+    assert!((0..s.gyros.len()).all(|g| same(&m.rates[g][..], &s.rates[g][..])));
 }

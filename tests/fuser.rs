@@ -34,9 +34,10 @@ fn series() -> ModelSeries {
         *v = 0.25; // stuck
     }
     // gyro4 a copy of gyro2: two perfectly correlated series, no DCC (windows fall back
-    // on the last good one's model)
-    let copy = rates[1][1350..1600].to_vec();
-    rates[3][1350..1600].copy_from_slice(&copy);
+    // on the last good one's model, for longer than a window: its filter runs again from
+    // that window's start)
+    let copy = rates[1][650..1150].to_vec();
+    rates[3][650..1150].copy_from_slice(&copy);
     for g in &mut rates {
         for v in &mut g[1900..1915] {
             *v = f64::NAN;
@@ -50,7 +51,7 @@ fn series() -> ModelSeries {
         gyros: (1..=4).map(|g| format!("gyro{g}")).collect(),
         rate_hz: 1.0,
         timestamps,
-        rates,
+        rates: rates.into_iter().map(Into::into).collect(),
         segments: vec![Segment { start: 0, end: 1200 }, Segment { start: 1200, end: t }],
         temperatures: None,
     }
@@ -148,21 +149,33 @@ fn first_rows(s: &ModelSeries, len: usize) -> ModelSeries {
         gyros: s.gyros.clone(),
         rate_hz: s.rate_hz,
         timestamps: s.timestamps[..len].to_vec(),
-        rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
-        segments: s
-            .segments
-            .iter()
-            .filter(|g| g.start < len)
-            .map(|g| Segment { start: g.start, end: g.end.min(len) })
-            .collect(),
+        rates: s.rates.iter().map(|r| r[..len].to_vec().into()).collect(),
+        segments: clipped(&s.segments, len),
         temperatures: None,
     }
 }
 
+/// The segments of the first `len` rows.
+fn clipped(segments: &[Segment], len: usize) -> Vec<Segment> {
+    segments.iter().filter(|g| g.start < len).map(|g| Segment { start: g.start, end: g.end.min(len) }).collect()
+}
+
+/// Appends rows `[series.len(), len)` of `s` to `series`, as the resampler does.
+fn grow(series: &mut ModelSeries, s: &ModelSeries, len: usize) {
+    for t in series.len()..len {
+        series.timestamps.push(s.timestamps[t]);
+        for (c, r) in series.rates.iter_mut().zip(&s.rates) {
+            c.push(r[t]);
+        }
+    }
+    series.segments = clipped(&s.segments, len);
+}
+
 /// What a run does while it reads: shards cut from the final rows of the growing series,
 /// their estimates coming back late and out of order, released in time order by the
-/// assembler, and the fusion advanced as far as they allow. The result equals estimating
-/// and fusing the whole series.
+/// assembler, the fusion advanced as far as they allow, and the series' rates dropped
+/// behind what the planner, the assembler and the fuser still need (reading a dropped row
+/// panics). The result equals estimating and fusing the whole series.
 #[test]
 fn fused_while_the_series_grows_equals_the_whole() {
     use gyrofuse::fusion::rolling::{Assembler, ShardPlanner};
@@ -177,8 +190,10 @@ fn fused_while_the_series_grows_equals_the_whole() {
             let mut late = Vec::new();
             let mut fused: Option<Fusion> = None;
             let mut advanced = 0;
+            let mut prefix = first_rows(&s, 0);
+            let mut trimmed = 0;
             for (i, len) in cuts(s.len(), seed).into_iter().enumerate() {
-                let prefix = first_rows(&s, len);
+                grow(&mut prefix, &s, len);
                 // the decisions lag the rows read (by less than a step, or more)
                 let rows = len.saturating_sub(if seed == 4 { 10 } else { 30 });
                 late.extend(planner.ready_within(&prefix, rows).iter().map(|j| j.run(&opts, &|| {})));
@@ -199,15 +214,19 @@ fn fused_while_the_series_grows_equals_the_whole() {
                         None => fused = Some(b),
                     }
                 }
+                let keep = fuser.needed_from().min(planner.needed_from()).min(assembler.needed_from()).min(rows);
+                prefix.trim_before(keep);
+                trimmed = trimmed.max(prefix.first_row());
             }
             assert!(advanced > 5, "the fusion advanced while the series grew ({advanced} times)");
-            late.extend(planner.ready(&s, true).iter().map(|j| j.run(&opts, &|| {})));
+            assert!(trimmed > s.len() / 2, "the rows behind the readers were dropped (up to row {trimmed})");
+            late.extend(planner.ready(&prefix, true).iter().map(|j| j.run(&opts, &|| {})));
             for shard in late {
                 assembler.add(shard);
             }
-            fuser.feed(&assembler.release(&s, s.len(), true));
-            assert_eq!(assembler.fusable(&s, s.len(), true), s.len());
-            let b = fuser.advance(&s, s.len());
+            fuser.feed(&assembler.release(&prefix, s.len(), true));
+            assert_eq!(assembler.fusable(&prefix, s.len(), true), s.len());
+            let b = fuser.advance(&prefix, s.len());
             let mut fused = match fused {
                 Some(mut w) => {
                     w.append(b);

@@ -23,7 +23,7 @@ fn series() -> ModelSeries {
         gyros: (1..=6).map(|i| format!("gyro{i}")).collect(),
         rate_hz: 1.0,
         timestamps: (0..3600).map(|k| 1_433_145_600_000_000_000 + k * 1_000_000_000).collect(),
-        rates,
+        rates: rates.into_iter().map(Into::into).collect(),
         segments: vec![Segment { start: 0, end: 3600 }],
         temperatures: None,
     }
@@ -221,7 +221,7 @@ fn first_rows(s: &ModelSeries, len: usize) -> ModelSeries {
         gyros: s.gyros.clone(),
         rate_hz: s.rate_hz,
         timestamps: s.timestamps[..len].to_vec(),
-        rates: s.rates.iter().map(|r| r[..len].to_vec()).collect(),
+        rates: s.rates.iter().map(|r| r[..len].to_vec().into()).collect(),
         segments: if len > 0 { vec![Segment { start: 0, end: len }] } else { vec![] },
         temperatures: None,
     }
@@ -264,7 +264,7 @@ fn masked_shards_planned_while_reading_give_the_same_result() {
     excluded[4][2500..2510].iter_mut().for_each(|x| *x = true);
     let mut masked = s.clone();
     for (g, col) in masked.rates.iter_mut().enumerate() {
-        col.iter_mut().zip(&excluded[g]).filter(|(_, x)| **x).for_each(|(v, _)| *v = f64::NAN);
+        col[..].iter_mut().zip(&excluded[g]).filter(|(_, x)| **x).for_each(|(v, _)| *v = f64::NAN);
     }
     let whole = run_rolling(&masked, &opts);
     let mut planner = ShardPlanner::new(&opts);

@@ -294,7 +294,7 @@ impl Detection {
     /// then held once, not once more masked.
     pub fn mask(&self, series: &mut ModelSeries) -> MaskedValues {
         let mut out = MaskedValues::default();
-        mask_rows(&self.excluded, series, 0..series.len(), &mut out);
+        mask_rows(&self.excluded, series, series.first_row()..series.len(), &mut out);
         out
     }
 

@@ -29,6 +29,12 @@ pub trait Fuser {
     /// returns them, with the windows completed in them.
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion;
 
+    /// The first row of the series the next blocks can read (the rows before it may be
+    /// dropped): by default the next block's first row.
+    fn needed_from(&self) -> usize {
+        self.done()
+    }
+
     /// What the reader should know about this method's output (fallbacks, gyros left
     /// out), so far.
     fn notes(&self) -> &[String] {

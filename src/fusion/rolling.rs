@@ -558,6 +558,8 @@ pub struct ShardPlanner {
     opts: RollingOptions,
     /// Per segment start: shards handed out so far.
     done: std::collections::BTreeMap<usize, usize>,
+    /// The first row a shard handed out later can need.
+    needed_from: usize,
 }
 
 /// One shard to estimate: its windows, with the rows they need copied out.
@@ -573,7 +575,7 @@ pub struct ShardJob {
 impl ShardPlanner {
     /// A planner for `opts`.
     pub fn new(opts: &RollingOptions) -> Self {
-        ShardPlanner { opts: opts.clone(), done: Default::default() }
+        ShardPlanner { opts: opts.clone(), done: Default::default(), needed_from: 0 }
     }
 
     /// The shards that can be estimated from `series` now and were not handed out yet.
@@ -588,8 +590,15 @@ impl ShardPlanner {
         self.cut(series, rows.min(series.len()), false)
     }
 
+    /// The first row of the series a shard handed out later can copy: the rows before it
+    /// can be dropped as far as the estimation is concerned.
+    pub fn needed_from(&self) -> usize {
+        self.needed_from
+    }
+
     fn cut(&mut self, series: &ModelSeries, rows: usize, complete: bool) -> Vec<ShardJob> {
         let mut jobs = Vec::new();
+        let mut needed_from = None;
         let segments: Vec<Segment> = series
             .segments
             .iter()
@@ -613,7 +622,7 @@ impl ShardPlanner {
                 }
                 let ws = &windows[a..b];
                 let (lo, hi) = (ws[0].0, ws[ws.len() - 1].1);
-                let column = |g: usize| series.rates[g][lo..hi].to_vec();
+                let column = |g: usize| series.rates[g][lo..hi].to_vec().into();
                 let rows = ModelSeries {
                     gyros: series.gyros.clone(),
                     rate_hz: series.rate_hz,
@@ -626,7 +635,12 @@ impl ShardPlanner {
                 jobs.push(ShardJob { key: (seg.start, *done), windows: local, offset: lo, rows });
                 *done += 1;
             }
+            if !closed && needed_from.is_none() {
+                // the next shard starts with the window after those handed out
+                needed_from = Some(seg.start + *done * per * self.opts.step);
+            }
         }
+        self.needed_from = self.needed_from.max(needed_from.unwrap_or(rows));
         jobs
     }
 }
@@ -742,6 +756,12 @@ impl Assembler {
             out.push(est);
         }
         out
+    }
+
+    /// The first row of the series that windows not released yet can need (their
+    /// estimation rows, which the fusion filters again).
+    pub fn needed_from(&self) -> usize {
+        self.next.map_or(0, |(_, k)| k - self.window)
     }
 
     /// Rows of `series` the released windows cover to the end: the rolling fusion can
@@ -860,6 +880,18 @@ impl Fuser for RollingFuser {
 
     fn feed(&mut self, estimates: &[WindowEstimate]) {
         self.estimates.extend(estimates.iter().cloned());
+    }
+
+    fn needed_from(&self) -> usize {
+        // a window's filter runs from its estimation start, and a window that falls back on
+        // the last good model runs that model's filter from the last good window's start
+        let current = match &self.current {
+            Some((_, Some(w))) => w.t,
+            _ => self.done,
+        };
+        let next = self.estimates.front().map_or(usize::MAX, |e| e.record.start);
+        let last_good = self.last_good.as_ref().map_or(usize::MAX, |m| m.start);
+        current.min(next).min(last_good).min(self.done)
     }
 
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion {

@@ -135,6 +135,14 @@ impl<'a> FusionStream<'a> {
         }
     }
 
+    /// The first row of the series the fusions can still read: the rows before it may be
+    /// dropped.
+    pub fn needed_from(&self) -> usize {
+        let Some(started) = &self.started else { return 0 }; // the baselines' span is still open
+        let fusers = started.fusers.iter().map(|f| f.needed_from()).min().unwrap_or(usize::MAX);
+        fusers.min(self.assembler.as_ref().map_or(usize::MAX, Assembler::needed_from))
+    }
+
     /// Creates the fusers and the result files.
     fn start(&self, series: &ModelSeries, params: BaselineParameters) -> Result<Started, IoError> {
         let o = &self.opts;
@@ -292,6 +300,16 @@ impl<'a> Reader<'a> {
             s.add_shard(shard);
         }
         s.advance(series, rows, complete)
+    }
+
+    /// Drops the rates of `series` that neither the fusions nor the masking will read
+    /// again, nor the estimation (`estimation_from`, the first row a shard still to be cut
+    /// can need): while it is read, the series is held as its recent rows.
+    pub fn trim(&mut self, series: &mut ModelSeries, estimation_from: usize) {
+        let fusions = self.stream.as_ref().map_or(0, FusionStream::needed_from);
+        let recorded = self.recorded.as_ref().map_or(0, RecordedRates::rows);
+        let masking = if self.detect.is_some() { self.masked_to } else { series.len() };
+        series.trim_before(fusions.min(estimation_from).min(recorded).min(masking));
     }
 
     /// Once the series is read to the end: records and decides its last rows and masks
