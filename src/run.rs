@@ -333,7 +333,7 @@ pub fn run_job(
         };
         let mut got =
             ingest_with(input, &p.read_options(), calibration.as_ref(), p.resample_options(), &mut |partial| {
-                if partial.gyros.len() < 2 {
+                if partial.gyros.len() < 2 || reader.failed() {
                     return; // refused below
                 }
                 let rows = reader.decide(partial);
@@ -346,7 +346,7 @@ pub fn run_job(
         if let Ok(g) = &mut got {
             if g.series.gyros.len() >= 2 {
                 detection = reader.end_reading(&mut g.series);
-                if rolling_needed {
+                if rolling_needed && !reader.failed() {
                     on_plan(rolling::window_plan(&g.series, ropts).len() as u64);
                     dispatch(planner.ready(&g.series, true));
                 }

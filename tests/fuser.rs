@@ -5,6 +5,7 @@
 mod common;
 
 use common::simulate::{garch11, normal, rng};
+use common::{clipped, first_rows};
 use gyrofuse::fusion::baseline::{self, BaselineOptions};
 use gyrofuse::fusion::fuser::Fuser;
 use gyrofuse::fusion::method::Method;
@@ -141,23 +142,6 @@ fn the_blocks_cover_what_the_test_means_to_cut() {
     assert!(outcomes.iter().any(|o| o == "FallbackAverage"), "a window falls back on the average");
     assert!(f.windows.iter().any(|w| w.gyros[2].excluded.is_some()), "the stuck gyro is left out");
     assert!(cuts(s.len(), 1).iter().any(|&c| f.windows.iter().any(|w| w.end < c && c < w.cover_end)));
-}
-
-/// The first `len` rows of `s`, as a run sees the series while it is still being read.
-fn first_rows(s: &ModelSeries, len: usize) -> ModelSeries {
-    ModelSeries {
-        gyros: s.gyros.clone(),
-        rate_hz: s.rate_hz,
-        timestamps: s.timestamps[..len].to_vec(),
-        rates: s.rates.iter().map(|r| r[..len].to_vec().into()).collect(),
-        segments: clipped(&s.segments, len),
-        temperatures: None,
-    }
-}
-
-/// The segments of the first `len` rows.
-fn clipped(segments: &[Segment], len: usize) -> Vec<Segment> {
-    segments.iter().filter(|g| g.start < len).map(|g| Segment { start: g.start, end: g.end.min(len) }).collect()
 }
 
 /// Appends rows `[series.len(), len)` of `s` to `series`, as the resampler does.

@@ -215,18 +215,6 @@ fn output_is_identical_for_one_two_and_four_threads() {
     }
 }
 
-/// The first `len` rows of `s`: the series as read so far.
-fn first_rows(s: &ModelSeries, len: usize) -> ModelSeries {
-    ModelSeries {
-        gyros: s.gyros.clone(),
-        rate_hz: s.rate_hz,
-        timestamps: s.timestamps[..len].to_vec(),
-        rates: s.rates.iter().map(|r| r[..len].to_vec().into()).collect(),
-        segments: if len > 0 { vec![Segment { start: 0, end: len }] } else { vec![] },
-        temperatures: None,
-    }
-}
-
 #[test]
 fn shards_planned_while_reading_give_the_same_result() {
     use gyrofuse::fusion::rolling::{assemble, ShardPlanner};

@@ -289,9 +289,9 @@ impl Detection {
         out
     }
 
-    /// Sets every excluded sample of `series` missing, in place (what the fusion sees),
-    /// and returns the values taken out, for [`MaskedValues::restore`]: a long recording is
-    /// then held once, not once more masked.
+    /// Sets every excluded sample of `series` (of the rows it holds) missing, in place:
+    /// what the fusion sees. Returns the values taken out, for [`MaskedValues::restore`]
+    /// (a run does not restore: its report reads the rates as recorded).
     pub fn mask(&self, series: &mut ModelSeries) -> MaskedValues {
         let mut out = MaskedValues::default();
         mask_rows(&self.excluded, series, series.first_row()..series.len(), &mut out);
@@ -387,7 +387,7 @@ fn mask_rows(excluded: &[Vec<bool>], series: &mut ModelSeries, rows: std::ops::R
 
 /// The samples [`Detection::mask`] (or [`Detector::mask`]) set missing, with their values.
 #[derive(Debug, Clone, Default, PartialEq)]
-#[must_use = "the series stays masked until restored"]
+#[must_use = "the series stays masked unless restored (drop it if that is meant)"]
 pub struct MaskedValues {
     /// `(gyro, row, value)`.
     values: Vec<(usize, usize, f64)>,

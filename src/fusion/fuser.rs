@@ -25,8 +25,8 @@ pub trait Fuser {
 
     /// Fuses rows `[done, to)` of `series` (`done <= to <= series.len()`; `series` holds
     /// at least those rows and, for a rolling method, the estimation rows of the windows
-    /// they need; a rolling method must have been fed every window that ends by `to`) and
-    /// returns them, with the windows completed in them.
+    /// they need; a rolling method must have been fed every window that ends before `to`)
+    /// and returns them, with the windows completed in them.
     fn advance(&mut self, series: &ModelSeries, to: usize) -> Fusion;
 
     /// The first row of the series the next blocks can read (the rows before it may be

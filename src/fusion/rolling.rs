@@ -528,7 +528,7 @@ pub fn estimate_windows(series: &ModelSeries, opts: &RollingOptions) -> Vec<Wind
 }
 
 /// Estimates consecutive windows of one segment in order, each warm-started from the last
-/// good one (window indices are local until [`assemble`]; `series` holds the rows from
+/// good one (window indices are local until an [`Assembler`] releases them; `series` holds the rows from
 /// `offset` of the whole series, which the messages name).
 fn estimate_shard(
     series: &ModelSeries,
@@ -646,8 +646,8 @@ impl ShardPlanner {
 }
 
 impl ShardJob {
-    /// Estimates the shard's windows (window indices and covered rows are fixed up by
-    /// [`assemble`]).
+    /// Estimates the shard's windows (window indices and covered rows are fixed up by an
+    /// [`Assembler`]).
     pub fn run(&self, opts: &RollingOptions, on_window: &(dyn Fn() + Sync)) -> Vec<WindowEstimate> {
         estimate_shard(&self.rows, self.offset, &self.windows, opts, on_window)
     }
@@ -709,14 +709,14 @@ impl Assembler {
                 return None;
             }
             let end = seg.end.min(rows);
+            // no row of the segment is to come (a later one has final rows)
+            let closed = complete || (si + 1 < segs.len() && segs[si + 1].start < rows);
             if k < end {
                 self.next = Some((si, k));
                 // its cover ends `step` rows on, or where its segment does
-                let closed = complete || (si + 1 < segs.len() && segs[si + 1].start < rows);
                 let cover = (k + self.step <= end || closed).then(|| (k + self.step).min(seg.end));
                 return Some((si, k, cover.unwrap_or(usize::MAX)));
             }
-            let closed = complete || (si + 1 < segs.len() && segs[si + 1].start < rows);
             if !closed {
                 return None; // the segment may still grow into a window
             }

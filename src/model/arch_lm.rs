@@ -36,15 +36,16 @@ pub fn arch_lm(resid: &[f64], lags: usize) -> Result<ArchLm, ModelError> {
     if resid.len() < needed {
         return Err(ModelError::TooFewSamples { what: "ARCH-LM test", needed, got: resid.len() });
     }
-    let e2: Vec<f64> = resid.iter().map(|e| e * e).collect();
+    // the squares are taken as the rows need them (a long series is not copied)
+    let e2 = |t: usize| resid[t] * resid[t];
     let k = lags + 1;
     let reg = ols::fit(k, |f| {
         let mut x = vec![1.0; k];
-        for t in lags..e2.len() {
+        for t in lags..resid.len() {
             for l in 1..=lags {
-                x[l] = e2[t - l];
+                x[l] = e2(t - l);
             }
-            f(e2[t], &x);
+            f(e2(t), &x);
         }
     });
     let reg = match reg {

@@ -80,12 +80,12 @@ pub fn build(
     let (mut arch, mut gyro_traces, mut first_rows) = (Vec::new(), Vec::new(), Vec::new());
     for (g, name) in series.gyros.iter().enumerate() {
         let y = recorded.gyro(g)?;
-        arch.extend(arch_lm_entry(name, &y, p.report.arch_lm_lags));
         gyro_traces.push(Decimated::of(&y, &traces.buckets));
         first_rows.push(first.as_ref().filter(|w| w.gyros[g].excluded.is_none()).map(|w| y[w.start..w.end].to_vec()));
         if let Some(t) = table.as_mut() {
             t.add_gyro(name, &y, &digest.compared_rows);
         }
+        arch.extend(arch_lm_entry(name, y, p.report.arch_lm_lags));
     }
     let mut notes = ctx.notes;
     let table = match table {
@@ -212,12 +212,13 @@ pub fn rolling_source(methods: &[Method], primary: Method) -> Option<Method> {
     [Method::Dcc, Method::Ccc].into_iter().find(|m| methods.contains(m))
 }
 
-/// Engle's ARCH-LM test on a gyro's recorded rates (missing samples left out), demeaned.
-fn arch_lm_entry(gyro: &str, y: &[f64], lags: usize) -> Option<ArchLmEntry> {
-    let v: Vec<f64> = y.iter().copied().filter(|x| x.is_finite()).collect();
-    let m = v.iter().sum::<f64>() / v.len().max(1) as f64;
-    let e: Vec<f64> = v.iter().map(|x| x - m).collect();
-    arch_lm(&e, lags).ok().map(|t| ArchLmEntry {
+/// Engle's ARCH-LM test on a gyro's recorded rates (missing samples left out), demeaned
+/// (in place: a day's column is not copied).
+fn arch_lm_entry(gyro: &str, mut y: Vec<f64>, lags: usize) -> Option<ArchLmEntry> {
+    y.retain(|x| x.is_finite());
+    let m = y.iter().sum::<f64>() / y.len().max(1) as f64;
+    y.iter_mut().for_each(|x| *x -= m);
+    arch_lm(&y, lags).ok().map(|t| ArchLmEntry {
         gyro: gyro.to_string(),
         lags: t.lags,
         statistic: t.statistic,

@@ -44,7 +44,7 @@ pub struct PrimaryTraces {
     /// Per gyro, the weights where the method's model set them (warm-up left out).
     pub weights: Vec<Decimated>,
     /// The simple average, when the `average` method is computed (otherwise the report
-    /// averages the series itself).
+    /// takes the average of the recorded rates, [`crate::report::recorded`]).
     pub average: Option<Decimated>,
 }
 

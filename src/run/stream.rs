@@ -246,6 +246,12 @@ impl<'a> Reader<'a> {
         Reader { opts, detect, recorded: None, detector: None, masked_to: 0, stream: None, failed: None }
     }
 
+    /// Whether writing failed: the job will fail once the file is read, so nothing more is
+    /// estimated or fused.
+    pub fn failed(&self) -> bool {
+        self.failed.is_some()
+    }
+
     /// Records, decides and masks the rows of `series` added since the last call, and
     /// returns how many rows are final (from the start of the series).
     pub fn decide(&mut self, series: &mut ModelSeries) -> usize {
@@ -337,7 +343,10 @@ impl<'a> Reader<'a> {
         if let Some(e) = self.failed {
             return Err(e);
         }
-        let fused = self.stream.expect("fused above").finish();
+        let stream = self.stream.expect("fused above");
+        let done = stream.started.as_ref().and_then(|s| s.fusers.first()).map_or(0, |f| f.done());
+        assert_eq!(done, series.len(), "every row fused: every shard of the plan came back");
+        let fused = stream.finish();
         Ok((fused, self.recorded.expect("recorded above")))
     }
 }

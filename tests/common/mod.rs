@@ -71,3 +71,24 @@ pub fn matrix(v: &Value) -> Vec<Vec<f64>> {
 pub fn rel(a: f64, b: f64) -> f64 {
     (a - b).abs() / b.abs().max(1e-300)
 }
+
+/// The first `len` rows of `s`, as a run sees the series while it is still being read.
+pub fn first_rows(s: &gyrofuse::series::ModelSeries, len: usize) -> gyrofuse::series::ModelSeries {
+    gyrofuse::series::ModelSeries {
+        gyros: s.gyros.clone(),
+        rate_hz: s.rate_hz,
+        timestamps: s.timestamps[..len].to_vec(),
+        rates: s.rates.iter().map(|r| r[..len].to_vec().into()).collect(),
+        segments: clipped(&s.segments, len),
+        temperatures: None,
+    }
+}
+
+/// The segments of the first `len` rows.
+pub fn clipped(segments: &[gyrofuse::series::Segment], len: usize) -> Vec<gyrofuse::series::Segment> {
+    segments
+        .iter()
+        .filter(|g| g.start < len)
+        .map(|g| gyrofuse::series::Segment { start: g.start, end: g.end.min(len) })
+        .collect()
+}

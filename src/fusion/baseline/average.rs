@@ -1,16 +1,11 @@
 //! `average`: the simple mean of the gyros that have a value, at every sample.
 
-use crate::fusion::fuser::{fuse_whole, Fuser};
+use crate::fusion::fuser::Fuser;
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Fusion, Keep, Mode};
 use crate::series::ModelSeries;
 
-/// The simple average over the whole series (every row is the method's own, mode `average`).
-pub fn fuse(series: &ModelSeries, keep: Keep) -> Fusion {
-    fuse_whole(Box::new(AverageFuser::new(series.gyros.len(), keep)), series).0
-}
-
-/// [`fuse`] block by block.
+/// The simple average (every row is the method's own), block by block.
 pub struct AverageFuser {
     n: usize,
     keep: Keep,
