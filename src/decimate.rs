@@ -219,11 +219,6 @@ impl Decimator {
         }
     }
 
-    /// Rows pushed so far.
-    pub fn rows(&self) -> usize {
-        self.rows
-    }
-
     /// Pushes row `t` of a series with `segments`, after rows without values up to it (for
     /// traces that have values at some rows only; see [`Decimator::skip_to`]).
     pub fn push_row(&mut self, segments: &[Segment], t: usize, values: &[f64]) {
@@ -233,6 +228,9 @@ impl Decimator {
 
     /// Pushes rows without values up to row `t` (exclusive) of a series with `segments`.
     pub fn skip_to(&mut self, segments: &[Segment], t: usize) {
+        if self.rows >= t {
+            return;
+        }
         let blank = vec![f64::NAN; self.traces];
         while self.rows < t {
             self.push(starts_segment(segments, self.rows), &blank);

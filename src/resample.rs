@@ -238,11 +238,8 @@ impl Resampler {
 
     /// The model-rate series so far: every sample in it is final (the block still being
     /// filled is not in it), and so is every segment but possibly the last.
-    pub fn partial(&self) -> &ModelSeries {
-        &self.out
-    }
-
-    /// [`Resampler::partial`], for a caller that sets samples it has read missing (a run
+    ///
+    /// It is given mutably, for a caller that sets samples it has read missing (a run
     /// masks the faulty samples as their detection becomes final): the resampler only
     /// appends rows, it never reads them back.
     pub fn partial_mut(&mut self) -> &mut ModelSeries {

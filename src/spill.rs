@@ -40,7 +40,7 @@ impl SpilledColumn {
 
     /// Appends every value of `values`.
     pub fn push_all(&mut self, values: &[f64]) -> std::io::Result<()> {
-        let w = self.file.as_mut().expect("open until dropped");
+        let w = self.writer();
         for v in values {
             w.write_all(&v.to_le_bytes())?;
         }

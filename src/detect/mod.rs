@@ -285,17 +285,23 @@ impl Detection {
             segments: series.segments.clone(),
             temperatures: None,
         };
-        drop(self.mask(&mut out)); // a copy: nothing to put back
+        self.mask_in_place(&mut out); // a copy: nothing to put back
         out
     }
 
     /// Sets every excluded sample of `series` (of the rows it holds) missing, in place:
     /// what the fusion sees. Returns the values taken out, for [`MaskedValues::restore`]
-    /// (a run does not restore: its report reads the rates as recorded).
+    /// ([`Detection::mask_in_place`] keeps none).
     pub fn mask(&self, series: &mut ModelSeries) -> MaskedValues {
         let mut out = MaskedValues::default();
-        mask_rows(&self.excluded, series, series.first_row()..series.len(), &mut out);
+        mask_rows(&self.excluded, series, series.first_row()..series.len(), Some(&mut out));
         out
+    }
+
+    /// [`Detection::mask`] without keeping the values (a run's report reads the rates as
+    /// recorded).
+    pub fn mask_in_place(&self, series: &mut ModelSeries) {
+        mask_rows(&self.excluded, series, series.first_row()..series.len(), None);
     }
 
     /// Gyros in use at row `t` (present and not excluded).
@@ -373,21 +379,28 @@ struct GyroState {
 
 /// Sets the samples `excluded[g][t]` of `rows` missing in `series`, keeping their values
 /// in `out`.
-fn mask_rows(excluded: &[Vec<bool>], series: &mut ModelSeries, rows: std::ops::Range<usize>, out: &mut MaskedValues) {
+fn mask_rows(
+    excluded: &[Vec<bool>],
+    series: &mut ModelSeries,
+    rows: std::ops::Range<usize>,
+    mut out: Option<&mut MaskedValues>,
+) {
     for (g, col) in series.rates.iter_mut().enumerate() {
         for t in rows.clone() {
             let v = &mut col[t];
             if excluded[g].get(t).copied().unwrap_or(false) && !v.is_nan() {
-                out.values.push((g, t, *v));
+                if let Some(out) = out.as_deref_mut() {
+                    out.values.push((g, t, *v));
+                }
                 *v = f64::NAN;
             }
         }
     }
 }
 
-/// The samples [`Detection::mask`] (or [`Detector::mask`]) set missing, with their values.
+/// The samples [`Detection::mask`] set missing, with their values.
 #[derive(Debug, Clone, Default, PartialEq)]
-#[must_use = "the series stays masked unless restored (drop it if that is meant)"]
+#[must_use = "the series stays masked until restored"]
 pub struct MaskedValues {
     /// `(gyro, row, value)`.
     values: Vec<(usize, usize, f64)>,
@@ -464,14 +477,12 @@ impl Detector {
         self.done.saturating_sub(self.opts.stuck_window.max(self.opts.stuck_repeats))
     }
 
-    /// Sets the excluded samples of `rows` missing in `series` (the one pushed, while it is
-    /// still read; the rows must be final, see [`Detector::final_rows`], and are not read
-    /// again) and returns their values.
-    pub fn mask(&self, series: &mut ModelSeries, rows: std::ops::Range<usize>) -> MaskedValues {
+    /// Sets the excluded samples of `rows` missing in `series`, in place (the one pushed,
+    /// while it is still read; the rows must be final, see [`Detector::final_rows`], and
+    /// are not read again).
+    pub fn mask(&self, series: &mut ModelSeries, rows: std::ops::Range<usize>) {
         debug_assert!(rows.end <= self.final_rows(), "only final rows are masked");
-        let mut out = MaskedValues::default();
-        mask_rows(&self.excluded, series, rows, &mut out);
-        out
+        mask_rows(&self.excluded, series, rows, None);
     }
 
     /// Processes the rows of `series` not seen yet (the series may keep growing).

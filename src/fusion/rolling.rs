@@ -340,12 +340,12 @@ impl Fusion {
 /// The simple average of the gyros that have a value at row `t` of `series` (NaN if none)
 /// and how many they are.
 pub fn average_at(series: &ModelSeries, t: usize) -> (f64, usize) {
-    let vals: Vec<f64> = series.rates.iter().map(|r| r[t]).filter(|v| v.is_finite()).collect();
-    if vals.is_empty() {
+    let vals = series.rates.iter().map(|r| r[t]).filter(|v| v.is_finite());
+    let n = vals.clone().count();
+    if n == 0 {
         return (f64::NAN, 0);
     }
-    let wt = 1.0 / vals.len() as f64;
-    (vals.iter().sum::<f64>() * wt, vals.len())
+    (vals.sum::<f64>() * (1.0 / n as f64), n)
 }
 
 /// The conditional standard deviations and correlations behind the weights, per bucket of

@@ -372,7 +372,7 @@ impl Table3Builder {
     fn add_gyro(&mut self, name: &str, y: &[f64], rows: &[Range<usize>]) {
         // Allan figures assume contiguous samples: the compared rows are usually one run per
         // segment; if there are several, they are concatenated (the notes say so)
-        let y: Vec<f64> = at_rows(rows, y).into_iter().filter(|x| x.is_finite()).collect();
+        let y: Vec<f64> = rows.iter().flat_map(|r| y[r.clone()].iter().copied()).filter(|x| x.is_finite()).collect();
         if let Some((f, a)) = accuracy::analyse(name, "gyro", &y, self.rate_hz) {
             self.gyro_figures.push(f.clone());
             self.accuracy.insert(name.to_string(), f);

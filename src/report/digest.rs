@@ -62,8 +62,6 @@ pub struct FusionDigest {
     traces: Decimator,
     /// Gyros.
     n: usize,
-    /// Whether the `average` method is computed.
-    average: bool,
     /// Rows digested so far.
     done: usize,
 }
@@ -89,7 +87,7 @@ impl FusionDigest {
             })
             .collect::<std::io::Result<_>>()?;
         let traces = Decimator::new(1 + n + average as usize);
-        Ok(FusionDigest { methods, primary, compared_rows: Vec::new(), traces, n, average, done: 0 })
+        Ok(FusionDigest { methods, primary, compared_rows: Vec::new(), traces, n, done: 0 })
     }
 
     /// Digests the next block of rows of every method (in the order of [`FusionDigest::new`],
@@ -127,7 +125,7 @@ impl FusionDigest {
         }
         let own = self.methods.iter().position(|d| d.method == self.primary).map(|i| &blocks[i]);
         let average = self.methods.iter().position(|d| d.method == Method::Average).map(|i| &blocks[i]);
-        let mut row = vec![f64::NAN; 1 + self.n + self.average as usize];
+        let mut row = vec![f64::NAN; 1 + self.n + average.is_some() as usize];
         for t in rows.clone() {
             let i = t - rows.start;
             if let Some(b) = own {
@@ -136,7 +134,7 @@ impl FusionDigest {
                     *v = if b.mode[i] == Mode::Warmup { f64::NAN } else { w[i] };
                 }
             }
-            if let (Some(b), true) = (average, self.average) {
+            if let Some(b) = average {
                 row[1 + self.n] = b.rate[i];
             }
             self.traces.push(starts_segment(&series.segments, t), &row);
@@ -149,7 +147,7 @@ impl FusionDigest {
     /// [`Buckets::of`]).
     pub fn traces(&self) -> PrimaryTraces {
         let (buckets, mut traces) = self.traces.finish();
-        let average = self.average.then(|| traces.pop().expect("the average's trace"));
+        let average = self.method(Method::Average).is_some().then(|| traces.pop().expect("the average's trace"));
         let weights = traces.split_off(1);
         let rate = traces.pop().expect("the rate's trace");
         PrimaryTraces { buckets, rate, weights, average }

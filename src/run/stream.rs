@@ -262,7 +262,7 @@ impl<'a> Reader<'a> {
         let d = self.detector.get_or_insert_with(|| Detector::new(opts, series.gyros.len(), series.rate_hz));
         d.push(series);
         let to = d.final_rows().max(self.masked_to);
-        drop(d.mask(series, self.masked_to..to)); // the report reads the recorded rates
+        d.mask(series, self.masked_to..to); // the report reads the recorded rates
         self.masked_to = to;
         to
     }
@@ -328,7 +328,7 @@ impl<'a> Reader<'a> {
         let mut d = self.detector.take().unwrap_or_else(|| Detector::new(opts, series.gyros.len(), series.rate_hz));
         d.push(series);
         let found = d.finish();
-        drop(found.mask(series));
+        found.mask_in_place(series);
         Some(found)
     }
 

@@ -53,13 +53,9 @@ impl GyroNoise {
 }
 
 impl CalibrationSpan {
-    /// The first `len` rows of the first segment at least `len` long.
-    pub fn find(series: &ModelSeries, len: usize) -> Option<CalibrationSpan> {
-        Self::find_within(series, series.len(), len)
-    }
-
-    /// [`CalibrationSpan::find`] among the first `rows` rows (those final while the series
-    /// is read: the first segment that long so far is the first of the whole series).
+    /// The first `len` rows of the first segment at least `len` long among the first `rows`
+    /// rows of `series` (those final while the series is read: the first segment that long
+    /// so far is the first of the whole series).
     pub fn find_within(series: &ModelSeries, rows: usize, len: usize) -> Option<CalibrationSpan> {
         let len = len.max(8);
         series
