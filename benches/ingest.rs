@@ -1,13 +1,14 @@
 //! Reading and resampling benchmark (`cargo bench --bench ingest`).
 //!
-//! Makes 6-gyro, 200-Hz recordings of 1 h and 24 h (17.28 M rows) with the simulator, in
-//! Parquet and MCAP (GyroArray, CDR), under `target/bench-data/` (kept between runs), then
+//! Makes 6-gyro, 200-Hz recordings of 1 h, 6 h, 24 h (17.28 M rows) and 48 h with the
+//! simulator, in Parquet and MCAP (GyroArray, CDR), under `target/bench-data/` (kept between
+//! runs), then
 //! measures in a fresh child process each:
 //! - `scan`: decode only (open the reader and pull every batch);
 //! - `ingest`: decode, calibrate and block-average to 1 Hz (what `run` does first).
 //!
 //! Reported: rows per second, the ingest/scan time ratio, and the peak resident memory of
-//! the child (VmHWM). Set `GYROFUSE_BENCH_HOURS=1` to skip the 24-hour files.
+//! the child (VmHWM). Set `GYROFUSE_BENCH_HOURS=1` to skip the longer files.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -99,7 +100,7 @@ fn main() {
         return; // `cargo test --benches` / `cargo bench -- --list`: nothing to list
     }
     let hours: Vec<f64> = std::env::var("GYROFUSE_BENCH_HOURS")
-        .unwrap_or_else(|_| "1,24".into())
+        .unwrap_or_else(|_| "1,6,24,48".into())
         .split(',')
         .map(|h| h.trim().parse().unwrap())
         .collect();

@@ -2,7 +2,7 @@
 //!
 //! 1. 24 h of 6 gyros at 200 Hz (17.28 M rows), Parquet and MCAP, at a 1 Hz and a 10 Hz
 //!    model rate, on 1 and 2 threads: wall time and the peak memory of the process; the
-//!    same on the 1 h file, to show the memory is flat in the recording's length.
+//!    same on the 1 h, 6 h and 48 h files, to show the memory is flat in the recording's length.
 //! 2. A fleet night: 50 recordings of 1 h in one `run`, on 1 and 2 threads.
 //!
 //! The recordings are those of `benches/ingest.rs` under `target/bench-data/` (run that
@@ -57,9 +57,16 @@ fn main() {
     let out = tmp.join("out");
     if parts.contains('1') {
         println!("{:<30} {:>6} {:>8} {:>9} {:>9}", "recording", "model", "threads", "wall s", "peak MB");
-        for file in
-            ["array6_200hz_1h.parquet", "array6_200hz_24h.parquet", "array6_200hz_1h.mcap", "array6_200hz_24h.mcap"]
-        {
+        // 1, 6, 24 and 48 h: the peak memory is flat in the length once every result table
+        // has cut its first page and row group (2^17 rows: 3.6 h at 10 Hz, 36 h at 1 Hz)
+        for file in [
+            "array6_200hz_1h.parquet",
+            "array6_200hz_6h.parquet",
+            "array6_200hz_24h.parquet",
+            "array6_200hz_48h.parquet",
+            "array6_200hz_1h.mcap",
+            "array6_200hz_24h.mcap",
+        ] {
             let path = data(file);
             if !path.exists() {
                 println!("{} is missing: run `cargo bench --bench ingest` first", path.display());

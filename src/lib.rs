@@ -19,7 +19,8 @@
 //!   one whole job (its methods advanced block by block, see [`fusion::fuser`]; the
 //!   report's long columns kept on disk by [`spill`]); [`noise`]: the Allan analysis on
 //!   its own (`gyrofuse allan`);
-//! - [`pipeline`]: the TOML configuration; [`simulate`]: the recording generator.
+//! - [`pipeline`]: the TOML configuration; [`simulate`]: the recording generator;
+//!   [`archive`]: an archive's recordings as units of work (`gyrofuse plan`).
 //!
 //! See `METHOD.md` in the project's shared documents for the equations.
 
@@ -27,6 +28,7 @@
 // matrices read like the formulas they implement.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+pub mod archive;
 pub mod calibrate;
 pub mod decimate;
 pub mod detect;

@@ -74,10 +74,9 @@ pub fn analyse(
             if y.len() < seg.len() {
                 notes.push(format!("{name}: {} missing samples left out", seg.len() - y.len()));
             }
-            match analyse_series(name, "gyro", &y, s.rate_hz) {
-                Some((f, allan)) => {
-                    gyros.push(GyroAllan { allan, mean_dps: f.mean, noise: GyroNoise::of(name, &y, s.rate_hz) })
-                }
+            let noise = GyroNoise::of(name, &y, s.rate_hz);
+            match analyse_series(name, "gyro", y, s.rate_hz) {
+                Some((f, allan)) => gyros.push(GyroAllan { allan, mean_dps: f.mean, noise }),
                 None => notes.push(format!("{name}: too few samples for an Allan curve")),
             }
         }

@@ -122,7 +122,7 @@ impl Resampler {
             out: ModelSeries {
                 gyros,
                 rate_hz: opts.model_rate_hz,
-                timestamps: Vec::new(),
+                timestamps: crate::series::Timestamps::new(),
                 rates: vec![Default::default(); n],
                 segments: Vec::new(),
                 temperatures: None,
@@ -281,7 +281,10 @@ mod tests {
         r.push(&batch(ts[..13].to_vec(), v[..13].to_vec())).unwrap();
         r.push(&batch(ts[13..].to_vec(), v[13..].to_vec())).unwrap();
         let (s, st) = r.finish();
-        assert_eq!(s.timestamps, vec![0, 1_000_000_000, 2_000_000_000, 5_000_000_000, 6_000_000_000]);
+        assert_eq!(
+            s.timestamps.iter().collect::<Vec<_>>(),
+            vec![0, 1_000_000_000, 2_000_000_000, 5_000_000_000, 6_000_000_000]
+        );
         assert_eq!(s.rates[0][0], 4.5);
         assert_eq!(s.rates[0][3], 1.0);
         assert_eq!(s.segments, vec![Segment { start: 0, end: 3 }, Segment { start: 3, end: 5 }]);

@@ -390,7 +390,7 @@ pub fn run_job(
             series.gyros.len()
         ));
     }
-    if rolling_needed && digest.methods.iter().all(|d| d.windows.is_empty()) {
+    if rolling_needed && digest.windows.as_ref().is_none_or(|w| w.is_empty()) {
         notes.push(format!(
             "no segment is longer than the window ({} samples): every sample is a simple average",
             ropts.window
@@ -416,11 +416,10 @@ pub fn run_job(
     )
     .map_err(|e| IoError::new(&tmp, e))?;
     let report_json = report::json::to_json(&rep).expect("report serialises");
-    let own_windows = &digest.method(primary).expect("the run's method is computed").windows;
+    let windows = digest.method(primary).expect("the run's method is computed").windows;
     let mut files = Vec::new();
     if let Some(t) = tables {
-        t.finish(&[hash_meta])?;
-        tables::write_windows(&tmp.join("windows.parquet"), &series, own_windows, &meta)?;
+        t.finish(&series, &[hash_meta])?;
         tables::write_faults(&tmp.join("faults.parquet"), &rep.faults, &meta)?;
         files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
         if let Some(f) = &whole_own {
@@ -440,7 +439,6 @@ pub fn run_job(
     }
     // the spill files go before the folder is renamed (where a file system cannot remove an
     // open file, they are removed only now)
-    let windows = own_windows.len();
     drop(digest);
     let manifest = Manifest {
         gyrofuse_version: env!("CARGO_PKG_VERSION").into(),
@@ -553,7 +551,7 @@ fn write_input_rate(
         let mut mode = Vec::with_capacity(b.len());
         for (i, &t) in b.timestamps.iter().enumerate() {
             let start = t.div_euclid(block) * block;
-            match s.timestamps.binary_search(&start) {
+            match s.timestamps.binary_search(start) {
                 Ok(k) => {
                     let (mut sum, mut wsum) = (0.0, 0.0);
                     for g in 0..n {

@@ -11,6 +11,9 @@
 
 use crate::decimate::Decimator;
 
+mod timestamps;
+pub use timestamps::Timestamps;
+
 /// What a gyro channel holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Quantity {
@@ -248,8 +251,9 @@ pub struct ModelSeries {
     pub gyros: Vec<String>,
     /// Model sample rate, Hz.
     pub rate_hz: f64,
-    /// Start time of each model sample (ns since the epoch).
-    pub timestamps: Vec<i64>,
+    /// Start time of each model sample (ns since the epoch), held as one run of evenly
+    /// spaced times per segment.
+    pub timestamps: Timestamps,
     /// One column per gyro, deg/s; NaN where a block had no valid input sample. A run
     /// holds only recent rows of a long recording ([`ModelSeries::trim_before`]).
     pub rates: Vec<Column>,
@@ -266,8 +270,8 @@ impl ModelSeries {
     /// one ends (the exclusive end of a span of rows).
     pub fn boundary_ns(&self, i: usize) -> i64 {
         match self.timestamps.get(i) {
-            Some(t) => *t,
-            None => self.timestamps.last().copied().unwrap_or(0) + (1e9 / self.rate_hz) as i64,
+            Some(t) => t,
+            None => self.timestamps.last().unwrap_or(0) + (1e9 / self.rate_hz) as i64,
         }
     }
 

@@ -390,13 +390,13 @@ impl Simulation {
         let mut s = ModelSeries {
             gyros: names,
             rate_hz,
-            timestamps: Vec::new(),
+            timestamps: crate::series::Timestamps::new(),
             rates: vec![Default::default(); self.layout().gyros.len()],
             segments: Vec::new(),
             temperatures: None,
         };
         while let Some(b) = self.next_batch(65_536) {
-            s.timestamps.extend_from_slice(&b.timestamps);
+            s.timestamps.extend(b.timestamps.iter().copied());
             for (r, v) in s.rates.iter_mut().zip(&b.values) {
                 v.iter().for_each(|&x| r.push(x));
             }

@@ -6,6 +6,7 @@
 
 use std::fs::File;
 use std::io::{BufWriter, Read, Seek, SeekFrom, Write};
+use std::ops::Range;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -64,21 +65,64 @@ impl SpilledColumn {
 
     /// Every value appended, in order.
     pub fn read_all(&mut self) -> std::io::Result<Vec<f64>> {
+        let mut out = Vec::with_capacity(self.len + 1);
+        self.scan(|_, v| out.push(v))?;
+        Ok(out)
+    }
+
+    /// The values at `first`, `first + stride`, ...: one field of records of `stride`
+    /// values appended one after another.
+    ///
+    /// # Panics
+    /// If `stride` is zero.
+    pub fn read_strided(&mut self, first: usize, stride: usize) -> std::io::Result<Vec<f64>> {
+        assert!(stride > 0, "a stride of at least one value");
+        let mut out = Vec::with_capacity(self.len.saturating_sub(first).div_ceil(stride) + 1);
+        self.scan(|i, v| {
+            if i >= first && (i - first).is_multiple_of(stride) {
+                out.push(v)
+            }
+        })?;
+        Ok(out)
+    }
+
+    /// The values at `rows` (increasing, not overlapping), in order.
+    pub fn read_rows(&mut self, rows: &[Range<usize>]) -> std::io::Result<Vec<f64>> {
+        let mut out = Vec::with_capacity(rows.iter().map(|r| r.len()).sum::<usize>() + 1);
+        let mut next = rows.iter().peekable();
+        self.scan(|i, v| {
+            while next.peek().is_some_and(|r| r.end <= i) {
+                next.next();
+            }
+            if next.peek().is_some_and(|r| r.contains(&i)) {
+                out.push(v);
+            }
+        })?;
+        Ok(out)
+    }
+
+    /// Calls `each(index, value)` for every value, in order, reading the file in pieces
+    /// (the values taken, not the file, in memory). The vectors returned by the reads have
+    /// room for one value more: the Allan analysis turns `N` rates into `N + 1` angles in
+    /// place ([`crate::model::allan::integrate_in_place`]).
+    fn scan(&mut self, mut each: impl FnMut(usize, f64)) -> std::io::Result<()> {
         let len = self.len;
         let w = self.writer();
         w.flush()?;
         let f = w.get_mut();
         f.seek(SeekFrom::Start(0))?;
-        // in pieces: the values, not twice their size, in memory
-        let mut out = Vec::with_capacity(len);
         let mut bytes = vec![0u8; 8 << 13];
-        while out.len() < len {
-            let n = (len - out.len()).min(bytes.len() / 8);
+        let mut at = 0;
+        while at < len {
+            let n = (len - at).min(bytes.len() / 8);
             f.read_exact(&mut bytes[..n * 8])?;
-            out.extend(bytes[..n * 8].chunks_exact(8).map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes"))));
+            for (k, b) in bytes[..n * 8].chunks_exact(8).enumerate() {
+                each(at + k, f64::from_le_bytes(b.try_into().expect("8 bytes")));
+            }
+            at += n;
         }
         f.seek(SeekFrom::End(0))?;
-        Ok(out)
+        Ok(())
     }
 }
 
@@ -105,6 +149,14 @@ mod tests {
         assert_eq!(c.len(), values.len());
         let back = c.read_all().unwrap();
         assert!(back.iter().zip(&values).all(|(a, b)| a.to_bits() == b.to_bits()));
+        let odd: Vec<f64> = values.iter().skip(3).step_by(7).copied().collect();
+        assert!(c.read_strided(3, 7).unwrap().iter().zip(&odd).all(|(a, b)| a.to_bits() == b.to_bits()));
+        assert_eq!(c.read_strided(3, 7).unwrap().len(), odd.len());
+        assert!(c.read_strided(values.len(), 1).unwrap().is_empty());
+        let rows = [2..5, 9000..9003, 99_999..100_002];
+        let want: Vec<f64> = rows.iter().flat_map(|r| values[r.clone()].iter().copied()).collect();
+        let got = c.read_rows(&rows).unwrap();
+        assert!(got.len() == want.len() && got.iter().zip(&want).all(|(a, b)| a.to_bits() == b.to_bits()));
         c.push(1.5).unwrap();
         assert_eq!(c.read_all().unwrap().last(), Some(&1.5));
         // nothing to see in the folder, even while the column is open

@@ -179,7 +179,7 @@ fn a_stuck_gyro_is_kept_out_and_the_fused_arw_stays_within_ten_percent() {
         let faulty = simulate(seed, 7200.0, Profile::Static, vec![stuck.clone()]);
         let arw = |s: &ModelSeries| {
             let f = run_rolling(s, &ropts);
-            figures(&f.rate[360..], 1.0).unwrap().arw_deg_sqrt_h.unwrap()
+            figures(f.rate[360..].to_vec(), 1.0).unwrap().arw_deg_sqrt_h.unwrap()
         };
         let d = Detector::run(&opts, &faulty);
         assert!(d.faults.iter().any(|f| f.gyro == 1 && f.kind == FaultKind::Stuck && f.excluded));
@@ -310,7 +310,7 @@ fn streaming_detection_equals_the_whole_series_pass() {
         let part = ModelSeries {
             gyros: s.gyros.clone(),
             rate_hz: s.rate_hz,
-            timestamps: s.timestamps[..end].to_vec(),
+            timestamps: s.timestamps.slice(0..end),
             rates: s.rates.iter().map(|r| r[..end].to_vec().into()).collect(),
             segments: vec![Segment { start: 0, end }],
             temperatures: None,
@@ -318,7 +318,7 @@ fn streaming_detection_equals_the_whole_series_pass() {
         d.push(&part);
         // what was final then stays so
         for (g, col) in decided.iter_mut().enumerate() {
-            col.extend_from_slice(&d.excluded()[g][col.len()..d.final_rows()]);
+            col.extend(d.excluded()[g].range(col.len()..d.final_rows()));
         }
     }
     let found = d.finish();
@@ -326,7 +326,11 @@ fn streaming_detection_equals_the_whole_series_pass() {
     assert!(whole.faults.iter().any(|f| f.gyro == 1) && whole.faults.iter().any(|f| f.gyro == 4), "{:?}", whole.faults);
     assert_eq!(found.excluded, whole.excluded);
     for (g, col) in decided.iter().enumerate() {
-        assert_eq!(col[..], whole.excluded[g][..col.len()], "gyro {g}: a final decision changed");
+        assert_eq!(
+            *col,
+            whole.excluded[g].range(0..col.len()).collect::<Vec<_>>(),
+            "gyro {g}: a final decision changed"
+        );
     }
     let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
     let want = whole.masked(&s);

@@ -51,7 +51,7 @@ fn series() -> ModelSeries {
     ModelSeries {
         gyros: (1..=4).map(|g| format!("gyro{g}")).collect(),
         rate_hz: 1.0,
-        timestamps,
+        timestamps: timestamps.into(),
         rates: rates.into_iter().map(Into::into).collect(),
         segments: vec![Segment { start: 0, end: 1200 }, Segment { start: 1200, end: t }],
         temperatures: None,
@@ -147,7 +147,7 @@ fn the_blocks_cover_what_the_test_means_to_cut() {
 /// Appends rows `[series.len(), len)` of `s` to `series`, as the resampler does.
 fn grow(series: &mut ModelSeries, s: &ModelSeries, len: usize) {
     for t in series.len()..len {
-        series.timestamps.push(s.timestamps[t]);
+        series.timestamps.push(s.timestamps.at(t));
         for (c, r) in series.rates.iter_mut().zip(&s.rates) {
             c.push(r[t]);
         }

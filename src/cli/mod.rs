@@ -7,6 +7,7 @@ mod calibrate;
 mod convert;
 mod input;
 mod inspect;
+mod plan;
 mod report;
 mod run;
 mod simulate;
@@ -40,6 +41,9 @@ enum Command {
     Report(report::Args),
     /// Allan analysis of every gyro of a recording (table, --json, --svg, Kalibr imu.yaml).
     Allan(allan::Args),
+    /// List an archive's units of work (recordings, or device=/date= folders) with their
+    /// outputs and whether each is done, for a Kubernetes, Argo or Spark fan-out.
+    Plan(plan::Args),
 }
 
 /// An error of configuration or usage (exit code 2) rather than of an input (exit code 1).
@@ -58,6 +62,7 @@ pub fn main() -> ExitCode {
         Command::Calibrate(a) => calibrate::run(a),
         Command::Report(a) => report::run(a),
         Command::Allan(a) => allan::run(a),
+        Command::Plan(a) => plan::run(a),
     };
     match result {
         Ok(code) => code,

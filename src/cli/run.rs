@@ -1,13 +1,11 @@
 //! `gyrofuse run [INPUT|DIR]...`: the main job.
 
-use std::collections::HashMap;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use gyrofuse::fusion::method::Method;
-use gyrofuse::io::Format;
 use gyrofuse::run::{run_job, JobOptions, JobStatus, OutputFormat};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 use rayon::prelude::*;
@@ -44,8 +42,9 @@ pub struct Args {
     input: InputArgs,
 }
 
+/// `--format` of `run` and `plan`.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
-enum FormatArg {
+pub(super) enum FormatArg {
     /// Parquet tables and report.json
     Parquet,
     /// one MCAP file (and report.json)
@@ -54,69 +53,32 @@ enum FormatArg {
     Both,
 }
 
-/// The recordings named on the command line, folders expanded (sorted, hidden files and
-/// non-recordings skipped).
-fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for p in inputs {
-        if p.is_dir() {
-            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .map_err(|e| UsageError(format!("{}: {e}", p.display())))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.is_file() && Format::from_path(f).is_some())
-                .filter(|f| !f.file_name().is_some_and(|n| n.to_string_lossy().starts_with('.')))
-                .collect();
-            found.sort();
-            if found.is_empty() {
-                return Err(UsageError(format!(
-                    "{}: no recordings (.parquet, .mcap, .csv) in this folder",
-                    p.display()
-                ))
-                .into());
-            }
-            out.extend(found);
-        } else {
-            out.push(p.clone());
-        }
-    }
-    Ok(out)
+/// The method named by `--method`.
+pub(super) fn method_arg(name: &str) -> Result<Method, UsageError> {
+    Method::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+        UsageError(format!("--method {name}: unknown method (one of {})", names.join(", ")))
+    })
 }
 
-/// Output folder names: the stem, or `stem.ext` where two inputs share a stem.
-fn names(inputs: &[PathBuf]) -> Vec<String> {
-    let stem = |p: &PathBuf| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "input".into());
-    let mut count: HashMap<String, usize> = HashMap::new();
-    for p in inputs {
-        *count.entry(stem(p)).or_default() += 1;
+impl From<FormatArg> for OutputFormat {
+    fn from(f: FormatArg) -> Self {
+        match f {
+            FormatArg::Parquet => OutputFormat::Parquet,
+            FormatArg::Mcap => OutputFormat::Mcap,
+            FormatArg::Both => OutputFormat::Both,
+        }
     }
-    inputs
-        .iter()
-        .map(|p| {
-            let s = stem(p);
-            if count[&s] > 1 {
-                p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or(s)
-            } else {
-                s
-            }
-        })
-        .collect()
 }
 
 pub fn run(args: Args) -> Result<ExitCode> {
     let mut pipeline = args.input.pipeline()?;
     if let Some(m) = &args.method {
-        pipeline.fusion.method = Method::from_name(m).ok_or_else(|| {
-            let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-            UsageError(format!("--method {m}: unknown method (one of {})", names.join(", ")))
-        })?;
+        pipeline.fusion.method = method_arg(m)?;
     }
-    let inputs = expand(&args.inputs)?;
-    let names = names(&inputs);
-    let format = match args.format {
-        FormatArg::Parquet => OutputFormat::Parquet,
-        FormatArg::Mcap => OutputFormat::Mcap,
-        FormatArg::Both => OutputFormat::Both,
-    };
+    let inputs = gyrofuse::archive::expand(&args.inputs).map_err(|e| UsageError(e.to_string()))?;
+    let names = gyrofuse::archive::output_names(&inputs);
+    let format = args.format.into();
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = args.threads {
         if n == 0 {

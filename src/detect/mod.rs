@@ -46,6 +46,7 @@
 
 pub mod burst;
 pub mod drift;
+pub mod flags;
 pub mod running;
 pub mod stuck;
 pub mod tail;
@@ -57,6 +58,7 @@ use crate::model::pvalue::chi2_lower_quantile;
 use crate::series::ModelSeries;
 use burst::BurstTest;
 use drift::DriftTest;
+use flags::RowFlags;
 use stuck::{Flat, FlatTest};
 use threshold::{normal_tail, upcrossing_level, AdaptiveThreshold, TailSummary};
 
@@ -265,8 +267,8 @@ impl Thresholds {
 pub struct Detection {
     /// Every fault span, in order of start.
     pub faults: Vec<Detected>,
-    /// Per gyro and row: left out of the fusion.
-    pub excluded: Vec<Vec<bool>>,
+    /// Per gyro, the rows left out of the fusion.
+    pub excluded: Vec<RowFlags>,
     /// The thresholds.
     pub thresholds: Thresholds,
     /// Rows where fewer than three gyros were healthy (drift and burst paused).
@@ -306,7 +308,7 @@ impl Detection {
 
     /// Gyros in use at row `t` (present and not excluded).
     pub fn usable(&self, series: &ModelSeries, t: usize) -> usize {
-        (0..series.gyros.len()).filter(|&g| series.rates[g][t].is_finite() && !self.excluded[g][t]).count()
+        (0..series.gyros.len()).filter(|&g| series.rates[g][t].is_finite() && !self.excluded[g].get(t)).count()
     }
 }
 
@@ -377,10 +379,10 @@ struct GyroState {
     bias: running::Running,
 }
 
-/// Sets the samples `excluded[g][t]` of `rows` missing in `series`, keeping their values
-/// in `out`.
+/// Sets the samples `excluded[g]` flags of `rows` missing in `series`, keeping their
+/// values in `out`.
 fn mask_rows(
-    excluded: &[Vec<bool>],
+    excluded: &[RowFlags],
     series: &mut ModelSeries,
     rows: std::ops::Range<usize>,
     mut out: Option<&mut MaskedValues>,
@@ -388,7 +390,7 @@ fn mask_rows(
     for (g, col) in series.rates.iter_mut().enumerate() {
         for t in rows.clone() {
             let v = &mut col[t];
-            if excluded[g].get(t).copied().unwrap_or(false) && !v.is_nan() {
+            if excluded[g].get(t) && !v.is_nan() {
                 if let Some(out) = out.as_deref_mut() {
                     out.values.push((g, t, *v));
                 }
@@ -424,7 +426,7 @@ pub struct Detector {
     done: usize,
     next_segment: usize,
     faults: Vec<Detected>,
-    excluded: Vec<Vec<bool>>,
+    excluded: Vec<RowFlags>,
     degraded_rows: usize,
     drift_threshold: AdaptiveThreshold,
     burst_threshold: AdaptiveThreshold,
@@ -448,7 +450,7 @@ impl Detector {
             done: 0,
             next_segment: 0,
             faults: Vec::new(),
-            excluded: vec![Vec::new(); n],
+            excluded: vec![RowFlags::default(); n],
             degraded_rows: 0,
             drift_threshold: AdaptiveThreshold::new(
                 Thresholds::test_rate(opts, n, rate_hz),
@@ -467,7 +469,7 @@ impl Detector {
 
     /// Per gyro and row pushed so far: left out of the fusion (final for the first
     /// [`Detector::final_rows`] rows).
-    pub fn excluded(&self) -> &[Vec<bool>] {
+    pub fn excluded(&self) -> &[RowFlags] {
         &self.excluded
     }
 
@@ -498,9 +500,7 @@ impl Detector {
                     g.burst.restart();
                 }
             }
-            for col in &mut self.excluded {
-                col.push(false);
-            }
+            self.excluded.iter_mut().for_each(RowFlags::push_clear);
             let y: Vec<f64> = (0..n).map(|g| series.rates[g][t]).collect();
             self.row(t, &y);
             self.done += 1;
@@ -733,10 +733,8 @@ impl Detector {
             quiet: 0,
         });
         if exclude {
-            for r in since..=t {
-                if let Some(x) = self.excluded[g].get_mut(r) {
-                    *x = true;
-                }
+            for r in since..(t + 1).min(self.excluded[g].len()) {
+                self.excluded[g].set(r);
             }
         }
     }
@@ -744,7 +742,7 @@ impl Detector {
     /// Marks row `t` excluded for a gyro whose open fault excludes it.
     fn mark(&mut self, g: usize, t: usize) {
         if self.is_excluding(g) {
-            self.excluded[g][t] = true;
+            self.excluded[g].set(t);
         }
     }
 
@@ -755,7 +753,7 @@ impl Detector {
         let Some(o) = self.gyros[g].open.take() else { return };
         let end = if o.excluded {
             // the span covers every row it excluded
-            let last = (o.start..self.excluded[g].len()).rev().find(|&r| self.excluded[g][r]);
+            let last = self.excluded[g].last_set_from(o.start);
             last.map_or(end, |r| (r + 1).max(end))
         } else {
             end

@@ -626,7 +626,7 @@ impl ShardPlanner {
                 let rows = ModelSeries {
                     gyros: series.gyros.clone(),
                     rate_hz: series.rate_hz,
-                    timestamps: series.timestamps[lo..hi].to_vec(),
+                    timestamps: series.timestamps.slice(lo..hi),
                     rates: (0..series.gyros.len()).map(column).collect(),
                     segments: vec![Segment { start: 0, end: hi - lo }],
                     temperatures: None,

@@ -73,25 +73,8 @@ pub struct AllanFigures {
 
 /// Overlapping Allan deviation of `rate` sampled at `rate_hz` on the grid `grid`.
 pub fn allan_deviation(rate: &[f64], rate_hz: f64, grid: &TauGrid) -> Result<AllanCurve, ModelError> {
-    check_finite(rate)?;
-    if !(rate_hz > 0.0) {
-        return Err(ModelError::InvalidInput(format!("sample rate must be positive, got {rate_hz}")));
-    }
-    if rate.len() < 3 {
-        return Err(ModelError::TooFewSamples { what: "Allan deviation", needed: 3, got: rate.len() });
-    }
-    let phase = integrate(rate, rate_hz);
-    let n = rate.len();
-    let ms = cluster_sizes(n, rate_hz, grid);
-    let mut curve = AllanCurve { tau: Vec::new(), adev: Vec::new(), n_terms: Vec::new() };
-    for m in ms {
-        if let Some((dev, terms)) = adev_at(&phase, m, rate_hz) {
-            curve.tau.push(m as f64 / rate_hz);
-            curve.adev.push(dev);
-            curve.n_terms.push(terms);
-        }
-    }
-    Ok(curve)
+    check_rate(rate, rate_hz)?;
+    allan_deviation_of_angle(&integrate(rate, rate_hz), rate_hz, grid)
 }
 
 /// Reads ARW, bias instability and rate random walk off `curve` (`rate` is needed for the
@@ -100,7 +83,44 @@ pub fn allan_figures(rate: &[f64], rate_hz: f64, curve: &AllanCurve) -> Result<A
     if curve.adev.is_empty() {
         return Err(ModelError::TooFewSamples { what: "Allan figures", needed: 3, got: rate.len() });
     }
-    let phase = integrate(rate, rate_hz);
+    allan_figures_of_angle(&integrate(rate, rate_hz), rate_hz, curve)
+}
+
+/// The checks of [`allan_deviation`] on its rates.
+pub fn check_rate(rate: &[f64], rate_hz: f64) -> Result<(), ModelError> {
+    check_finite(rate)?;
+    if !(rate_hz > 0.0) {
+        return Err(ModelError::InvalidInput(format!("sample rate must be positive, got {rate_hz}")));
+    }
+    if rate.len() < 3 {
+        return Err(ModelError::TooFewSamples { what: "Allan deviation", needed: 3, got: rate.len() });
+    }
+    Ok(())
+}
+
+/// [`allan_deviation`] of the angles `integrate_in_place` made of checked rates
+/// ([`check_rate`]): the same curve, bit for bit.
+pub fn allan_deviation_of_angle(angle: &[f64], rate_hz: f64, grid: &TauGrid) -> Result<AllanCurve, ModelError> {
+    let n = angle.len().saturating_sub(1);
+    let ms = cluster_sizes(n, rate_hz, grid);
+    let mut curve = AllanCurve { tau: Vec::new(), adev: Vec::new(), n_terms: Vec::new() };
+    for m in ms {
+        if let Some((dev, terms)) = adev_at(angle, m, rate_hz) {
+            curve.tau.push(m as f64 / rate_hz);
+            curve.adev.push(dev);
+            curve.n_terms.push(terms);
+        }
+    }
+    Ok(curve)
+}
+
+/// [`allan_figures`] from the angles of the rates.
+pub fn allan_figures_of_angle(angle: &[f64], rate_hz: f64, curve: &AllanCurve) -> Result<AllanFigures, ModelError> {
+    if curve.adev.is_empty() {
+        let got = angle.len().saturating_sub(1);
+        return Err(ModelError::TooFewSamples { what: "Allan figures", needed: 3, got });
+    }
+    let phase = angle;
     let mut arw_terms = Vec::new();
     for tau in [1.0, 2.0, 4.0] {
         let m = tau * rate_hz;
@@ -109,7 +129,7 @@ pub fn allan_figures(rate: &[f64], rate_hz: f64, curve: &AllanCurve) -> Result<A
         }
         let dev = match curve.tau.iter().position(|t| (t - tau).abs() < 1e-12) {
             Some(i) => Some(curve.adev[i]),
-            None => adev_at(&phase, m.round() as usize, rate_hz).map(|d| d.0),
+            None => adev_at(phase, m.round() as usize, rate_hz).map(|d| d.0),
         };
         if let Some(d) = dev {
             arw_terms.push(d.ln() + 0.5 * tau.ln());
@@ -132,15 +152,24 @@ pub fn allan_figures(rate: &[f64], rate_hz: f64, curve: &AllanCurve) -> Result<A
 
 /// Angle `x_0 = 0, x_{k+1} = x_k + y_k / rate_hz`.
 fn integrate(rate: &[f64], rate_hz: f64) -> Vec<f64> {
+    let mut v = Vec::with_capacity(rate.len() + 1);
+    v.extend_from_slice(rate);
+    integrate_in_place(v, rate_hz)
+}
+
+/// The angles of `rate` in its own memory: `N` rates become the `N + 1` angles (give it
+/// room for one more value, or it grows once). A day's column at a high model rate is
+/// then held once, not twice.
+pub fn integrate_in_place(mut rate: Vec<f64>, rate_hz: f64) -> Vec<f64> {
     let dt = 1.0 / rate_hz;
-    let mut phase = Vec::with_capacity(rate.len() + 1);
     let mut acc = 0.0;
-    phase.push(0.0);
-    for y in rate {
+    for v in rate.iter_mut() {
+        let y = *v;
+        *v = acc;
         acc += y * dt;
-        phase.push(acc);
     }
-    phase
+    rate.push(acc);
+    rate
 }
 
 /// Deviation and term count for cluster size `m`, or `None` if fewer than two terms.

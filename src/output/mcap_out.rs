@@ -76,7 +76,7 @@ impl McapResults {
     pub fn write(&mut self, s: &ModelSeries, f: &Fusion) -> IoResult<()> {
         for t in f.start..f.end() {
             let i = t - f.start;
-            let lt = self.log_time(s.timestamps[t])?;
+            let lt = self.log_time(s.timestamps.at(t))?;
             let fused = json!({ "rate": num(f.rate[i]), "variance": num(f.variance[i]), "mode": f.mode_name(t) });
             let mut weights = serde_json::Map::new();
             for (g, col) in s.gyros.iter().zip(&f.weights) {
@@ -110,7 +110,7 @@ impl McapResults {
             let r = self.writer.write_to_known_channel(&header, body.as_bytes());
             r.map_err(|e| self.err(e))?;
         }
-        let when = s.timestamps.last().copied().unwrap_or(0).max(0) as u64;
+        let when = s.timestamps.last().unwrap_or(0).max(0) as u64;
         let r = self.writer.attach(&mcap::Attachment {
             log_time: when,
             create_time: when,

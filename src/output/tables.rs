@@ -92,16 +92,19 @@ pub fn write_table(
 /// little memory beyond the block.
 pub const BATCH_ROWS: usize = 65_536;
 
-/// `fused.parquet` (timestamp, rate, variance, mode, gyros_usable) and `weights.parquet`
-/// (timestamp and one column per gyro), written block by block.
+/// `fused.parquet` (timestamp, rate, variance, mode, gyros_usable), `weights.parquet`
+/// (timestamp and one column per gyro) and `windows.parquet` (the estimation's windows),
+/// written block by block of the run's own fusion.
 pub struct FusedTables {
     fused: TableWriter,
     weights: TableWriter,
+    windows: WindowsTable,
 }
 
 impl FusedTables {
-    /// Creates both tables for the gyros of `s`.
-    pub fn create(fused: &Path, weights: &Path, s: &ModelSeries, meta: &[(String, String)]) -> IoResult<Self> {
+    /// Creates `fused.parquet`, `weights.parquet` and `windows.parquet` in `dir` for the
+    /// gyros of `s`.
+    pub fn create(dir: &Path, s: &ModelSeries, meta: &[(String, String)]) -> IoResult<Self> {
         let fields = vec![
             Field::new("timestamp", ts_type(), false),
             Field::new("rate", DataType::Float64, true),
@@ -112,19 +115,21 @@ impl FusedTables {
         let mut wfields = vec![Field::new("timestamp", ts_type(), false)];
         wfields.extend(s.gyros.iter().map(|g| Field::new(g, DataType::Float64, false)));
         Ok(FusedTables {
-            fused: TableWriter::create(fused, fields, meta)?,
-            weights: TableWriter::create(weights, wfields, meta)?,
+            fused: TableWriter::create(&dir.join("fused.parquet"), fields, meta)?,
+            weights: TableWriter::create(&dir.join("weights.parquet"), wfields, meta)?,
+            windows: WindowsTable::create(&dir.join("windows.parquet"), meta)?,
         })
     }
 
     /// Appends the rows of `f` (a block of the run's own fusion, see [`Fusion::start`]),
-    /// in batches of at most [`BATCH_ROWS`].
+    /// in batches of at most [`BATCH_ROWS`], and its windows.
     pub fn write(&mut self, s: &ModelSeries, f: &Fusion) -> IoResult<()> {
+        self.windows.push(s, &f.windows)?;
         for a in (f.start..f.end()).step_by(BATCH_ROWS) {
             let b = (a + BATCH_ROWS).min(f.end());
             let (la, lb) = (a - f.start, b - f.start);
             self.fused.write(vec![
-                timestamps(s.timestamps[a..b].iter().copied()),
+                timestamps(s.timestamps.range(a..b)),
                 floats(f.rate[la..lb].iter().copied()),
                 floats(f.variance[la..lb].iter().copied()),
                 strings((a..b).map(|t| f.mode_name(t))),
@@ -137,88 +142,145 @@ impl FusedTables {
                         .collect::<Vec<_>>(),
                 )),
             ])?;
-            let mut cols = vec![timestamps(s.timestamps[a..b].iter().copied())];
+            let mut cols = vec![timestamps(s.timestamps.range(a..b))];
             cols.extend(f.weights.iter().map(|w| Arc::new(Float64Array::from(w[la..lb].to_vec())) as ArrayRef));
             self.weights.write(cols)?;
         }
         Ok(())
     }
 
-    /// Closes both files, adding `extra` to their footer metadata (the input's hash, known
-    /// only once the file is read).
-    pub fn finish(self, extra: &[(String, String)]) -> IoResult<()> {
+    /// Closes the files of the series `s` (complete), adding `extra` to their footer
+    /// metadata (the input's hash, known only once the file is read).
+    pub fn finish(self, s: &ModelSeries, extra: &[(String, String)]) -> IoResult<()> {
         self.fused.finish(extra)?;
-        self.weights.finish(extra)
+        self.weights.finish(extra)?;
+        self.windows.finish(s, extra)
     }
 }
 
 /// `windows.parquet`: one row per window and gyro (long layout, see
-/// `schemas/tables/windows.json`).
-pub fn write_windows(
-    path: &Path,
-    s: &ModelSeries,
-    windows: &[WindowRecord],
-    meta: &[(String, String)],
-) -> IoResult<()> {
-    let mut rows: Vec<(usize, usize)> = Vec::new();
-    for (wi, w) in windows.iter().enumerate() {
-        for g in 0..w.gyros.len() {
-            rows.push((wi, g));
-        }
+/// `schemas/tables/windows.json`), written as the windows come.
+///
+/// Rows go out in writes of [`WINDOW_ROWS`] rows from the start of the table (the writer's
+/// pages depend on where its writes begin and end: without nulls in a write it takes
+/// 20,000 rows at a time, else 1,024), and only once the time after a window's covered
+/// rows is known (that row is in the series, or the series is complete): neither the bytes
+/// nor any value depend on how far the reading had got.
+struct WindowsTable {
+    table: TableWriter,
+    /// The windows not yet written whole, in order.
+    pending: std::collections::VecDeque<WindowRecord>,
+    /// Index of `pending[0]`.
+    first: usize,
+    /// Rows (gyros) of `pending[0]` already written.
+    skip: usize,
+}
+
+/// Rows per write of `windows.parquet`.
+const WINDOW_ROWS: usize = 8192;
+
+impl WindowsTable {
+    fn create(path: &Path, meta: &[(String, String)]) -> IoResult<Self> {
+        let fields = vec![
+            Field::new("window", DataType::UInt32, false),
+            Field::new("window_start", ts_type(), false),
+            Field::new("window_end", ts_type(), false),
+            Field::new("covers_until", ts_type(), false),
+            Field::new("gyro", DataType::Utf8, false),
+            Field::new("included", DataType::Boolean, false),
+            Field::new("mu", DataType::Float64, true),
+            Field::new("omega", DataType::Float64, true),
+            Field::new("alpha", DataType::Float64, true),
+            Field::new("beta", DataType::Float64, true),
+            Field::new("loglik", DataType::Float64, true),
+            Field::new("converged", DataType::Boolean, false),
+            Field::new("excluded_reason", DataType::Utf8, true),
+            Field::new("dcc_a", DataType::Float64, true),
+            Field::new("dcc_b", DataType::Float64, true),
+            Field::new("dcc_loglik", DataType::Float64, true),
+            Field::new("dcc_converged", DataType::Boolean, false),
+            Field::new("outcome", DataType::Utf8, false),
+            Field::new("failure", DataType::Utf8, true),
+        ];
+        let table = TableWriter::create(path, fields, meta)?;
+        Ok(WindowsTable { table, pending: Default::default(), first: 0, skip: 0 })
     }
-    let win = |&(wi, _): &(usize, usize)| &windows[wi];
-    let gw = |&(wi, g): &(usize, usize)| &windows[wi].gyros[g];
-    let param = |r: &(usize, usize), pick: fn(&crate::model::garch::GarchParams) -> f64| {
-        gw(r).params.as_ref().map_or(f64::NAN, pick)
-    };
-    let outcome = |w: &crate::fusion::rolling::WindowRecord| match w.outcome {
-        Outcome::Fitted => "fitted",
-        Outcome::FallbackPrevious { .. } => "fallback_previous",
-        Outcome::FallbackAverage => "fallback_average",
-    };
-    let fields = vec![
-        Field::new("window", DataType::UInt32, false),
-        Field::new("window_start", ts_type(), false),
-        Field::new("window_end", ts_type(), false),
-        Field::new("covers_until", ts_type(), false),
-        Field::new("gyro", DataType::Utf8, false),
-        Field::new("included", DataType::Boolean, false),
-        Field::new("mu", DataType::Float64, true),
-        Field::new("omega", DataType::Float64, true),
-        Field::new("alpha", DataType::Float64, true),
-        Field::new("beta", DataType::Float64, true),
-        Field::new("loglik", DataType::Float64, true),
-        Field::new("converged", DataType::Boolean, false),
-        Field::new("excluded_reason", DataType::Utf8, true),
-        Field::new("dcc_a", DataType::Float64, true),
-        Field::new("dcc_b", DataType::Float64, true),
-        Field::new("dcc_loglik", DataType::Float64, true),
-        Field::new("dcc_converged", DataType::Boolean, false),
-        Field::new("outcome", DataType::Utf8, false),
-        Field::new("failure", DataType::Utf8, true),
-    ];
-    let cols: Vec<ArrayRef> = vec![
-        Arc::new(UInt32Array::from(rows.iter().map(|r| r.0 as u32).collect::<Vec<_>>())),
-        timestamps(rows.iter().map(|r| s.boundary_ns(win(r).start))),
-        timestamps(rows.iter().map(|r| s.boundary_ns(win(r).end))),
-        timestamps(rows.iter().map(|r| s.boundary_ns(win(r).cover_end))),
-        strings(rows.iter().map(|r| s.gyros[r.1].as_str())),
-        Arc::new(BooleanArray::from(rows.iter().map(|r| gw(r).excluded.is_none()).collect::<Vec<_>>())),
-        floats(rows.iter().map(|r| param(r, |p| p.mu))),
-        floats(rows.iter().map(|r| param(r, |p| p.omega))),
-        floats(rows.iter().map(|r| param(r, |p| p.alpha[0]))),
-        floats(rows.iter().map(|r| param(r, |p| p.beta.first().copied().unwrap_or(0.0)))),
-        floats(rows.iter().map(|r| gw(r).loglik)),
-        Arc::new(BooleanArray::from(rows.iter().map(|r| gw(r).converged).collect::<Vec<_>>())),
-        Arc::new(StringArray::from(rows.iter().map(|r| gw(r).excluded.clone()).collect::<Vec<_>>())),
-        floats(rows.iter().map(|r| win(r).dcc.map_or(f64::NAN, |d| d.a))),
-        floats(rows.iter().map(|r| win(r).dcc.map_or(f64::NAN, |d| d.b))),
-        floats(rows.iter().map(|r| win(r).dcc_loglik)),
-        Arc::new(BooleanArray::from(rows.iter().map(|r| win(r).dcc_converged).collect::<Vec<_>>())),
-        strings(rows.iter().map(|r| outcome(win(r)))),
-        Arc::new(StringArray::from(rows.iter().map(|r| win(r).failure.clone()).collect::<Vec<_>>())),
-    ];
-    write_table(path, fields, cols, meta)
+
+    /// Takes the next `windows` (in time order) of the series `s` as read so far, and
+    /// writes what is ready in whole mini-batches.
+    fn push(&mut self, s: &ModelSeries, windows: &[WindowRecord]) -> IoResult<()> {
+        self.pending.extend(windows.iter().cloned());
+        let ready: usize =
+            self.pending.iter().take_while(|w| w.cover_end < s.len()).map(|w| w.gyros.len()).sum::<usize>();
+        let mut rows = ready.saturating_sub(self.skip);
+        while rows >= WINDOW_ROWS {
+            self.write_rows(s, WINDOW_ROWS)?;
+            rows -= WINDOW_ROWS;
+        }
+        Ok(())
+    }
+
+    /// Writes the rest (`s` complete) and closes the file, adding `extra` to its footer.
+    fn finish(mut self, s: &ModelSeries, extra: &[(String, String)]) -> IoResult<()> {
+        let rows = self.pending.iter().map(|w| w.gyros.len()).sum::<usize>() - self.skip;
+        self.write_rows(s, rows)?;
+        self.table.finish(extra)
+    }
+
+    /// Writes the next `n` rows of the pending windows.
+    fn write_rows(&mut self, s: &ModelSeries, n: usize) -> IoResult<()> {
+        if n == 0 {
+            return Ok(());
+        }
+        let windows = &self.pending;
+        let rows: Vec<(usize, usize)> = windows
+            .iter()
+            .enumerate()
+            .flat_map(|(wi, w)| (0..w.gyros.len()).map(move |g| (wi, g)))
+            .skip(self.skip)
+            .take(n)
+            .collect();
+        let first = self.first;
+        let win = |&(wi, _): &(usize, usize)| &windows[wi];
+        let gw = |&(wi, g): &(usize, usize)| &windows[wi].gyros[g];
+        let param = |r: &(usize, usize), pick: fn(&crate::model::garch::GarchParams) -> f64| {
+            gw(r).params.as_ref().map_or(f64::NAN, pick)
+        };
+        let outcome = |w: &WindowRecord| match w.outcome {
+            Outcome::Fitted => "fitted",
+            Outcome::FallbackPrevious { .. } => "fallback_previous",
+            Outcome::FallbackAverage => "fallback_average",
+        };
+        self.table.write(vec![
+            Arc::new(UInt32Array::from(rows.iter().map(|r| (first + r.0) as u32).collect::<Vec<_>>())),
+            timestamps(rows.iter().map(|r| s.boundary_ns(win(r).start))),
+            timestamps(rows.iter().map(|r| s.boundary_ns(win(r).end))),
+            timestamps(rows.iter().map(|r| s.boundary_ns(win(r).cover_end))),
+            strings(rows.iter().map(|r| s.gyros[r.1].as_str())),
+            Arc::new(BooleanArray::from(rows.iter().map(|r| gw(r).excluded.is_none()).collect::<Vec<_>>())),
+            floats(rows.iter().map(|r| param(r, |p| p.mu))),
+            floats(rows.iter().map(|r| param(r, |p| p.omega))),
+            floats(rows.iter().map(|r| param(r, |p| p.alpha[0]))),
+            floats(rows.iter().map(|r| param(r, |p| p.beta.first().copied().unwrap_or(0.0)))),
+            floats(rows.iter().map(|r| gw(r).loglik)),
+            Arc::new(BooleanArray::from(rows.iter().map(|r| gw(r).converged).collect::<Vec<_>>())),
+            Arc::new(StringArray::from(rows.iter().map(|r| gw(r).excluded.clone()).collect::<Vec<_>>())),
+            floats(rows.iter().map(|r| win(r).dcc.map_or(f64::NAN, |d| d.a))),
+            floats(rows.iter().map(|r| win(r).dcc.map_or(f64::NAN, |d| d.b))),
+            floats(rows.iter().map(|r| win(r).dcc_loglik)),
+            Arc::new(BooleanArray::from(rows.iter().map(|r| win(r).dcc_converged).collect::<Vec<_>>())),
+            strings(rows.iter().map(|r| outcome(win(r)))),
+            Arc::new(StringArray::from(rows.iter().map(|r| win(r).failure.clone()).collect::<Vec<_>>())),
+        ])?;
+        // the windows written whole go; a window cut between two writes stays, its
+        // written gyros counted
+        let (last, g) = *rows.last().expect("n > 0 rows");
+        let done = if g + 1 == windows[last].gyros.len() { last + 1 } else { last };
+        self.skip = if done == last + 1 { 0 } else { g + 1 };
+        self.pending.drain(..done);
+        self.first += done;
+        Ok(())
+    }
 }
 
 /// `faults.parquet`: gyro, start, end, kind, score, detail.
@@ -268,5 +330,85 @@ impl InputRateWriter {
     /// Closes the file.
     pub fn finish(self) -> IoResult<()> {
         self.0.finish(&[])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fusion::rolling::GyroWindow;
+    use crate::model::dcc::DccParams;
+    use crate::model::garch::GarchParams;
+    use crate::series::Segment;
+
+    fn series(len: usize) -> ModelSeries {
+        ModelSeries {
+            gyros: vec!["g1".into(), "g2".into(), "g3".into()],
+            rate_hz: 1.0,
+            // an hour's gap before row 2751, the row after the cover of window 2730, whose
+            // rows complete the first write
+            timestamps: (0..len as i64)
+                .map(|t| 1_700_000_000_000_000_000 + t * 1_000_000_000 + (t >= 2751) as i64 * 3_600_000_000_000)
+                .collect(),
+            rates: Vec::new(),
+            segments: vec![Segment { start: 0, end: len }],
+            temperatures: None,
+        }
+    }
+
+    fn window(k: usize) -> WindowRecord {
+        let gyro = |g: usize| GyroWindow {
+            params: (k % 7 != g).then(|| GarchParams::garch11(k as f64, 0.1, 0.05, 0.9)),
+            loglik: -(k as f64),
+            converged: true,
+            excluded: (k % 7 == g).then(|| "stuck".to_string()),
+        };
+        WindowRecord {
+            start: k,
+            end: k + 20,
+            cover_end: k + 21,
+            gyros: (0..3).map(gyro).collect(),
+            // long runs with and without nulls: the writer's chunks differ between them
+            dcc: (k % 5000 < 3000).then_some(DccParams { a: 0.01, b: 0.9 + k as f64 * 1e-7 }),
+            dcc_loglik: 1.0,
+            dcc_converged: true,
+            outcome: Outcome::Fitted,
+            failure: None,
+        }
+    }
+
+    #[test]
+    fn windows_table_bytes_do_not_depend_on_when_windows_come() {
+        let n = 12_000;
+        let whole = series(n + 21);
+        let dir = std::env::temp_dir().join(format!("gyrofuse-windows-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |name: &str, schedule: &[usize], lag: usize| {
+            let path = dir.join(name);
+            let mut t = WindowsTable::create(&path, &[]).unwrap();
+            let mut from = 0;
+            for &to in schedule.iter().chain([n].iter()) {
+                let windows: Vec<WindowRecord> = (from..to).map(window).collect();
+                // the series as read when these windows came: their covers and `lag` rows more
+                let read = series((to + 20 + lag).min(n + 21));
+                t.push(&read, &windows).unwrap();
+                from = to;
+            }
+            t.finish(&whole, &[]).unwrap();
+            std::fs::read(&path).unwrap()
+        };
+        let one = write("one.parquet", &[], 0);
+        let blocks: Vec<usize> = (137..n).step_by(137).collect();
+        assert_eq!(write("blocks.parquet", &blocks, 0), one, "in blocks, each cover's next row just read");
+        let uneven: Vec<usize> = [1, 2, 500, 2900, 2901, 7000, 11_999].to_vec();
+        assert_eq!(write("uneven.parquet", &uneven, 3000), one, "in uneven blocks, read further");
+        // the windows of a first write's rows come before the row after the last one's cover
+        assert_eq!(write("early.parquet", &[2731], 0), one, "a cover's next row not read yet");
+        let table = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(
+            File::open(dir.join("one.parquet")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(table.metadata().file_metadata().num_rows(), 3 * n as i64);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

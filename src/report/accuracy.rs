@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::allan::{allan_deviation, allan_figures, TauGrid};
+use crate::model::allan::{allan_deviation_of_angle, allan_figures_of_angle, check_rate, integrate_in_place, TauGrid};
 
 /// Figures of one series (deg/s, deg/sqrt(h), deg/h).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -95,16 +95,19 @@ pub struct AllanEntry {
     pub rrw_deg_h_sqrt_h: Option<f64>,
 }
 
-/// Figures and Allan curve of `y` sampled at `rate_hz`; `None` if too short.
-pub fn analyse(name: &str, kind: &str, y: &[f64], rate_hz: f64) -> Option<(Figures, AllanEntry)> {
+/// Figures and Allan curve of `y` sampled at `rate_hz`; `None` if too short. `y` becomes
+/// the Allan analysis' angles in place (a day's column is held once).
+pub fn analyse(name: &str, kind: &str, y: Vec<f64>, rate_hz: f64) -> Option<(Figures, AllanEntry)> {
     let n = y.len();
     if n < 8 {
         return None;
     }
     let mean = y.iter().sum::<f64>() / n as f64;
     let std = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1) as f64).sqrt();
-    let curve = allan_deviation(y, rate_hz, &TauGrid::Octave).ok()?;
-    let f = allan_figures(y, rate_hz, &curve).ok()?;
+    check_rate(&y, rate_hz).ok()?;
+    let angle = integrate_in_place(y, rate_hz);
+    let curve = allan_deviation_of_angle(&angle, rate_hz, &TauGrid::Octave).ok()?;
+    let f = allan_figures_of_angle(&angle, rate_hz, &curve).ok()?;
     let figures =
         Figures { mean, std, arw_deg_sqrt_h: f.arw_deg_sqrt_h, bias_instability_deg_h: f.bias_instability_deg_h };
     let entry = AllanEntry {
@@ -123,7 +126,7 @@ pub fn analyse(name: &str, kind: &str, y: &[f64], rate_hz: f64) -> Option<(Figur
 }
 
 /// Figures of `y` sampled at `rate_hz`; `None` if too short for an Allan curve.
-pub fn figures(y: &[f64], rate_hz: f64) -> Option<Figures> {
+pub fn figures(y: Vec<f64>, rate_hz: f64) -> Option<Figures> {
     analyse("", "", y, rate_hz).map(|(f, _)| f)
 }
 

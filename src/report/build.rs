@@ -5,14 +5,14 @@ use nalgebra::DMatrix;
 use super::accuracy::{self, AllanEntry, ComparedRows, Figures, Improvement, MethodEntry};
 use super::digest::{FusionDigest, MethodDigest};
 use super::{
-    distribution, faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry,
-    FirstWindow, GarchEntry, GarchValues, InputInfo, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
+    faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry, FirstWindow, GarchEntry,
+    GarchValues, InputInfo, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
 };
 use crate::decimate::Decimated;
 use crate::detect::Detection;
 use crate::fusion::baseline::BaselineParameters;
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Outcome, WindowRecord};
+use crate::fusion::rolling::WindowRecord;
 use crate::io::csv::format_timestamp;
 use crate::model::arch_lm::arch_lm;
 use crate::model::dcc::{self, DccFitOptions};
@@ -20,7 +20,6 @@ use crate::model::engle_sheppard::engle_sheppard;
 use crate::model::garch::{self, FitOptions};
 use crate::pipeline::{Pipeline, Truth};
 use crate::series::ModelSeries;
-use std::ops::Range;
 
 use super::recorded::RecordedRates;
 
@@ -57,34 +56,41 @@ pub fn build(
     assert!(methods_run.contains(&primary), "the run's method was computed");
     let rolling_method = rolling_source(&methods_run, primary);
     let mut summary = WindowSummary::default();
+    let windows = digest.windows.take().filter(|w| Some(w.method) == rolling_method);
+    if let Some(w) = &windows {
+        summary.fitted = w.fitted;
+        summary.fallback_previous = w.fallback_previous;
+        summary.fallback_average = w.fallback_average;
+    }
     if let Some(r) = rolling_method.and_then(|m| digest.method(m)) {
-        for w in &r.windows {
-            match w.outcome {
-                Outcome::Fitted => summary.fitted += 1,
-                Outcome::FallbackPrevious { .. } => summary.fallback_previous += 1,
-                Outcome::FallbackAverage => summary.fallback_average += 1,
-            }
-        }
         summary.samples_dcc = r.modes[0];
         summary.samples_warmup = r.modes[1];
         summary.samples_fallback = r.modes[2];
     }
     let traces = digest.traces();
-    // the simple average of the recording, when the `average` method did not compute it
-    let simple = if traces.average.is_none() { recorded.average()? } else { None };
-    let first = rolling_method
-        .and_then(|m| digest.method(m))
-        .and_then(|r| r.windows.iter().find(|w| matches!(w.outcome, Outcome::Fitted)).cloned());
-    let mut table = Table3Builder::new(series, digest, simple.as_deref(), p.report.truth)?;
-    // what the report reads of each gyro, one gyro's rates in memory at a time
+    // the simple average of the recording, when the `average` method did not compute it:
+    // its trace, and its values at the compared rows for Table 3
+    let (simple_trace, simple) = match traces.average.is_none() {
+        true => (
+            recorded.average()?.map(|s| Decimated::of(&s, &traces.buckets)),
+            match p.report.truth {
+                Truth::Unknown => None, // no Table 3
+                _ => recorded.average_at(&digest.compared_rows)?,
+            },
+        ),
+        false => (None, None),
+    };
+    let first = windows.as_ref().and_then(|w| w.first_fitted.clone());
+    let mut table = Table3Builder::new(series, digest, simple, p.report.truth)?;
+    // what the report reads of each gyro, one column of the series in memory at a time
     let (mut arch, mut gyro_traces, mut first_rows) = (Vec::new(), Vec::new(), Vec::new());
     for (g, name) in series.gyros.iter().enumerate() {
+        if let Some(t) = table.as_mut() {
+            t.add_gyro(name, recorded.gyro_at(g, &digest.compared_rows)?);
+        }
         let y = recorded.gyro(g)?;
         gyro_traces.push(Decimated::of(&y, &traces.buckets));
         first_rows.push(first.as_ref().filter(|w| w.gyros[g].excluded.is_none()).map(|w| y[w.start..w.end].to_vec()));
-        if let Some(t) = table.as_mut() {
-            t.add_gyro(name, &y, &digest.compared_rows);
-        }
         arch.extend(arch_lm_entry(name, y, p.report.arch_lm_lags));
     }
     let mut notes = ctx.notes;
@@ -101,17 +107,19 @@ pub fn build(
         }
     }
     let rolling = rolling_method.and_then(|m| digest.method(m));
-    let main = digest.method(primary).expect("checked above");
     let mut faults = ctx.detection.map(|d| faults::from_detection(series, d)).unwrap_or_default();
-    let fault_windows = match (&main.windows, rolling) {
-        (w, Some(r)) if w.is_empty() => &r.windows,
-        (w, _) => w,
+    let (window_count, window_estimates) = match windows {
+        Some(w) => {
+            let count = w.len();
+            faults.extend(w.faults.finish(series, ctx.detection.is_none()));
+            (count, w.estimates.finish(&series.gyros)?)
+        }
+        None => (0, None),
     };
-    faults.extend(faults::from_fusion(series, fault_windows, ctx.detection.is_none()));
     faults.sort_by(|a, b| a.start_ns.cmp(&b.start_ns).then_with(|| a.gyro.cmp(&b.gyro)));
-    let average = match (&traces.average, &simple) {
+    let average = match (&traces.average, simple_trace) {
         (Some(a), _) => a.clone(),
-        (None, Some(s)) => Decimated::of(s, &traces.buckets),
+        (None, Some(s)) => s,
         (None, None) => unreachable!("computed above without the average method"),
     };
     let figures = figures::figure_data(
@@ -154,7 +162,7 @@ pub fn build(
         gyros: series.gyros.clone(),
         model_rate_hz: series.rate_hz,
         samples: series.len(),
-        windows: rolling.map_or(0, |r| r.windows.len()),
+        windows: window_count,
         window_summary: summary,
         segments: series
             .segments
@@ -162,7 +170,7 @@ pub fn build(
             .map(|s| SegmentInfo {
                 start: s.start,
                 end: s.end,
-                start_time: format_timestamp(series.timestamps[s.start]),
+                start_time: format_timestamp(series.timestamps.at(s.start)),
             })
             .collect(),
         arch_lm: arch,
@@ -176,7 +184,7 @@ pub fn build(
         compared,
         verdict,
         allan,
-        window_estimates: rolling.and_then(|r| distribution::window_estimates(&series.gyros, &r.windows)),
+        window_estimates,
         baselines: ctx.baselines,
         conventions: Conventions::default(),
         figures,
@@ -193,12 +201,7 @@ fn detection_summary(series: &ModelSeries, d: &Detection, p: &Pipeline) -> Detec
         false_alarms_per_day: p.detect.false_alarms_per_day,
         thresholds: d.thresholds,
         faults_by_kind: by_kind,
-        excluded_samples: series
-            .gyros
-            .iter()
-            .zip(&d.excluded)
-            .map(|(g, e)| (g.clone(), e.iter().filter(|x| **x).count()))
-            .collect(),
+        excluded_samples: series.gyros.iter().zip(&d.excluded).map(|(g, e)| (g.clone(), e.count())).collect(),
         degraded_samples: d.degraded_rows,
     }
 }
@@ -307,8 +310,8 @@ struct Table3 {
 /// gyro's figures as its rates are read back, then every method's.
 struct Table3Builder {
     compared: ComparedRows,
-    /// The simple average at the compared rows.
-    average: Vec<f64>,
+    /// The simple average's figures at the compared rows.
+    average: Option<Figures>,
     rate_hz: f64,
     accuracy: accuracy::Accuracy,
     allan: Vec<AllanEntry>,
@@ -316,12 +319,12 @@ struct Table3Builder {
 }
 
 impl Table3Builder {
-    /// `None` unless Table 3 is computed; `simple` is the recording's simple average when
-    /// the `average` method was not computed.
+    /// `None` unless Table 3 is computed; `simple` is the recording's simple average at
+    /// the compared rows when the `average` method was not computed.
     fn new(
         series: &ModelSeries,
         digest: &mut FusionDigest,
-        simple: Option<&[f64]>,
+        simple: Option<Vec<f64>>,
         truth: Truth,
     ) -> std::io::Result<Option<Self>> {
         if truth == Truth::Unknown {
@@ -331,17 +334,17 @@ impl Table3Builder {
         // the simple average as the run computed it (over the gyros the detection kept)
         let average: Vec<f64> = match (digest.methods.iter_mut().find(|d| d.method == Method::Average), simple) {
             (Some(d), _) => spilled(d)?,
-            (None, Some(all)) => at_rows(rows, all),
+            (None, Some(at_rows)) => at_rows,
             (None, None) => unreachable!("the simple average is given without the average method"),
         };
+        let samples = average.len();
+        let figures = accuracy::figures(average, series.rate_hz);
         let is_static = match truth {
             Truth::Static => true,
             Truth::Unknown => false,
-            Truth::Auto => {
-                accuracy::figures(&average, series.rate_hz).is_some_and(|f| f.mean.abs() < 1.0 && f.std < 1.0)
-            }
+            Truth::Auto => figures.as_ref().is_some_and(|f| f.mean.abs() < 1.0 && f.std < 1.0),
         };
-        if !is_static || average.len() < 8 {
+        if !is_static || samples < 8 {
             return Ok(None);
         }
         // a run of compared rows that crosses a segment start counts as two
@@ -353,14 +356,14 @@ impl Table3Builder {
             return Ok(None);
         };
         let compared = ComparedRows {
-            samples: average.len(),
-            start_time: format_timestamp(series.timestamps[first]),
-            end_time: format_timestamp(series.timestamps[last]),
+            samples,
+            start_time: format_timestamp(series.timestamps.at(first)),
+            end_time: format_timestamp(series.timestamps.at(last)),
             runs,
         };
         Ok(Some(Table3Builder {
             compared,
-            average,
+            average: figures,
             rate_hz: series.rate_hz,
             accuracy: accuracy::Accuracy::new(),
             allan: Vec::new(),
@@ -368,12 +371,12 @@ impl Table3Builder {
         }))
     }
 
-    /// Adds gyro `name`'s figures from its rates at every row, `y` (in gyro order).
-    fn add_gyro(&mut self, name: &str, y: &[f64], rows: &[Range<usize>]) {
+    /// Adds gyro `name`'s figures from its rates at the compared rows, `y` (in gyro order).
+    fn add_gyro(&mut self, name: &str, mut y: Vec<f64>) {
         // Allan figures assume contiguous samples: the compared rows are usually one run per
         // segment; if there are several, they are concatenated (the notes say so)
-        let y: Vec<f64> = rows.iter().flat_map(|r| y[r.clone()].iter().copied()).filter(|x| x.is_finite()).collect();
-        if let Some((f, a)) = accuracy::analyse(name, "gyro", &y, self.rate_hz) {
+        y.retain(|x| x.is_finite());
+        if let Some((f, a)) = accuracy::analyse(name, "gyro", y, self.rate_hz) {
             self.gyro_figures.push(f.clone());
             self.accuracy.insert(name.to_string(), f);
             self.allan.push(a);
@@ -383,12 +386,12 @@ impl Table3Builder {
     /// Adds every method's figures and the improvement factors.
     fn finish(self, digest: &mut FusionDigest) -> std::io::Result<Option<Table3>> {
         let Table3Builder { compared, average, rate_hz, mut accuracy, mut allan, gyro_figures } = self;
-        let Some(avg) = accuracy::figures(&average, rate_hz) else { return Ok(None) };
+        let Some(avg) = average else { return Ok(None) };
         let refs: Vec<&Figures> = gyro_figures.iter().collect();
         let mut methods = Vec::new();
         for d in &mut digest.methods {
             let y = spilled(d)?;
-            if let Some((fig, a)) = accuracy::analyse(d.method.name(), "method", &y, rate_hz) {
+            if let Some((fig, a)) = accuracy::analyse(d.method.name(), "method", y, rate_hz) {
                 let imp = accuracy::improvement(&refs, &avg, &fig);
                 accuracy.insert(d.method.name().into(), fig.clone());
                 allan.push(a);
@@ -400,11 +403,6 @@ impl Table3Builder {
         }
         Ok(Some(Table3 { compared, accuracy, methods, allan }))
     }
-}
-
-/// The values of `y` (one per row) at `rows`, in order.
-fn at_rows(rows: &[Range<usize>], y: &[f64]) -> Vec<f64> {
-    rows.iter().flat_map(|r| y[r.clone()].iter().copied()).collect()
 }
 
 /// A method's output at the compared rows.

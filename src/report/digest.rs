@@ -4,15 +4,19 @@
 //! and hands each block here before dropping it: the compared rows (every method has a
 //! value and none is in warm-up), each method's output at those rows (in a temporary
 //! file: Table 3's Allan curves need all of it), mode counts, the decimated traces of the
-//! figures, and the window records of the methods that keep them. Nothing here grows with
-//! the recording's length except the window records and the list of compared runs.
+//! figures, and what the report says of the windows of its rolling method (counts, the
+//! first fitted window, the faults they found, their estimates in a temporary file).
+//! Nothing here grows with the recording's length except the list of compared runs and of
+//! faults.
 
 use std::ops::Range;
 use std::path::Path;
 
 use crate::decimate::{starts_segment, Buckets, Decimated, Decimator};
 use crate::fusion::method::Method;
-use crate::fusion::rolling::{Conditional, Fusion, Mode, WindowRecord};
+use crate::fusion::rolling::{Conditional, Fusion, Mode, Outcome, WindowRecord};
+use crate::report::distribution::EstimateLog;
+use crate::report::faults::WindowFaults;
 use crate::series::ModelSeries;
 use crate::spill::SpilledColumn;
 
@@ -28,8 +32,9 @@ pub struct MethodDigest {
     pub compared_fallbacks: usize,
     /// Rows per mode over the whole series: model, warm-up, fallback.
     pub modes: [usize; 3],
-    /// Its windows (the methods that keep them, see [`crate::fusion::rolling::Keep`]).
-    pub windows: Vec<WindowRecord>,
+    /// How many windows it had (counted for the methods that keep their windows, see
+    /// [`crate::fusion::rolling::Keep`]).
+    pub windows: usize,
     /// The figures' conditional covariances, when it keeps them.
     pub conditional: Option<Conditional>,
 }
@@ -57,6 +62,9 @@ pub struct FusionDigest {
     pub primary: Method,
     /// The compared rows, as runs of consecutive rows.
     pub compared_rows: Vec<Range<usize>>,
+    /// The windows of the report's rolling method ([`crate::report::rolling_source`]), when
+    /// one is computed.
+    pub windows: Option<WindowDigest>,
     /// The figures' traces of the run's own method, bucketed as the rows come: the fused
     /// rate, the weights per gyro, then the simple average when computed.
     traces: Decimator,
@@ -73,6 +81,10 @@ impl FusionDigest {
     /// final length.
     pub fn new(n: usize, methods: &[Method], primary: Method, accuracy: bool, dir: &Path) -> std::io::Result<Self> {
         let average = methods.contains(&Method::Average);
+        let windows = match crate::report::rolling_source(methods, primary) {
+            Some(method) => Some(WindowDigest::new(method, n, dir)?),
+            None => None,
+        };
         let methods = methods
             .iter()
             .map(|&method| {
@@ -81,13 +93,13 @@ impl FusionDigest {
                     compared: if accuracy { Some(SpilledColumn::new(dir)?) } else { None },
                     compared_fallbacks: 0,
                     modes: [0; 3],
-                    windows: Vec::new(),
+                    windows: 0,
                     conditional: None,
                 })
             })
             .collect::<std::io::Result<_>>()?;
         let traces = Decimator::new(1 + n + average as usize);
-        Ok(FusionDigest { methods, primary, compared_rows: Vec::new(), traces, n, done: 0 })
+        Ok(FusionDigest { methods, primary, compared_rows: Vec::new(), windows, traces, n, done: 0 })
     }
 
     /// Digests the next block of rows of every method (in the order of [`FusionDigest::new`],
@@ -105,7 +117,11 @@ impl FusionDigest {
             for m in &b.mode {
                 d.modes[mode_index(*m)] += 1;
             }
-            d.windows.append(&mut b.windows);
+            d.windows += b.windows.len();
+            match self.windows.as_mut() {
+                Some(w) if w.method == d.method => b.windows.drain(..).try_for_each(|r| w.push(r))?,
+                _ => b.windows.clear(),
+            }
         }
         for t in rows.clone() {
             let i = t - rows.start;
@@ -163,6 +179,64 @@ impl FusionDigest {
     /// The part of `method`, if computed.
     pub fn method(&self, method: Method) -> Option<&MethodDigest> {
         self.methods.iter().find(|d| d.method == method)
+    }
+}
+
+/// What the report takes of the windows of one rolling method, window by window.
+#[derive(Debug)]
+pub struct WindowDigest {
+    /// The method.
+    pub method: Method,
+    /// Fitted windows.
+    pub fitted: usize,
+    /// Windows that failed and carried an earlier model on.
+    pub fallback_previous: usize,
+    /// Windows that failed with no earlier model.
+    pub fallback_average: usize,
+    /// The first fitted window (the report's worked example).
+    pub first_fitted: Option<WindowRecord>,
+    /// The faults the estimation found.
+    pub faults: WindowFaults,
+    /// The fitted windows' estimates (Table 2's spreads).
+    pub estimates: EstimateLog,
+}
+
+impl WindowDigest {
+    fn new(method: Method, n: usize, dir: &Path) -> std::io::Result<Self> {
+        Ok(WindowDigest {
+            method,
+            fitted: 0,
+            fallback_previous: 0,
+            fallback_average: 0,
+            first_fitted: None,
+            faults: WindowFaults::default(),
+            estimates: EstimateLog::new(n, dir)?,
+        })
+    }
+
+    /// Takes the next window, in time order.
+    fn push(&mut self, w: WindowRecord) -> std::io::Result<()> {
+        match w.outcome {
+            Outcome::Fitted => self.fitted += 1,
+            Outcome::FallbackPrevious { .. } => self.fallback_previous += 1,
+            Outcome::FallbackAverage => self.fallback_average += 1,
+        }
+        self.faults.push(&w);
+        self.estimates.push(&w)?;
+        if self.first_fitted.is_none() && w.outcome == Outcome::Fitted {
+            self.first_fitted = Some(w);
+        }
+        Ok(())
+    }
+
+    /// Windows taken.
+    pub fn len(&self) -> usize {
+        self.fitted + self.fallback_previous + self.fallback_average
+    }
+
+    /// Whether no window came.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
     }
 }
 

@@ -2,7 +2,10 @@
 
 use serde::{Deserialize, Serialize};
 
+use std::path::Path;
+
 use crate::fusion::rolling::{Outcome, WindowRecord};
+use crate::spill::SpilledColumn;
 
 /// Median and 5-95 % range of one estimate over the windows.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -70,33 +73,73 @@ pub fn spread(mut values: Vec<f64>) -> Option<Spread> {
     })
 }
 
-/// The spread of the estimates of the fitted windows among `windows`.
-pub fn window_estimates(gyros: &[String], windows: &[WindowRecord]) -> Option<WindowEstimates> {
-    let fitted: Vec<_> = windows.iter().filter(|w| w.outcome == Outcome::Fitted).collect();
-    if fitted.is_empty() {
-        return None;
+/// The estimates of every fitted window, kept for their spreads in a temporary file as the
+/// windows come (a day at 10 Hz has some 29,000 windows): per window, for each gyro its
+/// mean, intercept, ARCH and GARCH coefficients and persistence (NaN when left out), then
+/// the DCC `a` and `b` (NaN when not fitted).
+#[derive(Debug)]
+pub struct EstimateLog {
+    values: SpilledColumn,
+    /// Gyros.
+    n: usize,
+    fitted: usize,
+}
+
+/// Estimates per gyro in an [`EstimateLog`] record.
+const PER_GYRO: usize = 5;
+
+impl EstimateLog {
+    /// An empty log for `n` gyros, in a temporary file under `dir`.
+    pub fn new(n: usize, dir: &Path) -> std::io::Result<Self> {
+        Ok(EstimateLog { values: SpilledColumn::new(dir)?, n, fitted: 0 })
     }
-    let garch = gyros
-        .iter()
-        .enumerate()
-        .filter_map(|(g, name)| {
-            let ps: Vec<_> = fitted.iter().filter_map(|w| w.gyros[g].params.as_ref()).collect();
-            let pick = |f: &dyn Fn(&crate::model::garch::GarchParams) -> f64| spread(ps.iter().map(|p| f(p)).collect());
-            Some(GarchSpread {
-                gyro: name.clone(),
-                mu: pick(&|p| p.mu)?,
-                omega: pick(&|p| p.omega)?,
-                alpha: pick(&|p| p.alpha[0])?,
-                beta: pick(&|p| p.beta.first().copied().unwrap_or(0.0))?,
-                persistence: pick(&|p| p.alpha.iter().sum::<f64>() + p.beta.iter().sum::<f64>())?,
-            })
-        })
-        .collect();
-    Some(WindowEstimates {
-        garch,
-        dcc_a: spread(fitted.iter().filter_map(|w| w.dcc.map(|d| d.a)).collect()),
-        dcc_b: spread(fitted.iter().filter_map(|w| w.dcc.map(|d| d.b)).collect()),
-    })
+
+    /// Adds the next window's estimates, if it was fitted.
+    pub fn push(&mut self, w: &WindowRecord) -> std::io::Result<()> {
+        if w.outcome != Outcome::Fitted {
+            return Ok(());
+        }
+        assert_eq!(w.gyros.len(), self.n, "a window of the log's gyros");
+        let mut record = Vec::with_capacity(PER_GYRO * self.n + 2);
+        for g in &w.gyros {
+            record.extend(match &g.params {
+                Some(p) => [
+                    p.mu,
+                    p.omega,
+                    p.alpha[0],
+                    p.beta.first().copied().unwrap_or(0.0),
+                    p.alpha.iter().sum::<f64>() + p.beta.iter().sum::<f64>(),
+                ],
+                None => [f64::NAN; PER_GYRO],
+            });
+        }
+        record.extend(w.dcc.map_or([f64::NAN; 2], |d| [d.a, d.b]));
+        self.fitted += 1;
+        self.values.push_all(&record)
+    }
+
+    /// The spreads over the fitted windows logged (`None` without any), reading one
+    /// estimate back at a time. A gyro enters when it has estimates in some window (a
+    /// window that left it out does not count towards its spreads).
+    pub fn finish(mut self, gyros: &[String]) -> std::io::Result<Option<WindowEstimates>> {
+        if self.fitted == 0 {
+            return Ok(None);
+        }
+        let stride = PER_GYRO * self.n + 2;
+        let mut read = |field: usize| self.values.read_strided(field, stride).map(spread);
+        let mut garch = Vec::new();
+        for (g, name) in gyros.iter().enumerate() {
+            let f = PER_GYRO * g;
+            let (Some(mu), Some(omega), Some(alpha), Some(beta), Some(persistence)) =
+                (read(f)?, read(f + 1)?, read(f + 2)?, read(f + 3)?, read(f + 4)?)
+            else {
+                continue;
+            };
+            garch.push(GarchSpread { gyro: name.clone(), mu, omega, alpha, beta, persistence });
+        }
+        let (dcc_a, dcc_b) = (read(stride - 2)?, read(stride - 1)?);
+        Ok(Some(WindowEstimates { garch, dcc_a, dcc_b }))
+    }
 }
 
 #[cfg(test)]
@@ -109,5 +152,47 @@ mod tests {
         let s = spread((1..=10).rev().map(f64::from).collect()).unwrap();
         assert!((s.p05 - 1.45).abs() < 1e-12 && (s.median - 5.5).abs() < 1e-12 && (s.p95 - 9.55).abs() < 1e-12);
         assert!(spread(vec![f64::NAN]).is_none());
+    }
+
+    #[test]
+    fn the_log_spreads_each_estimate_over_the_fitted_windows() {
+        use crate::fusion::rolling::GyroWindow;
+        use crate::model::dcc::DccParams;
+        use crate::model::garch::GarchParams;
+        let gyro = |p: Option<GarchParams>| GyroWindow { params: p, loglik: 0.0, converged: true, excluded: None };
+        let window = |k: usize, outcome: Outcome| WindowRecord {
+            start: k,
+            end: k + 10,
+            cover_end: k + 11,
+            gyros: vec![
+                gyro(Some(GarchParams::garch11(k as f64, 0.1, 0.05, 0.9))),
+                gyro(k.is_multiple_of(2).then(|| GarchParams::garch11(-(k as f64), 0.2, 0.1, 0.8))),
+                gyro(None),
+            ],
+            dcc: (k > 2).then_some(DccParams { a: 0.01 * k as f64, b: 0.9 }),
+            dcc_loglik: 0.0,
+            dcc_converged: true,
+            outcome,
+            failure: None,
+        };
+        let dir = std::env::temp_dir().join(format!("gyrofuse-estimates-test-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let names: Vec<String> = ["a", "b", "c"].map(String::from).to_vec();
+        let mut log = EstimateLog::new(3, &dir).unwrap();
+        assert!(EstimateLog::new(3, &dir).unwrap().finish(&names).unwrap().is_none());
+        for k in 0..20 {
+            let outcome = if k % 5 == 4 { Outcome::FallbackAverage } else { Outcome::Fitted };
+            log.push(&window(k, outcome)).unwrap();
+        }
+        let e = log.finish(&names).unwrap().unwrap();
+        let fitted: Vec<f64> = (0..20).filter(|k| k % 5 != 4).map(|k| k as f64).collect();
+        assert_eq!(e.garch.len(), 2, "the gyro never estimated is left out");
+        assert_eq!(e.garch[0].mu, spread(fitted.clone()).unwrap());
+        let even: Vec<f64> = fitted.iter().filter(|k| (**k as usize).is_multiple_of(2)).map(|k| -k).collect();
+        assert_eq!(e.garch[1].mu, spread(even).unwrap());
+        assert!((e.garch[1].persistence.median - 0.9).abs() < 1e-15);
+        assert_eq!(e.dcc_a, spread(fitted.iter().filter(|k| **k > 2.0).map(|k| 0.01 * k).collect()));
+        assert_eq!(e.dcc_b.unwrap().windows, 13);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -92,38 +92,37 @@ pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
 /// Faults found by the rolling estimation in its `windows`; `data_faults`: also the gyros
 /// it left out for their data (constant or missing), when no detection ran.
 pub fn from_fusion(series: &ModelSeries, windows: &[WindowRecord], data_faults: bool) -> Vec<Fault> {
-    let ts = |i: usize| series.boundary_ns(i);
-    let mut out: Vec<Fault> = Vec::new();
-    let mut push = |gyro: String, kind: &str, s: usize, e: usize, detail: String| {
-        let (start_ns, end_ns) = (ts(s), ts(e));
-        if let Some(last) = out.iter_mut().rev().find(|f| f.gyro == gyro && f.kind == kind) {
-            if start_ns <= last.end_ns {
-                last.end_ns = last.end_ns.max(end_ns);
-                last.end = crate::io::csv::format_timestamp(last.end_ns);
-                return;
-            }
-        }
-        out.push(Fault {
-            gyro,
-            start: crate::io::csv::format_timestamp(start_ns),
-            end: crate::io::csv::format_timestamp(end_ns),
-            start_ns,
-            end_ns,
-            kind: kind.to_string(),
-            score: 1.0,
-            detail,
-        });
-    };
-    for w in windows {
+    let mut f = WindowFaults::default();
+    windows.iter().for_each(|w| f.push(w));
+    f.finish(series, data_faults)
+}
+
+/// The faults of [`from_fusion`], collected window by window as the estimation's records
+/// come (a run does not keep its windows), in rows until [`WindowFaults::finish`].
+#[derive(Debug, Default)]
+pub struct WindowFaults {
+    found: Vec<RowFault>,
+}
+
+/// A fault interval in rows `[start, end)`, of gyro `gyro` (`None`: the array model).
+#[derive(Debug)]
+struct RowFault {
+    gyro: Option<usize>,
+    kind: &'static str,
+    start: usize,
+    end: usize,
+    detail: String,
+}
+
+impl WindowFaults {
+    /// Adds what the next window (in time order) found.
+    pub fn push(&mut self, w: &WindowRecord) {
         for (g, gw) in w.gyros.iter().enumerate() {
             if let Some(why) = &gw.excluded {
-                let kind = kind_of(why);
-                if data_faults || kind == "fit_failure" {
-                    push(series.gyros[g].clone(), kind, w.start, w.end, why.clone());
-                }
+                self.add(Some(g), kind_of(why), w.start, w.end, why);
             }
             if gw.params.is_some() && !gw.converged {
-                push(series.gyros[g].clone(), "fit_failure", w.start, w.end, "GARCH fit did not converge".into());
+                self.add(Some(g), "fit_failure", w.start, w.end, "GARCH fit did not converge");
             }
         }
         if !matches!(w.outcome, Outcome::Fitted) {
@@ -131,14 +130,44 @@ pub fn from_fusion(series: &ModelSeries, windows: &[WindowRecord], data_faults: 
                 Outcome::FallbackPrevious { from } => format!("previous window {from}'s model used"),
                 _ => "simple average used".into(),
             };
-            push(
-                "*".into(),
-                "window_fallback",
-                w.end,
-                w.cover_end,
-                format!("{}; {how}", w.failure.clone().unwrap_or_default()),
-            );
+            let detail = format!("{}; {how}", w.failure.as_deref().unwrap_or_default());
+            self.add(None, "window_fallback", w.end, w.cover_end, &detail);
         }
     }
-    out
+
+    /// Extends the last fault of the gyro and kind if the rows meet or overlap it, else
+    /// opens one.
+    fn add(&mut self, gyro: Option<usize>, kind: &'static str, start: usize, end: usize, detail: &str) {
+        if let Some(last) = self.found.iter_mut().rev().find(|f| f.gyro == gyro && f.kind == kind) {
+            if start <= last.end {
+                last.end = last.end.max(end);
+                return;
+            }
+        }
+        self.found.push(RowFault { gyro, kind, start, end, detail: detail.to_string() });
+    }
+
+    /// The faults found, with the times of `series`; `data_faults`: with the gyros left
+    /// out for their data (they merge only with their own kind, so leaving them out here
+    /// is leaving them out as they come).
+    pub fn finish(self, series: &ModelSeries, data_faults: bool) -> Vec<Fault> {
+        let ts = |i: usize| series.boundary_ns(i);
+        self.found
+            .into_iter()
+            .filter(|f| data_faults || f.gyro.is_none() || f.kind == "fit_failure")
+            .map(|f| {
+                let (start_ns, end_ns) = (ts(f.start), ts(f.end));
+                Fault {
+                    gyro: f.gyro.map_or_else(|| "*".to_string(), |g| series.gyros[g].clone()),
+                    start: crate::io::csv::format_timestamp(start_ns),
+                    end: crate::io::csv::format_timestamp(end_ns),
+                    start_ns,
+                    end_ns,
+                    kind: f.kind.to_string(),
+                    score: 1.0,
+                    detail: f.detail,
+                }
+            })
+            .collect()
+    }
 }

@@ -107,7 +107,7 @@ pub fn figure_data(
     rolling: Option<(Method, Option<&Conditional>)>,
     faults: &[Fault],
 ) -> Option<FigureData> {
-    let t0 = *series.timestamps.first()?;
+    let t0 = series.timestamps.first()?;
     let buckets = &traces.buckets;
     let (bk, size) = (buckets.ranges(), buckets.size());
     let secs = |ns: i64| (ns - t0) as f64 * 1e-9;
@@ -116,12 +116,12 @@ pub fn figure_data(
         .iter()
         .enumerate()
         .map(|(i, b)| match b {
-            Some((a, b)) => 0.5 * (secs(series.timestamps[*a]) + secs(series.timestamps[b - 1])) + half,
+            Some((a, b)) => 0.5 * (secs(series.timestamps.at(*a)) + secs(series.timestamps.at(b - 1))) + half,
             // a gap: halfway between its neighbours
             None => {
                 let prev = bk[i - 1].map_or(0, |r| r.1 - 1);
                 let next = bk[i + 1].map_or(prev, |r| r.0);
-                0.5 * (secs(series.timestamps[prev]) + secs(series.timestamps[next]))
+                0.5 * (secs(series.timestamps.at(prev)) + secs(series.timestamps.at(next)))
             }
         })
         .collect();
@@ -147,7 +147,7 @@ pub fn figure_data(
     // weights only where the method's model set them (NaN elsewhere, to leave them out)
     let weights = names.iter().zip(&traces.weights).map(|(g, w)| Trace::of(g, w)).collect();
     let fused = vec![Trace::of(primary.name(), &traces.rate), Trace::of("average", average)];
-    let end_s = secs(*series.timestamps.last()?) + 2.0 * half;
+    let end_s = secs(series.timestamps.last()?) + 2.0 * half;
     let shades = faults
         .iter()
         .map(|f| Shade {

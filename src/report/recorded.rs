@@ -7,6 +7,7 @@
 //! the report reads one gyro back at a time: the whole array is never held twice, and not
 //! at all once fused.
 
+use std::ops::Range;
 use std::path::Path;
 
 use crate::fusion::rolling::average_at;
@@ -60,5 +61,15 @@ impl RecordedRates {
     /// The simple average of the recorded rates at every row, if kept.
     pub fn average(&mut self) -> std::io::Result<Option<Vec<f64>>> {
         self.average.as_mut().map(SpilledColumn::read_all).transpose()
+    }
+
+    /// Gyro `g`'s rates at `rows` (increasing), in order.
+    pub fn gyro_at(&mut self, g: usize, rows: &[Range<usize>]) -> std::io::Result<Vec<f64>> {
+        self.gyros[g].read_rows(rows)
+    }
+
+    /// The simple average at `rows` (increasing), if kept.
+    pub fn average_at(&mut self, rows: &[Range<usize>]) -> std::io::Result<Option<Vec<f64>>> {
+        self.average.as_mut().map(|a| a.read_rows(rows)).transpose()
     }
 }

@@ -24,8 +24,9 @@ use crate::series::ModelSeries;
 /// allows at the time (which depends on the threads): the files are then the same bytes
 /// for any number of threads. Small, because the windows released wait in the fusers
 /// until a block is complete (at 10 Hz and a step of 30 rows, 4,096 rows are 137 windows;
-/// 65,536 held 15 MB of estimates), and a multiple of Parquet's 1,024-row mini-batches, so
-/// that the tables' pages are cut where one large write would cut them.
+/// 65,536 held 15 MB of estimates). Each block is one write of `fused.parquet` and
+/// `weights.parquet`, whose pages depend on where the writes fall: another reason for the
+/// fixed grid.
 pub(super) const BLOCK_ROWS: usize = 4096;
 
 /// Which methods a run fuses, and where its results go.
@@ -43,7 +44,7 @@ pub(super) struct StreamOptions<'a> {
     pub accuracy: bool,
     /// The temporary output folder.
     pub dir: PathBuf,
-    /// `fused.parquet` and `weights.parquet`, when Parquet is written.
+    /// `fused.parquet`, `weights.parquet` and `windows.parquet`, when Parquet is written.
     pub parquet: bool,
     /// The MCAP file's name, when MCAP is written.
     pub mcap: Option<String>,
@@ -168,12 +169,7 @@ impl<'a> FusionStream<'a> {
             })
             .collect();
         let tables = match o.parquet {
-            true => Some(tables::FusedTables::create(
-                &o.dir.join("fused.parquet"),
-                &o.dir.join("weights.parquet"),
-                series,
-                &o.meta,
-            )?),
+            true => Some(tables::FusedTables::create(&o.dir, series, &o.meta)?),
             false => None,
         };
         let mcap = match &o.mcap {

@@ -77,7 +77,7 @@ pub fn first_rows(s: &gyrofuse::series::ModelSeries, len: usize) -> gyrofuse::se
     gyrofuse::series::ModelSeries {
         gyros: s.gyros.clone(),
         rate_hz: s.rate_hz,
-        timestamps: s.timestamps[..len].to_vec(),
+        timestamps: s.timestamps.slice(0..len),
         rates: s.rates.iter().map(|r| r[..len].to_vec().into()).collect(),
         segments: clipped(&s.segments, len),
         temperatures: None,
