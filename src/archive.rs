@@ -133,12 +133,17 @@ pub struct Plan {
 /// The units of the archive under `root`, with outputs under `out`, in a fixed order (by
 /// path): the same archive lists the same units at the same indexes, whichever are done
 /// (a recording added shifts the ones after it: plan a closed archive, such as
-/// yesterday's). Folders are not followed through symbolic links.
+/// yesterday's). Folders are not followed through symbolic links, and `out`, if it is
+/// inside `root`, is not an archive folder (its tables are results, not recordings).
 pub fn units(root: &Path, out: &Path) -> Result<Plan, ArchiveError> {
     let mut units = Vec::new();
     let mut skipped = Vec::new();
     let mut folders = vec![root.to_path_buf()];
+    let out_dir = out.canonicalize().ok();
     while let Some(dir) = folders.pop() {
+        if dir == out || (out_dir.is_some() && dir.canonicalize().ok() == out_dir) {
+            continue;
+        }
         let rel = dir.strip_prefix(root).unwrap_or(&dir).to_path_buf();
         let (recordings, sub) = match (recordings_in(&dir), subfolders(&dir)) {
             (Ok(r), Ok(s)) => (r, s),

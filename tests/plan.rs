@@ -128,6 +128,12 @@ fn recordings_that_would_share_an_output_are_refused() {
     assert_eq!(o.status.code(), Some(2));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("x.mcap") && err.contains("x.parquet") && err.contains("same output folder"), "{err}");
+    // results inside the archive are not recordings to plan
+    std::fs::remove_file(root.join("x.mcap")).unwrap();
+    recording(&root.join("results/x"), "fused");
+    let o = gyrofuse(&["plan", root.to_str().unwrap(), "--out", root.join("results").to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(text(&o).lines().map(|l| l.split('\t').nth(2).unwrap().to_string()).collect::<Vec<_>>(), ["x.parquet"]);
     // a recording beside a folder of its stem: its output would hold the folder's outputs
     let nested = d.join("nested");
     recording(&nested, "x");
