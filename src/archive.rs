@@ -88,7 +88,6 @@ pub fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, ArchiveError> {
 /// The output folder name of each of `inputs` run together: the stem, or `stem.ext` where
 /// two of them share a stem.
 pub fn output_names(inputs: &[PathBuf]) -> Vec<String> {
-    let stem = |p: &PathBuf| p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "input".into());
     let mut count: HashMap<String, usize> = HashMap::new();
     for p in inputs {
         *count.entry(stem(p)).or_default() += 1;
@@ -104,6 +103,11 @@ pub fn output_names(inputs: &[PathBuf]) -> Vec<String> {
             }
         })
         .collect()
+}
+
+/// The output folder name of a recording run on its own: its stem.
+fn stem(p: &Path) -> String {
+    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "input".into())
 }
 
 /// One unit of work: one `gyrofuse run <input> --out <out>`.
@@ -166,8 +170,7 @@ pub fn units(root: &Path, out: &Path) -> Result<Plan, ArchiveError> {
         } else {
             let mut seen: HashMap<PathBuf, PathBuf> = HashMap::new();
             for r in recordings {
-                let name = output_names(std::slice::from_ref(&r)).remove(0);
-                let folder = out_parent.join(&name);
+                let folder = out_parent.join(stem(&r));
                 if let Some(a) = seen.insert(folder.clone(), r.clone()) {
                     return Err(ArchiveError::SameOutput { a, b: r, out: folder });
                 }

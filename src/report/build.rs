@@ -56,7 +56,8 @@ pub fn build(
     assert!(methods_run.contains(&primary), "the run's method was computed");
     let rolling_method = rolling_source(&methods_run, primary);
     let mut summary = WindowSummary::default();
-    let windows = digest.windows.take().filter(|w| Some(w.method) == rolling_method);
+    // (the digest keeps the windows of `rolling_method`)
+    let windows = digest.windows.take();
     if let Some(w) = &windows {
         summary.fitted = w.fitted;
         summary.fallback_previous = w.fallback_previous;

@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::model::allan::{allan_deviation, allan_figures, TauGrid};
+use crate::model::allan::{allan_deviation_of_angle, allan_figures_of_angle, check_rate, integrate_in_place, TauGrid};
 use crate::series::ModelSeries;
 
 /// Rows `[start, end)` of the model series.
@@ -102,8 +102,12 @@ impl GyroNoise {
             out.excluded = Some("constant output (stuck) in the calibration span".into());
             return out;
         }
-        let figures =
-            allan_deviation(y, rate_hz, &TauGrid::Octave).and_then(|c| allan_figures(y, rate_hz, &c).map(|f| (c, f)));
+        // the angles once, for the curve and the figures
+        let figures = check_rate(y, rate_hz).and_then(|()| {
+            let angle = integrate_in_place(y.to_vec(), rate_hz);
+            let c = allan_deviation_of_angle(&angle, rate_hz, &TauGrid::Octave)?;
+            allan_figures_of_angle(&angle, rate_hz, &c).map(|f| (c, f))
+        });
         let Ok((curve, f)) = figures else {
             out.excluded = Some("calibration span too short for an Allan analysis".into());
             return out;
