@@ -8,7 +8,7 @@ use std::path::Path;
 use thiserror::Error;
 
 use crate::calibrate::{CalibrationError, CalibrationFile, Calibrator};
-use crate::io::{self, IoError, ReadOptions, SourceInfo};
+use crate::io::{self, IoError, ReadOptions, RecordingReader, SourceInfo};
 use crate::resample::{ResampleError, ResampleOptions, ResampleStats, Resampler};
 use crate::series::{Layout, ModelSeries};
 
@@ -69,8 +69,18 @@ pub fn ingest_with(
     resample: ResampleOptions,
     progress: &mut dyn FnMut(&mut ModelSeries),
 ) -> Result<Ingested, IngestError> {
-    let mut reader = io::open(path, read)?;
+    ingest_from(io::open(path, read)?, calibration, resample, progress)
+}
+
+/// [`ingest_with`] on a recording already open (a file, or a table in memory).
+pub fn ingest_from(
+    mut reader: Box<dyn RecordingReader>,
+    calibration: Option<&CalibrationFile>,
+    resample: ResampleOptions,
+    progress: &mut dyn FnMut(&mut ModelSeries),
+) -> Result<Ingested, IngestError> {
     let layout = reader.layout().clone();
+    let path = reader.path().to_path_buf();
     let name = || path.display().to_string();
     let cal =
         Calibrator::new(&layout, calibration).map_err(|source| IngestError::Calibration { path: name(), source })?;
@@ -84,7 +94,7 @@ pub fn ingest_with(
     let (series, stats) = rs.finish();
     if series.is_empty() {
         return Err(IngestError::Io(IoError::new(
-            path,
+            &path,
             io::IoErrorKind::Invalid("no complete sample at the model rate".into()),
         )));
     }

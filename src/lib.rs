@@ -28,6 +28,9 @@
 // matrices read like the formulas they implement.
 #![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
 
+/// The version of gyrofuse, as its outputs and manifests record it.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
 pub mod archive;
 pub mod calibrate;
 pub mod decimate;

@@ -228,14 +228,27 @@ impl Pipeline {
     /// Parses pipeline text; `origin` names it in errors and anchors relative paths.
     pub fn parse(text: &str, origin: &Path) -> Result<Pipeline, PipelineError> {
         let err = |detail: String| PipelineError { path: origin.to_path_buf(), detail };
-        let mut p: Pipeline = toml::from_str(text).map_err(|e| err(e.to_string().trim_end().to_string()))?;
-        p.validate().map_err(err)?;
-        if let (Some(c), Some(dir)) = (&p.input.calibration, origin.parent()) {
+        let p: Pipeline = toml::from_str(text).map_err(|e| err(e.to_string().trim_end().to_string()))?;
+        p.checked(origin)
+    }
+
+    /// Parses a pipeline given as JSON with the TOML file's keys (the Python package's
+    /// dict); `origin` names it in errors and anchors relative paths.
+    pub fn parse_json(text: &str, origin: &Path) -> Result<Pipeline, PipelineError> {
+        let p: Pipeline = serde_json::from_str(text)
+            .map_err(|e| PipelineError { path: origin.to_path_buf(), detail: e.to_string() })?;
+        p.checked(origin)
+    }
+
+    /// Validates a parsed pipeline and anchors its calibration path at `origin`'s folder.
+    fn checked(mut self, origin: &Path) -> Result<Pipeline, PipelineError> {
+        self.validate().map_err(|detail| PipelineError { path: origin.to_path_buf(), detail })?;
+        if let (Some(c), Some(dir)) = (&self.input.calibration, origin.parent()) {
             if c.is_relative() && !dir.as_os_str().is_empty() {
-                p.input.calibration = Some(dir.join(c));
+                self.input.calibration = Some(dir.join(c));
             }
         }
-        Ok(p)
+        Ok(self)
     }
 
     /// Reads a pipeline file.

@@ -11,24 +11,24 @@
 use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::Ordering;
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::calibrate::{CalibrationError, CalibrationFile, Calibrator};
-use crate::fusion::method::Method;
-use crate::fusion::rolling::{self, Correlation, Fusion, RollingOptions};
-use crate::ingest::{ingest_with, IngestError, Ingested};
-use crate::io::{self, IoError};
-use crate::output::tables;
+use crate::calibrate::{CalibrationError, CalibrationFile};
+use crate::ingest::IngestError;
+use crate::io::IoError;
+use crate::output::tables::Destination;
 use crate::pipeline::Pipeline;
-use crate::report::{self, InputInfo, ReportInput};
-use crate::series::ModelSeries;
+use crate::report::{self, Report};
 
+pub mod batch;
+mod compute;
+pub mod plan;
 mod stream;
-use stream::{Fused, Reader, StreamOptions};
+pub use batch::{run_inputs, InputOutcome, InputWatch, JobFailure, Unwatched, Watch};
+pub use compute::{MemoryRecording, Recording, ResultTables};
 
 /// Which result files to write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -245,24 +245,11 @@ pub fn run_job(
         });
     }
     let (size, modified) = stat(input)?;
-    let methods = p.methods();
-    let primary = p.fusion.method;
-    let ropts = RollingOptions {
-        window: p.rolling.window,
-        step: p.rolling.step,
-        shard_windows: p.rolling.shard_windows,
-        garch: p.model.garch_spec(),
-        dcc: p.model.dcc_spec(),
-        max_weight: p.fusion.max_weight,
-        // DCC estimates serve the CCC fusion too; without DCC, skip its stage 2
-        correlation: if methods.contains(&Method::Dcc) { Correlation::Dynamic } else { Correlation::Constant },
-    };
-    let rolling_needed = methods.iter().any(|m| m.is_rolling());
     let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let mut meta = vec![
+    let meta = vec![
         ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
         ("pipeline".to_string(), p.to_toml()),
-        ("input_file".to_string(), file_name.clone()),
+        ("input_file".to_string(), file_name),
         ("input_size".to_string(), size.to_string()),
     ];
 
@@ -272,181 +259,27 @@ pub fn run_job(
     std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
     let guard = TmpDir(tmp.clone());
     let parquet = matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both);
-    let mcap_name = format!("{name}.mcap");
-    // the input-rate output applies the model-rate weights afterwards: it keeps them whole
-    let input_rate = parquet && p.fusion.input_rate_output;
-    let stream_opts = StreamOptions {
-        methods: methods.clone(),
-        primary,
-        rolling: ropts.clone(),
-        baselines: &p.baselines,
-        accuracy: p.report.truth != crate::pipeline::Truth::Unknown,
-        dir: tmp.clone(),
-        parquet,
-        mcap: (opts.format != OutputFormat::Parquet).then(|| mcap_name.clone()),
-        keep_own: input_rate,
-        meta: meta.clone(),
+    let outputs = compute::Outputs {
+        tables: parquet.then(|| Destination::Dir(tmp.clone())),
+        mcap: (opts.format != OutputFormat::Parquet).then(|| tmp.join(format!("{name}.mcap"))),
+        scratch: &tmp,
+        meta,
     };
-    // read, hash, estimate and fuse at once: shards are estimated on the other threads as
-    // soon as their rows are in (the shards are those of the whole series, so results do
-    // not depend on when they ran), and the fusions advance on this one as their estimates
-    // come back
-    let (tx, rx) = std::sync::mpsc::channel();
-    // (only this thread receives; the lock makes the receiver shareable with the scope)
-    let rx = std::sync::Mutex::new(rx);
-    let mut hash = None;
-    let mut ingested = None;
-    let mut detection = None;
-    let mut reader = Reader::new(stream_opts, p.detect.enabled.then_some(&p.detect));
-    let queued = std::sync::atomic::AtomicUsize::new(0);
-    rayon::scope_fifo(|sc| {
-        sc.spawn_fifo(|_| hash = Some(content_hash(input)));
-        let mut planner = rolling::ShardPlanner::new(&ropts);
-        let ropts = &ropts;
-        // a shard waiting for a thread holds a copy of its rows, and reading is faster
-        // than estimating at high model rates: the reader waits while enough are queued,
-        // so the copies do not grow with the recording. Meanwhile it runs work queued on
-        // its own thread (its shards, or this input's hash: with one thread nobody else
-        // would), never another thread's (that could be a whole other input of the run,
-        // held up behind this one). Shards are queued first in, first out: the fusions
-        // wait for the oldest, and a last-in-first-out queue on one thread left it at the
-        // bottom while the estimates behind it piled up.
-        let queued = &queued;
-        let most_queued = 4 * rayon::current_num_threads().max(1);
-        let dispatch = |jobs: Vec<rolling::ShardJob>| {
-            for job in jobs {
-                while queued.load(Ordering::Acquire) >= most_queued {
-                    if rayon::yield_local() != Some(rayon::Yield::Executed) {
-                        std::thread::sleep(std::time::Duration::from_micros(200));
-                    }
-                }
-                queued.fetch_add(1, Ordering::AcqRel);
-                let tx = tx.clone();
-                sc.spawn_fifo(move |_| {
-                    // counted out even if the shard panics (the scope then reports it),
-                    // or the reader would wait for it forever
-                    let _done = Dequeue(queued);
-                    let est = job.run(ropts, on_window);
-                    let _ = tx.send(est);
-                });
-            }
-        };
-        let mut got =
-            ingest_with(input, &p.read_options(), calibration.as_ref(), p.resample_options(), &mut |partial| {
-                if partial.gyros.len() < 2 || reader.failed() {
-                    return; // refused below
-                }
-                let rows = reader.decide(partial);
-                if rolling_needed {
-                    dispatch(planner.ready_within(partial, rows));
-                }
-                reader.fuse(partial, rows, rx.lock().expect("not poisoned").try_iter());
-                reader.trim(partial, if rolling_needed { planner.needed_from() } else { usize::MAX });
-            });
-        if let Ok(g) = &mut got {
-            if g.series.gyros.len() >= 2 {
-                detection = reader.end_reading(&mut g.series);
-                if rolling_needed && !reader.failed() {
-                    on_plan(rolling::window_plan(&g.series, ropts).len() as u64);
-                    dispatch(planner.ready(&g.series, true));
-                }
-            }
-        }
-        ingested = Some(got);
-    });
-    drop(tx);
-    let hash = hash.expect("hash task ran")?;
-    let Ingested { mut series, stats, info, .. } = ingested.expect("ingest ran")?;
-    if series.gyros.len() < 2 {
-        return Err(RunError::TooFewGyros { path: input.to_path_buf(), gyros: series.gyros.clone() });
-    }
-    let (Fused { mut digest, tables, mcap, own: whole_own, notes: fusion_notes, params: baselines }, mut recorded) =
-        reader.finish(&series, rx.into_inner().expect("not poisoned").into_iter())?;
-    // from here on the report reads the rates as recorded, one gyro at a time
-    series.rates = Vec::new();
-    let mut notes = info.notes.clone();
-    notes.extend(fusion_notes);
-    let hash_meta = ("input_hash".to_string(), hash.clone());
-    meta.push(hash_meta.clone());
-    if let Some(&(a, b)) = stats.gaps.iter().max_by_key(|(a, b)| b - a) {
-        notes.push(format!(
-            "{} gaps split the recording into {} segments (longest {:.1} s from {}); no window spans a gap",
-            stats.gaps.len(),
-            series.segments.len(),
-            (b - a) as f64 * 1e-9,
-            io::csv::format_timestamp(a)
-        ));
-    }
-    for (g, n) in series.gyros.iter().zip(&stats.nan_samples) {
-        if *n > 0 && *n == stats.input_samples {
-            notes.push(format!("{g}: every input sample is missing; fused without it"));
-        } else if *n > 0 {
-            notes.push(format!("{g}: {n} missing input samples"));
-        }
-    }
-    if p.detect.enabled && p.detect.drift_and_burst && series.gyros.len() < 3 {
-        notes.push(format!(
-            "only {} gyros: the bias_drift and noise_burst tests need three to isolate a fault and did not run",
-            series.gyros.len()
-        ));
-    }
-    if rolling_needed && digest.windows.as_ref().is_none_or(|w| w.is_empty()) {
-        notes.push(format!(
-            "no segment is longer than the window ({} samples): every sample is a simple average",
-            ropts.window
-        ));
-    }
-    let rep = report::build(
-        &series,
-        &mut recorded,
-        &mut digest,
-        ReportInput {
-            input: InputInfo {
-                path: input.display().to_string(),
-                file_name,
-                format: io::Format::from_path(input).map_or("unknown", |f| f.name()).into(),
-                size_bytes: size,
-                content_hash: hash.clone(),
-            },
-            pipeline: p,
-            notes,
-            baselines,
-            detection: detection.as_ref(),
-        },
-    )
-    .map_err(|e| IoError::new(&tmp, e))?;
-    let report_json = report::json::to_json(&rep).expect("report serialises");
-    let windows = digest.method(primary).expect("the run's method is computed").windows;
-    let mut files = Vec::new();
-    if let Some(t) = tables {
-        t.finish(&series, &[hash_meta])?;
-        tables::write_faults(&tmp.join("faults.parquet"), &rep.faults, &meta)?;
-        files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
-        if let Some(f) = &whole_own {
-            write_input_rate(input, p, calibration.as_ref(), &series, f, &tmp.join("fused_input_rate.parquet"), &meta)?;
-            files.push("fused_input_rate.parquet".into());
-        }
-    }
-    if let Some(m) = mcap {
-        m.finish(&series, &rep.faults, &report_json, &meta)?;
-        files.push(mcap_name);
-    }
-    write_synced(&tmp.join("report.json"), report_json.as_bytes())?;
+    let c = compute::compute(Recording::File(input), p, calibration.as_ref(), outputs, on_plan, on_window)?;
+    let mut files = c.files;
+    write_synced(&tmp.join("report.json"), c.report_json.as_bytes())?;
     files.push("report.json".into());
     if p.report.html {
-        write_synced(&tmp.join("report.html"), report::html::render(&rep).as_bytes())?;
+        write_synced(&tmp.join("report.html"), report::html::render(&c.report).as_bytes())?;
         files.push("report.html".into());
     }
-    // the spill files go before the folder is renamed (where a file system cannot remove an
-    // open file, they are removed only now)
-    drop(digest);
     let manifest = Manifest {
         gyrofuse_version: env!("CARGO_PKG_VERSION").into(),
         input: InputFingerprint {
             path: input.display().to_string(),
             size_bytes: size,
             modified_ns: modified,
-            content_hash: hash,
+            content_hash: c.hash,
         },
         config_hash: config_hash(p, calibration.as_ref(), opts.format),
         format: opts.format,
@@ -469,14 +302,53 @@ pub fn run_job(
     Ok(JobSummary {
         out,
         status: JobStatus::Done,
-        rows: stats.input_samples,
-        samples: series.len(),
-        windows,
-        faults: rep.faults.len(),
+        rows: c.rows,
+        samples: c.samples,
+        windows: c.windows,
+        faults: c.report.faults.len(),
         seconds: t0.elapsed().as_secs_f64(),
-        summary: Some(report::summary::summary(&rep)),
-        warnings: rep.notes.clone(),
+        summary: Some(report::summary::summary(&c.report)),
+        warnings: c.report.notes.clone(),
     })
+}
+
+/// What [`fuse_table`] returns: the tables a run writes, in memory, and the report.
+#[derive(Debug, Clone)]
+pub struct TableResult {
+    /// The tables.
+    pub tables: ResultTables,
+    /// The report.
+    pub report: Report,
+    /// It as JSON, as `report.json` holds it.
+    pub report_json: String,
+}
+
+/// Fuses a recording held in memory with pipeline `p` (and `calibration` for gyros in
+/// volts, else the pipeline's): the same computation as [`run_job`], with the tables
+/// kept in memory and no file written. Runs on the current rayon pool.
+pub fn fuse_table(
+    input: &MemoryRecording,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+) -> Result<TableResult, RunError> {
+    let loaded;
+    let calibration = match (calibration, &p.input.calibration) {
+        (Some(c), _) => Some(c),
+        (None, Some(path)) => {
+            loaded = CalibrationFile::load(path)?;
+            Some(&loaded)
+        }
+        (None, None) => None,
+    };
+    let scratch = std::env::temp_dir();
+    let meta = vec![
+        ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
+        ("pipeline".to_string(), p.to_toml()),
+        ("input_file".to_string(), input.name.clone()),
+    ];
+    let outputs = compute::Outputs { tables: Some(Destination::Memory), mcap: None, scratch: &scratch, meta };
+    let c = compute::compute(Recording::Memory(input), p, calibration, outputs, &|_| {}, &|| {})?;
+    Ok(TableResult { tables: c.tables.expect("tables kept in memory"), report: c.report, report_json: c.report_json })
 }
 
 /// Takes the exclusive claim on output `name` in `out_dir` (an advisory lock on
@@ -511,15 +383,6 @@ fn sync_dir(dir: &Path) {
     }
 }
 
-/// Counts a queued shard out when dropped.
-struct Dequeue<'a>(&'a std::sync::atomic::AtomicUsize);
-
-impl Drop for Dequeue<'_> {
-    fn drop(&mut self) {
-        self.0.fetch_sub(1, Ordering::AcqRel);
-    }
-}
-
 /// Removes a temporary output folder unless disarmed.
 struct TmpDir(PathBuf);
 
@@ -527,52 +390,4 @@ impl Drop for TmpDir {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.0);
     }
-}
-
-/// Applies the model-rate weights, held constant over each block, to the input-rate stream.
-fn write_input_rate(
-    input: &Path,
-    p: &Pipeline,
-    calibration: Option<&CalibrationFile>,
-    s: &ModelSeries,
-    f: &Fusion,
-    path: &Path,
-    meta: &[(String, String)],
-) -> Result<(), RunError> {
-    let mut reader = io::open(input, &p.read_options())?;
-    let cal = Calibrator::new(reader.layout(), calibration)
-        .map_err(|source| IngestError::Calibration { path: input.display().to_string(), source })?;
-    let block = (1e9 / s.rate_hz).round() as i64;
-    let mut w = tables::InputRateWriter::create(path, meta)?;
-    let n = s.gyros.len();
-    while let Some(mut b) = reader.next_batch()? {
-        cal.apply(&mut b);
-        let mut rate = Vec::with_capacity(b.len());
-        let mut mode = Vec::with_capacity(b.len());
-        for (i, &t) in b.timestamps.iter().enumerate() {
-            let start = t.div_euclid(block) * block;
-            match s.timestamps.binary_search(start) {
-                Ok(k) => {
-                    let (mut sum, mut wsum) = (0.0, 0.0);
-                    for g in 0..n {
-                        let y = b.values[g][i];
-                        let wg = f.weights[g][k];
-                        if wg != 0.0 && y.is_finite() {
-                            sum += wg * y;
-                            wsum += wg;
-                        }
-                    }
-                    rate.push(if wsum > 0.0 { sum / wsum } else { f64::NAN });
-                    mode.push(f.mode_name(k));
-                }
-                Err(_) => {
-                    rate.push(f64::NAN);
-                    mode.push("gap".into());
-                }
-            }
-        }
-        w.write(&b.timestamps, &rate, &mode)?;
-    }
-    w.finish()?;
-    Ok(())
 }

@@ -84,11 +84,22 @@ impl CalibrationFile {
     pub fn load(path: &Path) -> Result<Self, CalibrationError> {
         let err = |detail: String| CalibrationError::File { path: path.to_path_buf(), detail };
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-        let file: CalibrationFile = toml::from_str(&text).map_err(|e| err(e.to_string()))?;
-        for (name, c) in &file.gyros {
+        toml::from_str::<CalibrationFile>(&text).map_err(|e| err(e.to_string()))?.checked()
+    }
+
+    /// Parses and checks a calibration given as JSON with the TOML file's keys (the Python
+    /// package's dict); `origin` names it in errors.
+    pub fn parse_json(text: &str, origin: &Path) -> Result<Self, CalibrationError> {
+        serde_json::from_str::<CalibrationFile>(text)
+            .map_err(|e| CalibrationError::File { path: origin.to_path_buf(), detail: e.to_string() })?
+            .checked()
+    }
+
+    fn checked(self) -> Result<Self, CalibrationError> {
+        for (name, c) in &self.gyros {
             c.check(name)?;
         }
-        Ok(file)
+        Ok(self)
     }
 
     /// TOML text of the file.

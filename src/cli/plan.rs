@@ -12,10 +12,7 @@ use std::process::ExitCode;
 
 use anyhow::Result;
 use clap::Args as ClapArgs;
-use gyrofuse::archive::{self, Unit};
-use gyrofuse::pipeline::Pipeline;
-use gyrofuse::run::{calibration_for, up_to_date, OutputFormat};
-use serde::Serialize;
+use gyrofuse::run::plan::{plan, PlannedUnit};
 
 use super::input::InputArgs;
 use super::run::FormatArg;
@@ -48,51 +45,6 @@ pub struct Args {
     input: InputArgs,
 }
 
-/// One unit as listed.
-#[derive(Debug, Serialize)]
-struct Listed {
-    /// Position in the whole list.
-    index: usize,
-    /// The device-day folder or recording, relative to the root.
-    unit: String,
-    /// What `gyrofuse run` takes.
-    input: String,
-    /// What `gyrofuse run --out` takes.
-    out: String,
-    /// Whether every recording's output is up to date.
-    done: bool,
-    /// The recordings and their output folders.
-    recordings: Vec<ListedRecording>,
-}
-
-#[derive(Debug, Serialize)]
-struct ListedRecording {
-    input: String,
-    output: String,
-    done: bool,
-}
-
-fn listed(index: usize, unit: &Unit, p: &Pipeline, format: OutputFormat) -> Listed {
-    let recordings: Vec<ListedRecording> = unit
-        .recordings
-        .iter()
-        .map(|(input, output)| ListedRecording {
-            input: input.display().to_string(),
-            output: output.display().to_string(),
-            // an input whose calibration cannot be read is to do: the run names the problem
-            done: calibration_for(input, p).is_ok_and(|c| up_to_date(output, input, p, c.as_ref(), format)),
-        })
-        .collect();
-    Listed {
-        index,
-        unit: unit.id.clone(),
-        input: unit.input.display().to_string(),
-        out: unit.out.display().to_string(),
-        done: recordings.iter().all(|r| r.done),
-        recordings,
-    }
-}
-
 pub fn run(args: Args) -> Result<ExitCode> {
     let mut p = args.input.pipeline()?;
     if let Some(m) = &args.method {
@@ -101,14 +53,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if !args.root.is_dir() {
         return Err(UsageError(format!("{}: not a folder", args.root.display())).into());
     }
-    let plan = archive::units(&args.root, &args.out).map_err(|e| UsageError(e.to_string()))?;
+    let plan = plan(&args.root, &args.out, &p, args.format.into()).map_err(|e| UsageError(e.to_string()))?;
     for (dir, why) in &plan.skipped {
         eprintln!("warning: {}: left out ({why})", dir.display());
     }
-    let units = plan.units;
-    let format = args.format.into();
-    let all: Vec<Listed> = units.iter().enumerate().map(|(i, u)| listed(i, u, &p, format)).collect();
-    let shown: Vec<&Listed> = all.iter().filter(|u| !(args.todo && u.done)).collect();
+    let shown: Vec<&PlannedUnit> = plan.units.iter().filter(|u| !(args.todo && u.done)).collect();
     if args.json {
         println!("{}", serde_json::to_string(&shown).expect("units serialise"));
     } else {

@@ -6,9 +6,8 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use gyrofuse::fusion::method::Method;
-use gyrofuse::run::{run_job, JobOptions, JobStatus, OutputFormat};
+use gyrofuse::run::{run_inputs, InputOutcome, InputWatch, JobOptions, JobStatus, OutputFormat, Watch};
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
-use rayon::prelude::*;
 
 use super::input::InputArgs;
 use super::UsageError;
@@ -77,7 +76,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
         pipeline.fusion.method = method_arg(m)?;
     }
     let inputs = gyrofuse::archive::expand(&args.inputs).map_err(|e| UsageError(e.to_string()))?;
-    let names = gyrofuse::archive::output_names(&inputs);
     let format = args.format.into();
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(n) = args.threads {
@@ -92,67 +90,84 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let files_bar = mp.add(ProgressBar::new(inputs.len() as u64));
     files_bar.set_style(ProgressStyle::with_template("files {bar:30} {pos}/{len} {elapsed}").expect("valid template"));
     let opts = JobOptions { pipeline: &pipeline, out_dir: &args.out, format, force: args.force };
-    let results: Vec<_> = pool.install(|| {
-        inputs
-            .par_iter()
-            .zip(names.par_iter())
-            .map(|(input, name)| {
-                let bar = mp.add(ProgressBar::new(0));
-                bar.set_style(
-                    ProgressStyle::with_template("  {msg:30} {bar:30} {pos}/{len} windows").expect("valid template"),
-                );
-                bar.set_message(name.clone());
-                // a panic in one input must not take the others down
-                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    run_job(input, name, &opts, &|n| bar.set_length(n), &|| bar.inc(1))
-                }));
-                bar.finish_and_clear();
-                mp.remove(&bar);
-                files_bar.inc(1);
-                let line = match &r {
-                    Ok(Ok(s)) if s.status == JobStatus::UpToDate => {
-                        format!("{}: up to date in {} (use --force to recompute)", input.display(), s.out.display())
-                    }
-                    Ok(Ok(s)) => format!(
-                        "{}: {} rows, {} samples, {} windows, {} faults, {:.2} s -> {}",
-                        input.display(),
-                        s.rows,
-                        s.samples,
-                        s.windows,
-                        s.faults,
-                        s.seconds,
-                        s.out.display()
-                    ),
-                    // name the input once: most errors start with it, an output error
-                    // names the output file
-                    Ok(Err(e)) if e.to_string().starts_with(&input.display().to_string()) => format!("FAILED {e}"),
-                    Ok(Err(e)) => format!("FAILED {}: {e}", input.display()),
-                    Err(_) => format!("FAILED {}: internal error (panic); please report it", input.display()),
-                };
-                let failed = !matches!(r, Ok(Ok(_)));
-                if !args.quiet || failed {
-                    mp.suspend(|| eprintln!("{line}"));
-                }
-                // warnings go to the log even when quiet: nobody watches a nightly run
-                if let Ok(Ok(s)) = &r {
-                    for w in &s.warnings {
-                        mp.suspend(|| eprintln!("warning: {}: {w}", input.display()));
-                    }
-                }
-                if let (Ok(Ok(s)), false) = (&r, args.quiet) {
-                    if let Some(text) = &s.summary {
-                        mp.suspend(|| print!("{text}"));
-                    }
-                }
-                failed
-            })
-            .collect()
-    });
+    let watch = Bars { mp: &mp, files: &files_bar, quiet: args.quiet };
+    let outcomes = pool.install(|| run_inputs(&inputs, &opts, &watch));
     files_bar.finish_and_clear();
-    let failed = results.iter().filter(|f| **f).count();
+    let failed = outcomes.iter().filter(|o| o.result.is_err()).count();
     if failed > 0 {
         eprintln!("{failed} of {} inputs failed", inputs.len());
         return Ok(ExitCode::from(1));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// The progress bars (one for the files, one per input running) and the lines printed
+/// as inputs end.
+struct Bars<'a> {
+    mp: &'a MultiProgress,
+    files: &'a ProgressBar,
+    quiet: bool,
+}
+
+/// One input's bar, removed when the input ends.
+struct InputBar<'a> {
+    mp: &'a MultiProgress,
+    bar: ProgressBar,
+}
+
+impl Watch for Bars<'_> {
+    fn start(&self, name: &str) -> Box<dyn InputWatch + '_> {
+        let bar = self.mp.add(ProgressBar::new(0));
+        bar.set_style(ProgressStyle::with_template("  {msg:30} {bar:30} {pos}/{len} windows").expect("valid template"));
+        bar.set_message(name.to_string());
+        Box::new(InputBar { mp: self.mp, bar })
+    }
+
+    fn finish(&self, o: &InputOutcome) {
+        self.files.inc(1);
+        let input = o.input.display();
+        let line = match &o.result {
+            Ok(s) if s.status == JobStatus::UpToDate => {
+                format!("{input}: up to date in {} (use --force to recompute)", s.out.display())
+            }
+            Ok(s) => format!(
+                "{input}: {} rows, {} samples, {} windows, {} faults, {:.2} s -> {}",
+                s.rows,
+                s.samples,
+                s.windows,
+                s.faults,
+                s.seconds,
+                s.out.display()
+            ),
+            Err(e) => format!("FAILED {}", e.message(&o.input)),
+        };
+        if !self.quiet || o.result.is_err() {
+            self.mp.suspend(|| eprintln!("{line}"));
+        }
+        if let Ok(s) = &o.result {
+            // warnings go to the log even when quiet: nobody watches a nightly run
+            for w in &s.warnings {
+                self.mp.suspend(|| eprintln!("warning: {input}: {w}"));
+            }
+            if let (Some(text), false) = (&s.summary, self.quiet) {
+                self.mp.suspend(|| print!("{text}"));
+            }
+        }
+    }
+}
+
+impl InputWatch for InputBar<'_> {
+    fn planned(&self, windows: u64) {
+        self.bar.set_length(windows);
+    }
+    fn window(&self) {
+        self.bar.inc(1);
+    }
+}
+
+impl Drop for InputBar<'_> {
+    fn drop(&mut self) {
+        self.bar.finish_and_clear();
+        self.mp.remove(&self.bar);
+    }
 }

@@ -2,12 +2,14 @@
 //!
 //! - [`source`]: the [`RecordingReader`] interface and [`open`];
 //! - [`writer`]: the [`RecordingWriter`] interface, [`create`] and atomic output paths;
-//! - [`parquet`], [`csv`], [`mcap`]: the formats; [`ros2`]: the ROS 2 messages (CDR, JSON);
+//! - [`parquet`], [`csv`], [`mcap`]: the formats; [`arrow`]: Arrow tables in the wide layout
+//!   (Parquet's and in-memory tables'); [`ros2`]: the ROS 2 messages (CDR, JSON);
 //! - [`columns`]: the column naming convention and explicit maps;
 //! - [`align`]: putting per-topic IMU streams on one time grid;
 //! - [`order`]: timestamp order checks (or sorting on request).
 
 pub mod align;
+pub mod arrow;
 pub mod columns;
 pub mod csv;
 pub mod error;
@@ -20,5 +22,5 @@ pub mod source;
 pub mod writer;
 
 pub use error::{IoError, IoErrorKind, IoResult};
-pub use source::{open, read_all, Format, McapOptions, ReadOptions, RecordingReader, SourceInfo};
+pub use source::{open, ordered, read_all, Format, McapOptions, ReadOptions, RecordingReader, SourceInfo};
 pub use writer::{create, AtomicPath, RecordingWriter, WriteOptions};

@@ -19,6 +19,8 @@ pub enum Format {
     Mcap,
     /// Comma-separated values, same columns as Parquet.
     Csv,
+    /// Arrow record batches in memory (a table handed to the Python package).
+    Arrow,
 }
 
 impl Format {
@@ -38,6 +40,7 @@ impl Format {
             Format::Parquet => "parquet",
             Format::Mcap => "mcap",
             Format::Csv => "csv",
+            Format::Arrow => "arrow",
         }
     }
 }
@@ -137,7 +140,13 @@ pub fn open(path: &Path, opts: &ReadOptions) -> IoResult<Box<dyn RecordingReader
         Format::Parquet => Box::new(super::parquet::ParquetReader::open(path, opts.columns.as_ref())?),
         Format::Csv => Box::new(super::csv::CsvReader::open(path, opts.columns.as_ref())?),
         Format::Mcap => Box::new(super::mcap::McapReader::open(path, &opts.mcap)?),
+        Format::Arrow => return Err(IoError::new(path, IoErrorKind::UnknownFormat)),
     };
+    ordered(inner, opts)
+}
+
+/// `inner` with its timestamp order checked, or sorted when `opts` asks for it.
+pub fn ordered(inner: Box<dyn RecordingReader>, opts: &ReadOptions) -> IoResult<Box<dyn RecordingReader>> {
     if opts.sort {
         Ok(Box::new(super::order::Sorted::new(inner)?))
     } else {

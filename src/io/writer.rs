@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use super::error::{IoError, IoResult};
+use super::error::{IoError, IoErrorKind, IoResult};
 use super::mcap::{McapLayout, McapRecordingWriter};
 use super::source::Format;
 use crate::series::{Batch, Layout};
@@ -35,6 +35,8 @@ pub fn create(
         Format::Parquet => Box::new(super::parquet::ParquetRecordingWriter::create(path, layout, metadata)?),
         Format::Csv => Box::new(super::csv::CsvRecordingWriter::create(path, layout)?),
         Format::Mcap => Box::new(McapRecordingWriter::create(path, layout, metadata, opts.mcap)?),
+        // a file is never an in-memory table
+        Format::Arrow => return Err(IoError::new(path, IoErrorKind::UnknownFormat)),
     })
 }
 

@@ -5,13 +5,13 @@
 //! the pipeline (TOML) and the input file (name, size, content hash).
 
 use std::fs::File;
-use std::path::Path;
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use arrow_array::{
     ArrayRef, BooleanArray, Float64Array, Int32Array, RecordBatch, StringArray, TimestampMicrosecondArray, UInt32Array,
 };
-use arrow_schema::{DataType, Field, Schema, TimeUnit};
+use arrow_schema::{DataType, Field, Schema, SchemaRef, TimeUnit};
 use parquet::arrow::ArrowWriter;
 
 use crate::fusion::rolling::{Fusion, Outcome, WindowRecord};
@@ -41,48 +41,106 @@ fn strings<S: AsRef<str>>(v: impl Iterator<Item = S>) -> ArrayRef {
     Arc::new(v.map(|s| Some(s)).collect::<StringArray>())
 }
 
-/// A Parquet table written batch by batch (flat memory for long tables).
+/// Where the result tables go.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Destination {
+    /// Parquet files in this folder.
+    Dir(PathBuf),
+    /// Record batches kept in memory (the Python package's results).
+    Memory,
+}
+
+/// A finished table kept in memory: its batches as they were written, the footer metadata
+/// of the file it would have been in the schema's metadata.
+#[derive(Debug, Clone)]
+pub struct Table {
+    /// The schema, with the metadata.
+    pub schema: SchemaRef,
+    /// The rows.
+    pub batches: Vec<RecordBatch>,
+}
+
+/// A table written batch by batch (flat memory for long tables), to a Parquet file or
+/// memory.
 struct TableWriter {
-    path: std::path::PathBuf,
-    schema: Arc<Schema>,
-    writer: ArrowWriter<File>,
+    /// The file, or a name for errors.
+    path: PathBuf,
+    schema: SchemaRef,
+    sink: Sink,
+}
+
+enum Sink {
+    File(ArrowWriter<File>),
+    Memory { batches: Vec<RecordBatch>, metadata: Vec<(String, String)> },
 }
 
 impl TableWriter {
-    fn create(path: &Path, fields: Vec<Field>, metadata: &[(String, String)]) -> IoResult<Self> {
+    /// Table `name` (a file name such as `fused.parquet`) at `dest`.
+    fn create(dest: &Destination, name: &str, fields: Vec<Field>, metadata: &[(String, String)]) -> IoResult<Self> {
         let schema = Arc::new(Schema::new(fields));
-        let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-        let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(&schema, metadata)))
-            .map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?;
-        Ok(TableWriter { path: path.to_path_buf(), schema, writer })
+        let (path, sink) = match dest {
+            Destination::Dir(dir) => {
+                let path = dir.join(name);
+                let file = File::create(&path).map_err(|e| IoError::new(&path, e))?;
+                let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(&schema, metadata)))
+                    .map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
+                (path, Sink::File(writer))
+            }
+            Destination::Memory => {
+                (PathBuf::from(name), Sink::Memory { batches: Vec::new(), metadata: metadata.to_vec() })
+            }
+        };
+        Ok(TableWriter { path, schema, sink })
     }
 
     fn write(&mut self, columns: Vec<ArrayRef>) -> IoResult<()> {
         let err = |e: String| IoError::new(&self.path, IoErrorKind::Invalid(e));
         let batch = RecordBatch::try_new(self.schema.clone(), columns).map_err(|e| err(e.to_string()))?;
-        self.writer.write(&batch).map_err(|e| err(e.to_string()))
+        match &mut self.sink {
+            Sink::File(w) => w.write(&batch).map_err(|e| err(e.to_string())),
+            Sink::Memory { batches, .. } => {
+                batches.push(batch);
+                Ok(())
+            }
+        }
     }
 
-    /// Closes the file, adding `extra` to the footer metadata (what was not known when the
-    /// table was created).
-    fn finish(mut self, extra: &[(String, String)]) -> IoResult<()> {
-        for (k, v) in extra {
-            self.writer.append_key_value_metadata(parquet::file::metadata::KeyValue::new(k.clone(), v.clone()));
-        }
+    /// Closes the table, adding `extra` to its metadata (what was not known when the table
+    /// was created); the table itself when it is kept in memory.
+    fn finish(self, extra: &[(String, String)]) -> IoResult<Option<Table>> {
         let path = self.path;
-        let file = self.writer.into_inner().map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
-        file.sync_all().map_err(|e| IoError::new(&path, e))
+        match self.sink {
+            Sink::File(mut writer) => {
+                for (k, v) in extra {
+                    writer.append_key_value_metadata(parquet::file::metadata::KeyValue::new(k.clone(), v.clone()));
+                }
+                let file = writer.into_inner().map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
+                file.sync_all().map_err(|e| IoError::new(&path, e))?;
+                Ok(None)
+            }
+            Sink::Memory { batches, mut metadata } => {
+                metadata.extend_from_slice(extra);
+                let schema = Arc::new(self.schema.as_ref().clone().with_metadata(metadata.into_iter().collect::<arrow_schema::Metadata>()));
+                let batches = batches
+                    .into_iter()
+                    .map(|b| b.with_schema(schema.clone()))
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
+                Ok(Some(Table { schema, batches }))
+            }
+        }
     }
 }
 
-/// Writes one table with footer `metadata`.
-pub fn write_table(
-    path: &Path,
+/// Writes one table with `metadata`.
+fn write_table(
+    dest: &Destination,
+    name: &str,
     fields: Vec<Field>,
     columns: Vec<ArrayRef>,
     metadata: &[(String, String)],
-) -> IoResult<()> {
-    let mut w = TableWriter::create(path, fields, metadata)?;
+) -> IoResult<Option<Table>> {
+    let mut w = TableWriter::create(dest, name, fields, metadata)?;
     w.write(columns)?;
     w.finish(&[])
 }
@@ -101,10 +159,21 @@ pub struct FusedTables {
     windows: WindowsTable,
 }
 
+/// The tables of [`FusedTables`] when kept in memory.
+#[derive(Debug, Clone)]
+pub struct FusedInMemory {
+    /// `fused.parquet`'s rows.
+    pub fused: Table,
+    /// `weights.parquet`'s.
+    pub weights: Table,
+    /// `windows.parquet`'s.
+    pub windows: Table,
+}
+
 impl FusedTables {
-    /// Creates `fused.parquet`, `weights.parquet` and `windows.parquet` in `dir` for the
+    /// Creates `fused.parquet`, `weights.parquet` and `windows.parquet` at `dest` for the
     /// gyros of `s`.
-    pub fn create(dir: &Path, s: &ModelSeries, meta: &[(String, String)]) -> IoResult<Self> {
+    pub fn create(dest: &Destination, s: &ModelSeries, meta: &[(String, String)]) -> IoResult<Self> {
         let fields = vec![
             Field::new("timestamp", ts_type(), false),
             Field::new("rate", DataType::Float64, true),
@@ -115,9 +184,9 @@ impl FusedTables {
         let mut wfields = vec![Field::new("timestamp", ts_type(), false)];
         wfields.extend(s.gyros.iter().map(|g| Field::new(g, DataType::Float64, false)));
         Ok(FusedTables {
-            fused: TableWriter::create(&dir.join("fused.parquet"), fields, meta)?,
-            weights: TableWriter::create(&dir.join("weights.parquet"), wfields, meta)?,
-            windows: WindowsTable::create(&dir.join("windows.parquet"), meta)?,
+            fused: TableWriter::create(dest, "fused.parquet", fields, meta)?,
+            weights: TableWriter::create(dest, "weights.parquet", wfields, meta)?,
+            windows: WindowsTable::create(dest, meta)?,
         })
     }
 
@@ -149,12 +218,17 @@ impl FusedTables {
         Ok(())
     }
 
-    /// Closes the files of the series `s` (complete), adding `extra` to their footer
-    /// metadata (the input's hash, known only once the file is read).
-    pub fn finish(self, s: &ModelSeries, extra: &[(String, String)]) -> IoResult<()> {
-        self.fused.finish(extra)?;
-        self.weights.finish(extra)?;
-        self.windows.finish(s, extra)
+    /// Closes the tables of the series `s` (complete), adding `extra` to their footer
+    /// metadata (the input's hash, known only once the file is read); the tables
+    /// themselves when they are kept in memory.
+    pub fn finish(self, s: &ModelSeries, extra: &[(String, String)]) -> IoResult<Option<FusedInMemory>> {
+        let fused = self.fused.finish(extra)?;
+        let weights = self.weights.finish(extra)?;
+        let windows = self.windows.finish(s, extra)?;
+        Ok(match (fused, weights, windows) {
+            (Some(fused), Some(weights), Some(windows)) => Some(FusedInMemory { fused, weights, windows }),
+            _ => None,
+        })
     }
 }
 
@@ -180,7 +254,7 @@ struct WindowsTable {
 const WINDOW_ROWS: usize = 8192;
 
 impl WindowsTable {
-    fn create(path: &Path, meta: &[(String, String)]) -> IoResult<Self> {
+    fn create(dest: &Destination, meta: &[(String, String)]) -> IoResult<Self> {
         let fields = vec![
             Field::new("window", DataType::UInt32, false),
             Field::new("window_start", ts_type(), false),
@@ -202,7 +276,7 @@ impl WindowsTable {
             Field::new("outcome", DataType::Utf8, false),
             Field::new("failure", DataType::Utf8, true),
         ];
-        let table = TableWriter::create(path, fields, meta)?;
+        let table = TableWriter::create(dest, "windows.parquet", fields, meta)?;
         Ok(WindowsTable { table, pending: Default::default(), first: 0, skip: 0 })
     }
 
@@ -221,7 +295,7 @@ impl WindowsTable {
     }
 
     /// Writes the rest (`s` complete) and closes the file, adding `extra` to its footer.
-    fn finish(mut self, s: &ModelSeries, extra: &[(String, String)]) -> IoResult<()> {
+    fn finish(mut self, s: &ModelSeries, extra: &[(String, String)]) -> IoResult<Option<Table>> {
         let rows = self.pending.iter().map(|w| w.gyros.len()).sum::<usize>() - self.skip;
         self.write_rows(s, rows)?;
         self.table.finish(extra)
@@ -283,10 +357,12 @@ impl WindowsTable {
     }
 }
 
-/// `faults.parquet`: gyro, start, end, kind, score, detail.
-pub fn write_faults(path: &Path, faults: &[Fault], meta: &[(String, String)]) -> IoResult<()> {
+/// `faults.parquet`: gyro, start, end, kind, score, detail (the table itself when kept in
+/// memory).
+pub fn write_faults(dest: &Destination, faults: &[Fault], meta: &[(String, String)]) -> IoResult<Option<Table>> {
     write_table(
-        path,
+        dest,
+        "faults.parquet",
         vec![
             Field::new("gyro", DataType::Utf8, false),
             Field::new("start", ts_type(), false),
@@ -312,14 +388,14 @@ pub fn write_faults(path: &Path, faults: &[Fault], meta: &[(String, String)]) ->
 pub struct InputRateWriter(TableWriter);
 
 impl InputRateWriter {
-    /// Creates the table.
-    pub fn create(path: &Path, meta: &[(String, String)]) -> IoResult<Self> {
+    /// Creates the table at `dest`.
+    pub fn create(dest: &Destination, meta: &[(String, String)]) -> IoResult<Self> {
         let fields = vec![
             Field::new("timestamp", ts_type(), false),
             Field::new("rate", DataType::Float64, true),
             Field::new("mode", DataType::Utf8, false),
         ];
-        TableWriter::create(path, fields, meta).map(InputRateWriter)
+        TableWriter::create(dest, "fused_input_rate.parquet", fields, meta).map(InputRateWriter)
     }
 
     /// Appends samples.
@@ -327,8 +403,8 @@ impl InputRateWriter {
         self.0.write(vec![timestamps(ts.iter().copied()), floats(rate.iter().copied()), strings(mode.iter())])
     }
 
-    /// Closes the file.
-    pub fn finish(self) -> IoResult<()> {
+    /// Closes the table; the table itself when kept in memory.
+    pub fn finish(self) -> IoResult<Option<Table>> {
         self.0.finish(&[])
     }
 }
@@ -384,8 +460,9 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("gyrofuse-windows-test-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let write = |name: &str, schedule: &[usize], lag: usize| {
-            let path = dir.join(name);
-            let mut t = WindowsTable::create(&path, &[]).unwrap();
+            let sub = dir.join(name);
+            std::fs::create_dir_all(&sub).unwrap();
+            let mut t = WindowsTable::create(&Destination::Dir(sub.clone()), &[]).unwrap();
             let mut from = 0;
             for &to in schedule.iter().chain([n].iter()) {
                 let windows: Vec<WindowRecord> = (from..to).map(window).collect();
@@ -395,17 +472,17 @@ mod tests {
                 from = to;
             }
             t.finish(&whole, &[]).unwrap();
-            std::fs::read(&path).unwrap()
+            std::fs::read(sub.join("windows.parquet")).unwrap()
         };
-        let one = write("one.parquet", &[], 0);
+        let one = write("one", &[], 0);
         let blocks: Vec<usize> = (137..n).step_by(137).collect();
-        assert_eq!(write("blocks.parquet", &blocks, 0), one, "in blocks, each cover's next row just read");
+        assert_eq!(write("blocks", &blocks, 0), one, "in blocks, each cover's next row just read");
         let uneven: Vec<usize> = [1, 2, 500, 2900, 2901, 7000, 11_999].to_vec();
-        assert_eq!(write("uneven.parquet", &uneven, 3000), one, "in uneven blocks, read further");
+        assert_eq!(write("uneven", &uneven, 3000), one, "in uneven blocks, read further");
         // the windows of a first write's rows come before the row after the last one's cover
-        assert_eq!(write("early.parquet", &[2731], 0), one, "a cover's next row not read yet");
+        assert_eq!(write("early", &[2731], 0), one, "a cover's next row not read yet");
         let table = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(
-            File::open(dir.join("one.parquet")).unwrap(),
+            File::open(dir.join("one").join("windows.parquet")).unwrap(),
         )
         .unwrap();
         assert_eq!(table.metadata().file_metadata().num_rows(), 3 * n as i64);

@@ -42,12 +42,12 @@ pub(super) struct StreamOptions<'a> {
     pub baselines: &'a BaselineOptions,
     /// Whether the report may compute Table 3 (the compared outputs are then spilled).
     pub accuracy: bool,
-    /// The temporary output folder.
+    /// The folder of the report's temporary files.
     pub dir: PathBuf,
-    /// `fused.parquet`, `weights.parquet` and `windows.parquet`, when Parquet is written.
-    pub parquet: bool,
-    /// The MCAP file's name, when MCAP is written.
-    pub mcap: Option<String>,
+    /// Where `fused.parquet`, `weights.parquet` and `windows.parquet` go, when written.
+    pub tables: Option<tables::Destination>,
+    /// The MCAP file, when written.
+    pub mcap: Option<PathBuf>,
     /// Keep the run's own fusion whole (for the input-rate output).
     pub keep_own: bool,
     /// Footer metadata of the tables (the input's hash is added at the end).
@@ -168,12 +168,12 @@ impl<'a> FusionStream<'a> {
                 }
             })
             .collect();
-        let tables = match o.parquet {
-            true => Some(tables::FusedTables::create(&o.dir, series, &o.meta)?),
-            false => None,
+        let tables = match &o.tables {
+            Some(dest) => Some(tables::FusedTables::create(dest, series, &o.meta)?),
+            None => None,
         };
         let mcap = match &o.mcap {
-            Some(name) => Some(mcap_out::McapResults::create(&o.dir.join(name))?),
+            Some(path) => Some(mcap_out::McapResults::create(path)?),
             None => None,
         };
         Ok(Started { fusers, params, tables, mcap })

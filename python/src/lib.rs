@@ -1,0 +1,244 @@
+//! `gyrofuse._gyrofuse`: the native half of the Python package. Each function parses its
+//! arguments, releases the GIL, calls the gyrofuse library and converts the results; the
+//! Python half (`gyrofuse/__init__.py`) gives them their documented shape.
+//!
+//! Arrow tables cross in both directions through the Arrow C stream interface
+//! (`__arrow_c_stream__`, pyo3-arrow): a pyarrow or polars table comes in without a copy,
+//! and the result tables go out to pyarrow without one.
+
+use std::path::{Path, PathBuf};
+
+use gyrofuse::calibrate::{CalibrationError, CalibrationFile};
+use gyrofuse::fusion::method::Method;
+use gyrofuse::io::arrow::read_table;
+use gyrofuse::output::tables::Table;
+use gyrofuse::pipeline::Pipeline;
+use gyrofuse::run::{self, JobOptions, JobStatus, MemoryRecording, OutputFormat, RunError, Unwatched};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyException, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use pyo3_arrow::input::AnyRecordBatch;
+use pyo3_arrow::PyTable;
+
+create_exception!(_gyrofuse, GyrofuseError, PyException, "Any error of gyrofuse.");
+create_exception!(
+    _gyrofuse,
+    InputError,
+    GyrofuseError,
+    "A recording that cannot be read or fused (the command line's exit code 1)."
+);
+create_exception!(
+    _gyrofuse,
+    ConfigError,
+    GyrofuseError,
+    "A pipeline, calibration or argument that is wrong (the command line's exit code 2)."
+);
+
+fn config_error(e: impl std::fmt::Display) -> PyErr {
+    ConfigError::new_err(e.to_string())
+}
+
+/// A run's error as the exception the command line's exit code corresponds to.
+fn run_error(e: RunError) -> PyErr {
+    match e {
+        RunError::Calibration(CalibrationError::File { .. }) => config_error(e),
+        e => InputError::new_err(e.to_string()),
+    }
+}
+
+/// The pipeline: the paper's, a TOML file, or JSON text of the same keys; with the
+/// calibration file and method given beside it.
+fn pipeline(
+    path: Option<PathBuf>,
+    json: Option<String>,
+    calibration: Option<PathBuf>,
+    method: Option<String>,
+) -> PyResult<Pipeline> {
+    let mut p = match (path, json) {
+        (Some(path), _) => Pipeline::load(&path).map_err(config_error)?,
+        (None, Some(json)) => Pipeline::parse_json(&json, Path::new("<pipeline dict>")).map_err(config_error)?,
+        (None, None) => Pipeline::paper(),
+    };
+    if calibration.is_some() {
+        p.input.calibration = calibration;
+    }
+    if let Some(name) = method {
+        p.fusion.method = Method::from_name(&name).ok_or_else(|| {
+            let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+            config_error(format!("method {name:?}: unknown method (one of {})", names.join(", ")))
+        })?;
+    }
+    Ok(p)
+}
+
+fn format(name: &str) -> PyResult<OutputFormat> {
+    match name {
+        "parquet" => Ok(OutputFormat::Parquet),
+        "mcap" => Ok(OutputFormat::Mcap),
+        "both" => Ok(OutputFormat::Both),
+        other => Err(config_error(format!("format {other:?}: one of \"parquet\", \"mcap\", \"both\""))),
+    }
+}
+
+/// Runs `f` without the GIL, on a pool of `threads` threads if given (else rayon's global
+/// pool, one thread per core).
+fn detached<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+    let pool = match threads {
+        Some(0) => return Err(PyValueError::new_err("threads must be at least 1")),
+        Some(n) => Some(
+            rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| GyrofuseError::new_err(e.to_string()))?,
+        ),
+        None => None,
+    };
+    Ok(py.detach(move || match pool {
+        Some(pool) => pool.install(f),
+        None => f(),
+    }))
+}
+
+fn to_pyarrow(py: Python<'_>, t: Table) -> PyResult<Py<PyAny>> {
+    Ok(PyTable::try_new(t.batches, t.schema)?.into_pyarrow(py)?.unbind())
+}
+
+/// Fuses a table; returns (fused, weights, windows, faults, fused_input_rate or None,
+/// report JSON, terminal summary).
+#[pyfunction]
+#[pyo3(signature = (table, name, pipeline_path=None, pipeline_json=None, calibration_path=None, calibration_json=None, method=None, threads=None))]
+#[allow(clippy::too_many_arguments, clippy::type_complexity)]
+fn fuse(
+    py: Python<'_>,
+    table: AnyRecordBatch,
+    name: String,
+    pipeline_path: Option<PathBuf>,
+    pipeline_json: Option<String>,
+    calibration_path: Option<PathBuf>,
+    calibration_json: Option<String>,
+    method: Option<String>,
+    threads: Option<usize>,
+) -> PyResult<(Py<PyAny>, Py<PyAny>, Py<PyAny>, Py<PyAny>, Option<Py<PyAny>>, String, String)> {
+    let p = pipeline(pipeline_path, pipeline_json, calibration_path, method)?;
+    let calibration = match calibration_json {
+        Some(json) => Some(CalibrationFile::parse_json(&json, Path::new("<calibration dict>")).map_err(config_error)?),
+        None => None,
+    };
+    let (batches, schema) = table.into_table()?.into_inner();
+    let recording = MemoryRecording { name, schema, batches };
+    let result = detached(py, threads, || run::fuse_table(&recording, &p, calibration.as_ref()))?.map_err(run_error)?;
+    let summary = gyrofuse::report::summary::summary(&result.report);
+    let t = result.tables;
+    Ok((
+        to_pyarrow(py, t.fused.fused)?,
+        to_pyarrow(py, t.fused.weights)?,
+        to_pyarrow(py, t.fused.windows)?,
+        to_pyarrow(py, t.faults)?,
+        t.input_rate.map(|t| to_pyarrow(py, t)).transpose()?,
+        result.report_json,
+        summary,
+    ))
+}
+
+/// Runs recordings and folders into `out` as `gyrofuse run` does; returns one dict per
+/// input (failures included, with their message).
+#[pyfunction]
+#[pyo3(signature = (paths, out, pipeline_path=None, pipeline_json=None, calibration_path=None, method=None, format="parquet", threads=None, force=false))]
+#[allow(clippy::too_many_arguments)]
+fn run_paths<'py>(
+    py: Python<'py>,
+    paths: Vec<PathBuf>,
+    out: PathBuf,
+    pipeline_path: Option<PathBuf>,
+    pipeline_json: Option<String>,
+    calibration_path: Option<PathBuf>,
+    method: Option<String>,
+    format: &str,
+    threads: Option<usize>,
+    force: bool,
+) -> PyResult<Vec<Bound<'py, PyDict>>> {
+    let p = pipeline(pipeline_path, pipeline_json, calibration_path, method)?;
+    let format = self::format(format)?;
+    let inputs = gyrofuse::archive::expand(&paths).map_err(config_error)?;
+    let opts = JobOptions { pipeline: &p, out_dir: &out, format, force };
+    let outcomes = detached(py, threads, || run::run_inputs(&inputs, &opts, &Unwatched))?;
+    outcomes
+        .into_iter()
+        .map(|o| {
+            let d = PyDict::new(py);
+            d.set_item("input", o.input.display().to_string())?;
+            d.set_item("name", &o.name)?;
+            match &o.result {
+                Ok(s) => {
+                    let status = if s.status == JobStatus::UpToDate { "up_to_date" } else { "done" };
+                    d.set_item("status", status)?;
+                    d.set_item("out", s.out.display().to_string())?;
+                    d.set_item("rows", s.rows)?;
+                    d.set_item("samples", s.samples)?;
+                    d.set_item("windows", s.windows)?;
+                    d.set_item("faults", s.faults)?;
+                    d.set_item("seconds", s.seconds)?;
+                    d.set_item("warnings", &s.warnings)?;
+                    d.set_item("error", py.None())?;
+                }
+                Err(e) => {
+                    d.set_item("status", "failed")?;
+                    d.set_item("out", out.join(&o.name).display().to_string())?;
+                    d.set_item("error", e.message(&o.input))?;
+                }
+            }
+            Ok(d)
+        })
+        .collect()
+}
+
+/// The units of an archive as JSON (`schemas/plan.schema.json`), every unit.
+#[pyfunction]
+#[pyo3(signature = (root, out, pipeline_path=None, pipeline_json=None, calibration_path=None, method=None, format="parquet"))]
+#[allow(clippy::too_many_arguments)]
+fn plan(
+    py: Python<'_>,
+    root: PathBuf,
+    out: PathBuf,
+    pipeline_path: Option<PathBuf>,
+    pipeline_json: Option<String>,
+    calibration_path: Option<PathBuf>,
+    method: Option<String>,
+    format: &str,
+) -> PyResult<String> {
+    let p = pipeline(pipeline_path, pipeline_json, calibration_path, method)?;
+    let format = self::format(format)?;
+    if !root.is_dir() {
+        return Err(config_error(format!("{}: not a folder", root.display())));
+    }
+    let planned = py.detach(|| run::plan::plan(&root, &out, &p, format)).map_err(config_error)?;
+    Ok(serde_json::to_string(&planned.units).expect("units serialise"))
+}
+
+/// Reads a recording of any format into a table of the recording layout; returns the
+/// table and the file's metadata.
+#[pyfunction]
+#[pyo3(signature = (path, pipeline_path=None, pipeline_json=None))]
+fn read_recording(
+    py: Python<'_>,
+    path: PathBuf,
+    pipeline_path: Option<PathBuf>,
+    pipeline_json: Option<String>,
+) -> PyResult<(Py<PyAny>, Vec<(String, String)>)> {
+    let p = pipeline(pipeline_path, pipeline_json, None, None)?;
+    let (schema, batches, info) =
+        py.detach(|| read_table(&path, &p.read_options())).map_err(|e| InputError::new_err(e.to_string()))?;
+    Ok((to_pyarrow(py, Table { schema, batches })?, info.metadata))
+}
+
+/// The native module.
+#[pymodule]
+fn _gyrofuse(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", gyrofuse::VERSION)?;
+    m.add("GyrofuseError", m.py().get_type::<GyrofuseError>())?;
+    m.add("InputError", m.py().get_type::<InputError>())?;
+    m.add("ConfigError", m.py().get_type::<ConfigError>())?;
+    m.add_function(wrap_pyfunction!(fuse, m)?)?;
+    m.add_function(wrap_pyfunction!(run_paths, m)?)?;
+    m.add_function(wrap_pyfunction!(plan, m)?)?;
+    m.add_function(wrap_pyfunction!(read_recording, m)?)?;
+    Ok(())
+}
