@@ -576,3 +576,59 @@ fn a_new_calibration_is_not_up_to_date_and_a_stuck_gyro_gets_no_weight() {
     assert!(stderr(&o).contains("up to date"), "{}", stderr(&o));
     std::fs::remove_dir_all(&d).ok();
 }
+
+#[test]
+fn a_table_in_memory_fuses_to_the_rows_the_file_job_writes() {
+    use gyrofuse::io::arrow::read_table;
+    use gyrofuse::pipeline::Pipeline;
+    use gyrofuse::run::{fuse_table, run_job, JobOptions, MemoryRecording, OutputFormat};
+
+    let dir = tmpdir("memory");
+    let testdata = Path::new(env!("CARGO_MANIFEST_DIR")).join("testdata");
+    let input = testdata.join("raw/array6_200hz_1min.parquet");
+    let mut p = Pipeline::parse(
+        "[resample]\nmodel_rate_hz = 10.0\n[rolling]\nwindow = 120\nstep = 10\n[fusion]\ninput_rate_output = true\n",
+        Path::new("test.toml"),
+    )
+    .unwrap();
+    p.input.calibration = Some(testdata.join("raw/array6_200hz_1min.calibration.toml"));
+    let opts = JobOptions { pipeline: &p, out_dir: &dir, format: OutputFormat::Parquet, force: true };
+    run_job(&input, "file", &opts, &|_| {}, &|| {}).unwrap();
+
+    // a table of the recording, in batches unlike the file's
+    let (schema, batches, _) = read_table(&input, &p.read_options()).unwrap();
+    let odd: Vec<RecordBatch> = batches
+        .iter()
+        .flat_map(|b| (0..b.num_rows()).step_by(5_003).map(move |a| b.slice(a, 5_003.min(b.num_rows() - a))))
+        .collect();
+    assert!(odd.len() > batches.len());
+    let table = MemoryRecording { name: "minute".into(), schema, batches: odd };
+    let r = fuse_table(&table, &p, None).unwrap();
+    let t = &r.tables;
+    let pairs = [
+        ("fused", &t.fused.fused),
+        ("weights", &t.fused.weights),
+        ("windows", &t.fused.windows),
+        ("faults", &t.faults),
+        ("fused_input_rate", t.input_rate.as_ref().expect("asked for")),
+    ];
+    for (name, kept) in pairs {
+        let (written, meta, schema) = read_parquet_schema(&dir.join(format!("file/{name}.parquet")));
+        assert_eq!(kept.schema.fields(), schema.fields(), "{name}");
+        assert_eq!(kept.schema.metadata().get("pipeline"), meta.get("pipeline"), "{name}");
+        let flat = |batches: &[RecordBatch]| -> Vec<String> {
+            batches
+                .iter()
+                .flat_map(|b| (0..b.num_rows()).map(move |i| format!("{:?}", b.slice(i, 1).columns())))
+                .collect()
+        };
+        assert_eq!(flat(&kept.batches), flat(&written), "{name}");
+    }
+    let file_report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("file/report.json")).unwrap()).unwrap();
+    let mut mine: serde_json::Value = serde_json::from_str(&r.report_json).unwrap();
+    assert_eq!(mine["input"]["format"], "arrow");
+    mine["input"] = file_report["input"].clone();
+    assert_eq!(mine, file_report);
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -21,15 +21,15 @@ use pyo3::types::PyDict;
 use pyo3_arrow::input::AnyRecordBatch;
 use pyo3_arrow::PyTable;
 
-create_exception!(_gyrofuse, GyrofuseError, PyException, "Any error of gyrofuse.");
+create_exception!(gyrofuse, GyrofuseError, PyException, "Any error of gyrofuse.");
 create_exception!(
-    _gyrofuse,
+    gyrofuse,
     InputError,
     GyrofuseError,
     "A recording that cannot be read or fused (the command line's exit code 1)."
 );
 create_exception!(
-    _gyrofuse,
+    gyrofuse,
     ConfigError,
     GyrofuseError,
     "A pipeline, calibration or argument that is wrong (the command line's exit code 2)."
@@ -87,7 +87,10 @@ fn detached<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() ->
     let pool = match threads {
         Some(0) => return Err(PyValueError::new_err("threads must be at least 1")),
         Some(n) => Some(
-            rayon::ThreadPoolBuilder::new().num_threads(n).build().map_err(|e| GyrofuseError::new_err(e.to_string()))?,
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .map_err(|e| GyrofuseError::new_err(e.to_string()))?,
         ),
         None => None,
     };
@@ -213,6 +216,9 @@ fn plan(
     Ok(serde_json::to_string(&planned.units).expect("units serialise"))
 }
 
+/// A file's key-value metadata.
+type FileMetadata = Vec<(String, String)>;
+
 /// Reads a recording of any format into a table of the recording layout; returns the
 /// table and the file's metadata.
 #[pyfunction]
@@ -222,7 +228,7 @@ fn read_recording(
     path: PathBuf,
     pipeline_path: Option<PathBuf>,
     pipeline_json: Option<String>,
-) -> PyResult<(Py<PyAny>, Vec<(String, String)>)> {
+) -> PyResult<(Py<PyAny>, FileMetadata)> {
     let p = pipeline(pipeline_path, pipeline_json, None, None)?;
     let (schema, batches, info) =
         py.detach(|| read_table(&path, &p.read_options())).map_err(|e| InputError::new_err(e.to_string()))?;

@@ -73,8 +73,10 @@ impl WideColumns {
     /// The columns read, in table order (a projection), and these columns' positions in
     /// the projected batches.
     pub fn projected(&self) -> (Vec<usize>, WideColumns) {
-        let mut wanted: Vec<usize> =
-            std::iter::once(self.ts).chain(self.gyros.iter().copied()).chain(self.temps.iter().flatten().copied()).collect();
+        let mut wanted: Vec<usize> = std::iter::once(self.ts)
+            .chain(self.gyros.iter().copied())
+            .chain(self.temps.iter().flatten().copied())
+            .collect();
         wanted.sort_unstable();
         wanted.dedup();
         let pos = |i: usize| wanted.iter().position(|&w| w == i).expect("projected");
@@ -96,7 +98,10 @@ impl WideColumns {
     /// in errors.
     pub fn convert(&self, rb: &RecordBatch, path: &Path) -> IoResult<Batch> {
         let ts = timestamps_ns(rb.column(self.ts)).map_err(|e| {
-            IoError::new(path, IoErrorKind::BadValue { location: format!("column '{}'", self.map.timestamp), detail: e })
+            IoError::new(
+                path,
+                IoErrorKind::BadValue { location: format!("column '{}'", self.map.timestamp), detail: e },
+            )
         })?;
         let mut batch = Batch { timestamps: ts, values: Vec::new(), temperatures: Vec::new() };
         for (g, &c) in self.map.gyros.iter().zip(&self.gyros) {
@@ -174,7 +179,12 @@ pub struct TableReader {
 impl TableReader {
     /// A reader of `batches` (all of `schema`); `name` stands for the table in errors and
     /// the report, `columns` overrides the naming convention.
-    pub fn new(name: &str, schema: &SchemaRef, batches: Vec<RecordBatch>, columns: Option<&ColumnMap>) -> IoResult<Self> {
+    pub fn new(
+        name: &str,
+        schema: &SchemaRef,
+        batches: Vec<RecordBatch>,
+        columns: Option<&ColumnMap>,
+    ) -> IoResult<Self> {
         let path = PathBuf::from(name);
         let wide = WideColumns::resolve(schema, columns, &path)?;
         if let Some(b) = batches.iter().find(|b| b.schema_ref().fields() != schema.fields()) {
@@ -231,7 +241,9 @@ impl RecordingSchema {
         let mut fields =
             vec![Field::new(&map.timestamp, DataType::Timestamp(TimeUnit::Nanosecond, Some("UTC".into())), false)];
         fields.extend(map.gyros.iter().map(|g| Field::new(&g.column, DataType::Float64, true)));
-        fields.extend(map.gyros.iter().filter_map(|g| g.temperature.as_ref()).map(|t| Field::new(t, DataType::Float64, true)));
+        fields.extend(
+            map.gyros.iter().filter_map(|g| g.temperature.as_ref()).map(|t| Field::new(t, DataType::Float64, true)),
+        );
         RecordingSchema { schema: Arc::new(Schema::new(fields)), map }
     }
 

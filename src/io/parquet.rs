@@ -102,8 +102,9 @@ impl ParquetRecordingWriter {
     pub fn create(path: &Path, layout: &Layout, metadata: &[(String, String)]) -> IoResult<Self> {
         let schema = RecordingSchema::new(layout);
         let file = File::create(path).map_err(|e| IoError::new(path, e))?;
-        let writer = ArrowWriter::try_new(file, schema.schema().clone(), Some(writer_properties(schema.schema(), metadata)))
-            .map_err(|e| corrupt(path, e))?;
+        let writer =
+            ArrowWriter::try_new(file, schema.schema().clone(), Some(writer_properties(schema.schema(), metadata)))
+                .map_err(|e| corrupt(path, e))?;
         Ok(ParquetRecordingWriter { path: path.to_path_buf(), writer: Some(writer), schema })
     }
 }

@@ -70,7 +70,8 @@ struct TableWriter {
 }
 
 enum Sink {
-    File(ArrowWriter<File>),
+    // boxed: the writer is large beside the other variant
+    File(Box<ArrowWriter<File>>),
     Memory { batches: Vec<RecordBatch>, metadata: Vec<(String, String)> },
 }
 
@@ -84,7 +85,7 @@ impl TableWriter {
                 let file = File::create(&path).map_err(|e| IoError::new(&path, e))?;
                 let writer = ArrowWriter::try_new(file, schema.clone(), Some(writer_properties(&schema, metadata)))
                     .map_err(|e| IoError::new(&path, IoErrorKind::Invalid(e.to_string())))?;
-                (path, Sink::File(writer))
+                (path, Sink::File(Box::new(writer)))
             }
             Destination::Memory => {
                 (PathBuf::from(name), Sink::Memory { batches: Vec::new(), metadata: metadata.to_vec() })
@@ -120,7 +121,12 @@ impl TableWriter {
             }
             Sink::Memory { batches, mut metadata } => {
                 metadata.extend_from_slice(extra);
-                let schema = Arc::new(self.schema.as_ref().clone().with_metadata(metadata.into_iter().collect::<arrow_schema::Metadata>()));
+                let schema = Arc::new(
+                    self.schema
+                        .as_ref()
+                        .clone()
+                        .with_metadata(metadata.into_iter().collect::<arrow_schema::Metadata>()),
+                );
                 let batches = batches
                     .into_iter()
                     .map(|b| b.with_schema(schema.clone()))
@@ -486,6 +492,19 @@ mod tests {
         )
         .unwrap();
         assert_eq!(table.metadata().file_metadata().num_rows(), 3 * n as i64);
+
+        // in memory: the same batches the file holds, and its footer as schema metadata
+        let mut t = WindowsTable::create(&Destination::Memory, &[("k".into(), "v".into())]).unwrap();
+        t.push(&whole, &(0..n).map(window).collect::<Vec<_>>()).unwrap();
+        let kept = t.finish(&whole, &[("input_hash".into(), "h".into())]).unwrap().expect("kept in memory");
+        assert_eq!(kept.schema.metadata().get("k").map(String::as_str), Some("v"));
+        assert_eq!(kept.schema.metadata().get("input_hash").map(String::as_str), Some("h"));
+        let read: Vec<RecordBatch> = table.with_batch_size(WINDOW_ROWS).build().unwrap().map(Result::unwrap).collect();
+        assert_eq!(read.len(), kept.batches.len());
+        assert_eq!(read.iter().map(RecordBatch::num_rows).sum::<usize>(), 3 * n);
+        for (a, b) in read.iter().zip(&kept.batches) {
+            assert_eq!(a.columns(), b.columns());
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

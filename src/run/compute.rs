@@ -310,13 +310,7 @@ pub(super) fn compute(
         &series,
         &mut recorded,
         &mut digest,
-        ReportInput {
-            input: input.info(&hash, size),
-            pipeline: p,
-            notes,
-            baselines,
-            detection: detection.as_ref(),
-        },
+        ReportInput { input: input.info(&hash, size), pipeline: p, notes, baselines, detection: detection.as_ref() },
     )
     .map_err(|e| IoError::new(scratch, e))?;
     let report_json = report::json::to_json(&rep).expect("report serialises");
