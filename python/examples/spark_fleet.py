@@ -14,9 +14,12 @@ as Arrow batches. A rerun after a failed night plans only the units whose output
 missing or stale, and redoes only those.
 
 Spark then reads the fused tables back as one partitioned dataset (``device`` and
-``date`` from the folder names) and prints a per device-day summary. ``OUT`` must be a
-file system every executor sees (NFS, Lustre, a mounted bucket), as for any job that
-writes files from its tasks.
+``date`` from the folder names) and prints a per device-day summary. With
+``--dataset DIR``, Spark also writes the fused and faults tables of the device-day units
+to ``DIR/fused/`` and ``DIR/faults/``, partitioned by device and date: one dataset per
+table for the whole fleet, each unit's partitions replaced whole when their outputs are
+newer. ``OUT`` must be a file system every executor sees (NFS, Lustre, a mounted bucket),
+as for any job that writes files from its tasks.
 
 Exit code 0 when every unit succeeded, 1 when some failed (they are listed; the others
 are complete), 2 for a usage error.
@@ -27,6 +30,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 import time
 from typing import Iterator, List, Optional
@@ -101,19 +105,60 @@ def fleet_run(spark, archive: str, out: str, pipeline: Optional[str] = None, for
     return every, [r.asDict() for r in ran.collect()]
 
 
-def read_fused(spark, out: str, units: List[dict]):
-    """The fused tables of the units' recordings, read back by Spark as one dataset:
-    partitioned by ``device`` and ``date`` (from the folder names) when the archive has
-    device-day folders, with the recording's name as ``recording``. None if none is
-    written yet."""
+def read_outputs(spark, out: str, units: List[dict], table: str = "fused"):
+    """One table (``fused``, ``faults``, ``windows``...) of the units' recordings, read
+    back by Spark as one dataset: partitioned by ``device`` and ``date`` (from the folder
+    names) when the archive has device-day folders, with the recording's name as
+    ``recording``. None if none is written."""
     from pyspark.sql import functions as F
 
-    paths = [os.path.join(r["output"], "fused.parquet") for u in units for r in u["recordings"]]
+    paths = [os.path.join(r["output"], f"{table}.parquet") for u in units for r in u["recordings"]]
     paths = [p for p in paths if os.path.exists(p)]
     if not paths:
         return None
     reader = spark.read.option("basePath", out) if all("device=" in p for p in paths) else spark.read
-    return reader.parquet(*paths).withColumn("recording", F.element_at(F.split(F.col("_metadata.file_path"), "/"), -2))
+    recording = F.element_at(F.split(F.col("_metadata.file_path"), "/"), -2)
+    return reader.parquet(*paths).withColumn("recording", recording)
+
+
+#: The tables published to the fleet dataset (``--dataset``): the fixed-schema ones
+#: (weights have one column per gyro, which differs between devices).
+PUBLISHED = ("fused", "faults")
+
+
+def stale(dataset: str, every: List[dict]) -> List[dict]:
+    """The device-day units whose outputs are complete and newer than their partition of
+    the dataset (or that have none): what a publication must (re)write. A night that
+    stopped between the runs and the publication is caught up by the next."""
+    behind = []
+    for u in every:
+        if not u["done"] or "device=" not in u["unit"]:
+            continue
+        newest = max(os.stat(os.path.join(r["output"], "manifest.json")).st_mtime_ns for r in u["recordings"])
+        part = os.path.join(dataset, "fused", u["unit"])
+        if not os.path.isdir(part) or os.stat(part).st_mtime_ns < newest:
+            behind.append(u)
+    return behind
+
+
+def publish(spark, out: str, dataset: str, units: List[dict]) -> None:
+    """Writes the units' fused and faults tables into the fleet dataset
+    ``DATASET/<table>/device=<id>/date=<day>/`` with Spark, replacing only their
+    partitions (dynamic partition overwrite: each is swapped in whole when the write
+    commits), so that analysts read one table per kind for the whole fleet."""
+    import pyarrow.parquet as pq
+
+    spark.conf.set("spark.sql.sources.partitionOverwriteMode", "dynamic")
+    for table in PUBLISHED:
+        # a unit without rows now (no fault any more) writes no partition, which would
+        # keep its old rows: those partitions are removed instead
+        for u in units:
+            rows = sum(pq.ParquetFile(os.path.join(r["output"], f"{table}.parquet")).metadata.num_rows for r in u["recordings"])
+            if rows == 0:
+                shutil.rmtree(os.path.join(dataset, table, u["unit"]), ignore_errors=True)
+        df = read_outputs(spark, out, units, table)
+        if df is not None:
+            df.write.mode("overwrite").partitionBy("device", "date").parquet(os.path.join(dataset, table))
 
 
 def main(argv: Optional[List[str]] = None) -> int:
@@ -125,6 +170,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     ap.add_argument("--threads", type=int, default=None, help="threads per task (default: spark.task.cpus)")
     ap.add_argument("--force", action="store_true", help="rerun units that are done")
     ap.add_argument("--status-json", help="also write the status rows to this JSON file")
+    ap.add_argument(
+        "--dataset",
+        help="also publish the fused and faults tables of device-day units to this folder, "
+        "as Spark datasets partitioned by device and date",
+    )
     args = ap.parse_args(argv)
     if not os.path.isdir(args.archive):
         print(f"error: {args.archive}: not a folder", file=sys.stderr)
@@ -157,7 +207,14 @@ def main(argv: Optional[List[str]] = None) -> int:
         with open(args.status_json, "w") as f:
             json.dump({"seconds": elapsed, "units": units, "status": status}, f, indent=1)
 
-    fused = read_fused(spark, out, every)
+    if args.dataset:
+        every = gyrofuse.plan(os.path.abspath(args.archive), out, pipeline=pipeline)
+        behind = stale(os.path.abspath(args.dataset), every)
+        if behind:
+            publish(spark, out, os.path.abspath(args.dataset), behind)
+        print(f"{len(behind)} units published to {args.dataset}", file=sys.stderr)
+
+    fused = read_outputs(spark, out, every)
     if fused is not None:
         keys = [c for c in ("device", "date") if c in fused.columns] + ["recording"]
         summary = fused.groupBy(*keys).agg(

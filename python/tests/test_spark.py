@@ -61,6 +61,14 @@ def spark():
     s.stop()
 
 
+def with_unit(t: pa.Table, rel: Path) -> pa.Table:
+    """A recording's table with the columns Spark adds: recording, device, date."""
+    device, date = rel.parts[0].split("=")[1], rel.parts[1].split("=")[1]
+    for name, value in [("recording", rel.name), ("device", device), ("date", date)]:
+        t = t.append_column(name, pa.array([value] * t.num_rows, pa.string()))
+    return t
+
+
 def recordings(out: Path):
     return sorted(p.parent.relative_to(out) for p in out.rglob("manifest.json"))
 
@@ -88,25 +96,34 @@ def test_the_spark_job_gives_the_command_lines_tables(cli, archive, spark, tmp_p
         for p in a.iterdir():
             assert p.read_bytes() == (b / p.name).read_bytes(), f"{rel}/{p.name}"
 
-    # Spark reads the fused tables back as one dataset partitioned by device and date
-    fused = spark_fleet.read_fused(spark, str(spark_out), every)
+    # Spark publishes the fused and faults tables as datasets partitioned by device and
+    # date, and reads them back
+    dataset = tmp_path / "dataset"
+    every = spark_fleet.gyrofuse.plan(archive, spark_out)
+    assert spark_fleet.stale(str(dataset), every) == every
+    spark_fleet.publish(spark, str(spark_out), str(dataset), every)
+    assert spark_fleet.stale(str(dataset), every) == []
+    fused = spark.read.parquet(str(dataset / "fused"))
     assert {"device", "date", "recording"} <= set(fused.columns)
     got = fused.orderBy("device", "date", "recording", "timestamp").toArrow()
-    expected = []
-    for rel in found:
-        t = pq.read_table(cli_out / rel / "fused.parquet")
-        device, date = rel.parts[0].split("=")[1], rel.parts[1].split("=")[1]
-        expected.append(t.append_column("recording", pa.array([rel.name] * t.num_rows)).append_column(
-            "device", pa.array([device] * t.num_rows)).append_column("date", pa.array([date] * t.num_rows)))
-    expected = pa.concat_tables(expected)
+    expected = pa.concat_tables([with_unit(pq.read_table(cli_out / rel / "fused.parquet"), rel) for rel in found])
     assert got.num_rows == expected.num_rows
-    assert got["device"].to_pylist() == expected["device"].to_pylist()
+    for name in ["device", "recording"]:
+        assert got[name].to_pylist() == expected[name].to_pylist(), name
     assert [str(d) for d in got["date"].to_pylist()] == expected["date"].to_pylist()
-    assert got["recording"].to_pylist() == expected["recording"].to_pylist()
     for name in ["rate", "variance", "mode", "gyros_usable"]:
         assert_identical(pa.table({name: got[name]}), pa.table({name: expected[name]}), f"read back {name}")
     as_micros = lambda c: c.combine_chunks().cast(pa.int64()).to_pylist()  # noqa: E731
     assert as_micros(got["timestamp"]) == as_micros(expected["timestamp"])
+    faults = spark.read.parquet(str(dataset / "faults")).orderBy("device", "date", "recording", "start", "gyro").toArrow()
+    cli_faults = pa.concat_tables([with_unit(pq.read_table(cli_out / rel / "faults.parquet"), rel) for rel in found])
+    assert faults.num_rows == cli_faults.num_rows > 0
+    assert sorted(zip(faults["recording"].to_pylist(), faults["kind"].to_pylist(), as_micros(faults["start"]))) == sorted(
+        zip(cli_faults["recording"].to_pylist(), cli_faults["kind"].to_pylist(), as_micros(cli_faults["start"]))
+    )
+    # the table Spark reads from the outputs themselves is the same
+    direct = spark_fleet.read_outputs(spark, str(spark_out), every).orderBy("device", "date", "recording", "timestamp")
+    assert as_micros(direct.toArrow()["timestamp"]) == as_micros(expected["timestamp"])
 
     # a rerun finds everything done; one lost output is the only one redone
     assert spark_fleet.fleet_run(spark, str(archive), str(spark_out))[1] == []
@@ -120,6 +137,16 @@ def test_the_spark_job_gives_the_command_lines_tables(cli, archive, spark, tmp_p
     )
     assert kept.stat().st_mtime_ns == before
     assert (spark_out / lost / "fused.parquet").read_bytes() == (cli_out / lost / "fused.parquet").read_bytes()
+    # and only its partition of the dataset is published again
+    every = spark_fleet.gyrofuse.plan(archive, spark_out)
+    behind = spark_fleet.stale(str(dataset), every)
+    assert [u["unit"] for u in behind] == [str(lost.parent)]
+    other = dataset / "fused" / found[0].parent
+    other_before = sorted(p.stat().st_mtime_ns for p in other.iterdir())
+    spark_fleet.publish(spark, str(spark_out), str(dataset), behind)
+    assert spark_fleet.stale(str(dataset), every) == []
+    assert sorted(p.stat().st_mtime_ns for p in other.iterdir()) == other_before
+    assert spark.read.parquet(str(dataset / "fused")).count() == expected.num_rows
 
 
 def test_the_example_script_exits_1_naming_a_failed_unit_and_completes_the_rest(cli, archive, tmp_path):
@@ -131,7 +158,8 @@ def test_the_example_script_exits_1_naming_a_failed_unit_and_completes_the_rest(
     env = dict(os.environ, PYSPARK_PYTHON=sys.executable)
     script = REPO / "python" / "examples" / "spark_fleet.py"
     p = subprocess.run(
-        [sys.executable, script, small, out, "--master", "local[2]", "--status-json", tmp_path / "s.json"],
+        [sys.executable, script, small, out, "--master", "local[2]", "--status-json", tmp_path / "s.json",
+         "--dataset", tmp_path / "dataset"],
         capture_output=True, text=True, env=env,
     )
     assert p.returncode == 1, p.stderr
@@ -142,3 +170,7 @@ def test_the_example_script_exits_1_naming_a_failed_unit_and_completes_the_rest(
     assert not (out / "device=gx9" / "date=2026-12-01" / "broken").exists()
     # the summary Spark read back: one line per recording written
     assert p.stdout.count("|gx1   |") == 4, p.stdout
+    # the complete units published (pyarrow reads Spark's partitioned dataset too)
+    assert "2 units published" in p.stderr
+    published = pq.read_table(tmp_path / "dataset" / "fused")
+    assert published.num_rows == 4 * 3600 and set(published["device"].to_pylist()) == {"gx1"}
