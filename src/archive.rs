@@ -27,6 +27,9 @@ pub enum ArchiveError {
     /// A folder argument holds no recording.
     #[error("{0}: no recordings (.parquet, .mcap, .csv) in this folder")]
     Empty(PathBuf),
+    /// The archive's root is not a folder.
+    #[error("{0}: not a folder")]
+    NotAFolder(PathBuf),
     /// A recording's output folder would hold another unit's outputs (`a/x.parquet`
     /// beside a folder `a/x/`): a rerun of the one would replace the other's.
     #[error("{inner}: its output folder would be inside {outer}'s, {out} (rename one)")]
@@ -140,6 +143,9 @@ pub struct Plan {
 /// yesterday's). Folders are not followed through symbolic links, and `out`, if it is
 /// inside `root`, is not an archive folder (its tables are results, not recordings).
 pub fn units(root: &Path, out: &Path) -> Result<Plan, ArchiveError> {
+    if !root.is_dir() {
+        return Err(ArchiveError::NotAFolder(root.to_path_buf()));
+    }
     let mut units = Vec::new();
     let mut skipped = Vec::new();
     let mut folders = vec![root.to_path_buf()];

@@ -26,9 +26,12 @@ use crate::report::{self, Report};
 pub mod batch;
 mod compute;
 pub mod plan;
+mod recording;
 mod stream;
 pub use batch::{run_inputs, InputOutcome, InputWatch, JobFailure, Unwatched, Watch};
-pub use compute::{MemoryRecording, Recording, ResultTables};
+pub use compute::ResultTables;
+use recording::Recording;
+pub use recording::{Identity, MemoryRecording};
 
 /// Which result files to write.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -40,6 +43,25 @@ pub enum OutputFormat {
     Mcap,
     /// Both.
     Both,
+}
+
+impl OutputFormat {
+    /// Every format, by [`OutputFormat::name`].
+    pub const ALL: [OutputFormat; 3] = [OutputFormat::Parquet, OutputFormat::Mcap, OutputFormat::Both];
+
+    /// `parquet`, `mcap` or `both`.
+    pub fn name(self) -> &'static str {
+        match self {
+            OutputFormat::Parquet => "parquet",
+            OutputFormat::Mcap => "mcap",
+            OutputFormat::Both => "both",
+        }
+    }
+
+    /// The format of a name.
+    pub fn from_name(name: &str) -> Option<OutputFormat> {
+        OutputFormat::ALL.into_iter().find(|f| f.name() == name)
+    }
 }
 
 /// How to run one job.
@@ -144,7 +166,7 @@ pub struct InputFingerprint {
 /// calibration actually used (its content, wherever it came from), the format, the version.
 fn config_hash(p: &Pipeline, calibration: Option<&CalibrationFile>, format: OutputFormat) -> String {
     let cal = calibration.map(CalibrationFile::to_toml).unwrap_or_default();
-    let text = format!("{}\n{cal}\n{:?}\n{}", p.to_toml(), format, env!("CARGO_PKG_VERSION"));
+    let text = format!("{}\n{cal}\n{:?}\n{}", p.to_toml(), format, crate::VERSION);
     format!("xxh3-128:{:032x}", xxhash_rust::xxh3::xxh3_128(text.as_bytes()))
 }
 
@@ -176,8 +198,8 @@ pub fn content_hash(path: &Path) -> Result<String, IoError> {
 /// The calibration for `input`: the pipeline's (or command line's), else
 /// `<stem>.calibration.toml` beside the input, else none.
 pub fn calibration_for(input: &Path, p: &Pipeline) -> Result<Option<CalibrationFile>, CalibrationError> {
-    if let Some(c) = &p.input.calibration {
-        return CalibrationFile::load(c).map(Some);
+    if let Some(c) = configured_calibration(p)? {
+        return Ok(Some(c));
     }
     let stem = input.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let side = input.with_file_name(format!("{stem}.calibration.toml"));
@@ -185,6 +207,25 @@ pub fn calibration_for(input: &Path, p: &Pipeline) -> Result<Option<CalibrationF
         return CalibrationFile::load(&side).map(Some);
     }
     Ok(None)
+}
+
+/// The pipeline's calibration (or the command line's), if it names one.
+pub fn configured_calibration(p: &Pipeline) -> Result<Option<CalibrationFile>, CalibrationError> {
+    p.input.calibration.as_deref().map(CalibrationFile::load).transpose()
+}
+
+/// The footer metadata of a run's tables (the input's hash is added once it is read):
+/// the gyrofuse version, the pipeline, and the input's name and size when it is a file.
+fn table_metadata(p: &Pipeline, input_file: &str, input_size: Option<u64>) -> Vec<(String, String)> {
+    let mut meta = vec![
+        ("gyrofuse_version".to_string(), crate::VERSION.to_string()),
+        ("pipeline".to_string(), p.to_toml()),
+        ("input_file".to_string(), input_file.to_string()),
+    ];
+    if let Some(size) = input_size {
+        meta.push(("input_size".to_string(), size.to_string()));
+    }
+    meta
 }
 
 /// Whether `out` holds a complete output for this input and configuration.
@@ -201,7 +242,7 @@ pub fn up_to_date(
     m.input.size_bytes == size
         && m.input.modified_ns == modified
         && m.config_hash == config_hash(p, calibration, format)
-        && m.gyrofuse_version == env!("CARGO_PKG_VERSION")
+        && m.gyrofuse_version == crate::VERSION
 }
 
 /// Runs one input into `out_dir/name`. `on_plan` learns the number of windows once the
@@ -246,12 +287,7 @@ pub fn run_job(
     }
     let (size, modified) = stat(input)?;
     let file_name = input.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-    let meta = vec![
-        ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("pipeline".to_string(), p.to_toml()),
-        ("input_file".to_string(), file_name),
-        ("input_size".to_string(), size.to_string()),
-    ];
+    let meta = table_metadata(p, &file_name, Some(size));
 
     // everything is written under a temporary folder (in the output folder `claim` made),
     // then moved into place
@@ -265,7 +301,8 @@ pub fn run_job(
         scratch: &tmp,
         meta,
     };
-    let c = compute::compute(Recording::File(input), p, calibration.as_ref(), outputs, on_plan, on_window)?;
+    let recording = Recording::File { path: input, size };
+    let c = compute::compute(recording, p, calibration.as_ref(), outputs, on_plan, on_window)?;
     let mut files = c.files;
     write_synced(&tmp.join("report.json"), c.report_json.as_bytes())?;
     files.push("report.json".into());
@@ -274,12 +311,12 @@ pub fn run_job(
         files.push("report.html".into());
     }
     let manifest = Manifest {
-        gyrofuse_version: env!("CARGO_PKG_VERSION").into(),
+        gyrofuse_version: crate::VERSION.into(),
         input: InputFingerprint {
             path: input.display().to_string(),
             size_bytes: size,
             modified_ns: modified,
-            content_hash: c.hash,
+            content_hash: c.identity.hash,
         },
         config_hash: config_hash(p, calibration.as_ref(), opts.format),
         format: opts.format,
@@ -331,21 +368,16 @@ pub fn fuse_table(
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
 ) -> Result<TableResult, RunError> {
-    let loaded;
-    let calibration = match (calibration, &p.input.calibration) {
-        (Some(c), _) => Some(c),
-        (None, Some(path)) => {
-            loaded = CalibrationFile::load(path)?;
-            Some(&loaded)
+    let configured;
+    let calibration = match calibration {
+        Some(c) => Some(c),
+        None => {
+            configured = configured_calibration(p)?;
+            configured.as_ref()
         }
-        (None, None) => None,
     };
     let scratch = std::env::temp_dir();
-    let meta = vec![
-        ("gyrofuse_version".to_string(), env!("CARGO_PKG_VERSION").to_string()),
-        ("pipeline".to_string(), p.to_toml()),
-        ("input_file".to_string(), input.name.clone()),
-    ];
+    let meta = table_metadata(p, &input.name, None);
     let outputs = compute::Outputs { tables: Some(Destination::Memory), mcap: None, scratch: &scratch, meta };
     let c = compute::compute(Recording::Memory(input), p, calibration, outputs, &|_| {}, &|| {})?;
     Ok(TableResult { tables: c.tables.expect("tables kept in memory"), report: c.report, report_json: c.report_json })

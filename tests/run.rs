@@ -596,7 +596,7 @@ fn a_table_in_memory_fuses_to_the_rows_the_file_job_writes() {
     run_job(&input, "file", &opts, &|_| {}, &|| {}).unwrap();
 
     // a table of the recording, in batches unlike the file's
-    let (schema, batches, _) = read_table(&input, &p.read_options()).unwrap();
+    let (schema, batches) = read_table(&input, &p.read_options()).unwrap();
     let odd: Vec<RecordBatch> = batches
         .iter()
         .flat_map(|b| (0..b.num_rows()).step_by(5_003).map(move |a| b.slice(a, 5_003.min(b.num_rows() - a))))
@@ -606,9 +606,9 @@ fn a_table_in_memory_fuses_to_the_rows_the_file_job_writes() {
     let r = fuse_table(&table, &p, None).unwrap();
     let t = &r.tables;
     let pairs = [
-        ("fused", &t.fused.fused),
-        ("weights", &t.fused.weights),
-        ("windows", &t.fused.windows),
+        ("fused", &t.fused),
+        ("weights", &t.weights),
+        ("windows", &t.windows),
         ("faults", &t.faults),
         ("fused_input_rate", t.input_rate.as_ref().expect("asked for")),
     ];

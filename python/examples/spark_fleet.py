@@ -18,8 +18,9 @@ Spark then reads the fused tables back as one partitioned dataset (``device`` an
 ``--dataset DIR``, Spark also writes the fused and faults tables of the device-day units
 to ``DIR/fused/`` and ``DIR/faults/``, partitioned by device and date: one dataset per
 table for the whole fleet, each unit's partitions replaced whole when their outputs are
-newer. ``OUT`` must be a file system every executor sees (NFS, Lustre, a mounted bucket),
-as for any job that writes files from its tasks.
+newer. ``OUT``, the archive and the pipeline file must be on a file system every
+executor sees, with atomic renames and file locks (NFS, Lustre, CephFS), as for any job
+that writes files from its tasks.
 
 Exit code 0 when every unit succeeded, 1 when some failed (they are listed; the others
 are complete), 2 for a usage error.
@@ -118,7 +119,18 @@ def read_outputs(spark, out: str, units: List[dict], table: str = "fused"):
         return None
     reader = spark.read.option("basePath", out) if all("device=" in p for p in paths) else spark.read
     recording = F.element_at(F.split(F.col("_metadata.file_path"), "/"), -2)
-    return reader.parquet(*paths).withColumn("recording", recording)
+    # device and date stay the folders' text (inferred, device=007 would become 7); the
+    # setting is read when the files are listed, so it is restored right after
+    key = "spark.sql.sources.partitionColumnTypeInference.enabled"
+    before = spark.conf.get(key, None)
+    spark.conf.set(key, "false")
+    try:
+        return reader.parquet(*paths).withColumn("recording", recording)
+    finally:
+        if before is None:
+            spark.conf.unset(key)
+        else:
+            spark.conf.set(key, before)
 
 
 #: The tables published to the fleet dataset (``--dataset``): the fixed-schema ones
@@ -148,7 +160,6 @@ def publish(spark, out: str, dataset: str, units: List[dict]) -> None:
     commits), so that analysts read one table per kind for the whole fleet."""
     import pyarrow.parquet as pq
 
-    spark.conf.set("spark.sql.sources.partitionOverwriteMode", "dynamic")
     for table in PUBLISHED:
         # a unit without rows now (no fault any more) writes no partition, which would
         # keep its old rows: those partitions are removed instead
@@ -158,14 +169,15 @@ def publish(spark, out: str, dataset: str, units: List[dict]) -> None:
                 shutil.rmtree(os.path.join(dataset, table, u["unit"]), ignore_errors=True)
         df = read_outputs(spark, out, units, table)
         if df is not None:
-            df.write.mode("overwrite").partitionBy("device", "date").parquet(os.path.join(dataset, table))
+            writer = df.write.mode("overwrite").option("partitionOverwriteMode", "dynamic")
+            writer.partitionBy("device", "date").parquet(os.path.join(dataset, table))
 
 
 def main(argv: Optional[List[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("archive", help="the archive (device=<id>/date=<day>/ folders, or recordings)")
     ap.add_argument("out", help="parent folder of the outputs (on a file system every executor sees)")
-    ap.add_argument("--pipeline", help="pipeline TOML file (default: pipelines/paper.toml)")
+    ap.add_argument("--pipeline", help="pipeline TOML file, seen by every executor (default: pipelines/paper.toml)")
     ap.add_argument("--master", help="Spark master (default: spark-submit's, else local[*])")
     ap.add_argument("--threads", type=int, default=None, help="threads per task (default: spark.task.cpus)")
     ap.add_argument("--force", action="store_true", help="rerun units that are done")
@@ -191,7 +203,12 @@ def main(argv: Optional[List[str]] = None) -> int:
     pipeline = os.path.abspath(args.pipeline) if args.pipeline else None
 
     t0 = time.monotonic()
-    every, status = fleet_run(spark, os.path.abspath(args.archive), out, pipeline, args.force, threads)
+    try:
+        every, status = fleet_run(spark, os.path.abspath(args.archive), out, pipeline, args.force, threads)
+    except gyrofuse.ConfigError as e:
+        print(f"error: {e}", file=sys.stderr)
+        spark.stop()
+        return 2
     elapsed = time.monotonic() - t0
     failed = [s for s in status if s["status"] == "failed"]
     for s in failed:

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from dataclasses import dataclass, field
 from typing import Any, Dict, List, Optional, Sequence, Union
 
@@ -138,7 +139,8 @@ def fuse(
         method: the fusion method of the output (dcc, ccc, static_olc, kalman_rw,
             kalman_markov or average), overriding the pipeline's ``fusion.method``.
         name: what the table is called in errors and in the report.
-        threads: worker threads (default one per core).
+        threads: worker threads (default one per core; give 1 where several processes
+            share the cores, as Spark's tasks or a multiprocessing pool do).
 
     Returns:
         The tables and the report, equal to what ``gyrofuse run`` writes for the same
@@ -146,8 +148,9 @@ def fuse(
 
     Raises:
         InputError: the table cannot be read or fused (a missing column, unsorted
-            timestamps, fewer than two gyros...).
-        ConfigError: the pipeline or calibration is wrong.
+            timestamps, fewer than two gyros, gyros in volts without a calibration...).
+        ConfigError: the pipeline, the calibration or an argument is wrong.
+        GyrofuseError: an internal error (a bug: please report it).
     """
     args = _pipeline_args(pipeline)
     if isinstance(calibration, dict):
@@ -195,7 +198,8 @@ def run(
             ``<stem>.calibration.toml`` beside each input).
         method: the fusion method of the output (``--method``).
         format: "parquet", "mcap" or "both".
-        threads: worker threads (default one per core).
+        threads: worker threads (default one per core; 1 in a Spark task or any process
+            that shares the cores with others).
         force: recompute outputs that are up to date.
         check: raise :class:`RunFailed` (after every input has run) if any failed.
 
@@ -245,18 +249,22 @@ def plan(
     args = _pipeline_args(pipeline)
     if calibration is not None:
         args["calibration_path"] = os.fspath(calibration)
-    units = json.loads(_gyrofuse.plan(os.fspath(root), os.fspath(out), method=method, format=format, **args))
-    return [u for u in units if not (todo and u["done"])]
+    units, skipped = _gyrofuse.plan(os.fspath(root), os.fspath(out), method=method, format=format, **args)
+    for folder, why in skipped:
+        warnings.warn(f"{folder}: left out ({why})", stacklevel=2)
+    return [u for u in json.loads(units) if not (todo and u["done"])]
 
 
 def read_recording(path: PathLike, pipeline: Pipeline = None) -> pa.Table:
     """Reads a recording (Parquet, MCAP or CSV) into a pyarrow Table of the recording
-    layout: ``timestamp`` (ns, UTC), then ``<gyro>_v`` or ``<gyro>_rate`` per gyro and
-    ``<gyro>_temp_c`` where recorded, values as recorded (volts stay volts). The pipeline's
-    ``[input]`` section says how (MCAP topics and axis, column map, sorting). The file's
-    metadata is the schema's metadata.
+    layout: ``timestamp`` (ns, UTC), then ``<gyro>_v`` (volts, as recorded) or
+    ``<gyro>_rate`` (deg/s; rad/s are converted) per gyro, and ``<gyro>_temp_c`` where
+    recorded. The pipeline's ``[input]`` section says how to read the file (MCAP topics
+    and axis, column map, sorting).
+
+    The schema's metadata holds the file's, the reader's notes (``gyrofuse_notes``) and
+    ``gyrofuse_layout = recording``: :func:`fuse` then takes the columns by the naming
+    convention (a pipeline's column map was applied here) and reports the notes, so that
+    ``fuse(read_recording(path, p), p)`` gives what ``gyrofuse run path`` gives.
     """
-    table, metadata = _gyrofuse.read_recording(os.fspath(path), **_pipeline_args(pipeline))
-    if metadata:
-        table = table.replace_schema_metadata(dict(metadata))
-    return table
+    return _gyrofuse.read_recording(os.fspath(path), **_pipeline_args(pipeline))

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use gyrofuse::calibrate::{CalibrationError, CalibrationFile};
+use gyrofuse::calibrate::CalibrationFile;
 use gyrofuse::fusion::method::Method;
 use gyrofuse::io::arrow::read_table;
 use gyrofuse::output::tables::Table;
@@ -22,27 +22,18 @@ use pyo3_arrow::input::AnyRecordBatch;
 use pyo3_arrow::PyTable;
 
 create_exception!(gyrofuse, GyrofuseError, PyException, "Any error of gyrofuse.");
-create_exception!(
-    gyrofuse,
-    InputError,
-    GyrofuseError,
-    "A recording that cannot be read or fused (the command line's exit code 1)."
-);
-create_exception!(
-    gyrofuse,
-    ConfigError,
-    GyrofuseError,
-    "A pipeline, calibration or argument that is wrong (the command line's exit code 2)."
-);
+create_exception!(gyrofuse, InputError, GyrofuseError, "A recording that cannot be read or fused.");
+create_exception!(gyrofuse, ConfigError, GyrofuseError, "A pipeline, calibration or argument that is wrong.");
 
 fn config_error(e: impl std::fmt::Display) -> PyErr {
     ConfigError::new_err(e.to_string())
 }
 
-/// A run's error as the exception the command line's exit code corresponds to.
+/// A run's error as the exception a Python caller can act on: a wrong calibration is a
+/// configuration problem, the rest are the recording's.
 fn run_error(e: RunError) -> PyErr {
     match e {
-        RunError::Calibration(CalibrationError::File { .. }) => config_error(e),
+        RunError::Calibration(_) => config_error(e),
         e => InputError::new_err(e.to_string()),
     }
 }
@@ -64,25 +55,21 @@ fn pipeline(
         p.input.calibration = calibration;
     }
     if let Some(name) = method {
-        p.fusion.method = Method::from_name(&name).ok_or_else(|| {
-            let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-            config_error(format!("method {name:?}: unknown method (one of {})", names.join(", ")))
-        })?;
+        p.fusion.method = Method::parse(&name).map_err(|e| config_error(format!("method {e}")))?;
     }
     Ok(p)
 }
 
 fn format(name: &str) -> PyResult<OutputFormat> {
-    match name {
-        "parquet" => Ok(OutputFormat::Parquet),
-        "mcap" => Ok(OutputFormat::Mcap),
-        "both" => Ok(OutputFormat::Both),
-        other => Err(config_error(format!("format {other:?}: one of \"parquet\", \"mcap\", \"both\""))),
-    }
+    OutputFormat::from_name(name).ok_or_else(|| {
+        let names: Vec<&str> = OutputFormat::ALL.iter().map(|f| f.name()).collect();
+        config_error(format!("format {name:?}: one of {}", names.join(", ")))
+    })
 }
 
 /// Runs `f` without the GIL, on a pool of `threads` threads if given (else rayon's global
-/// pool, one thread per core).
+/// pool, one thread per core). A panic (a bug) comes back as a `GyrofuseError`, which
+/// `except Exception` catches, not as pyo3's `PanicException`.
 fn detached<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
     let pool = match threads {
         Some(0) => return Err(PyValueError::new_err("threads must be at least 1")),
@@ -94,10 +81,13 @@ fn detached<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() ->
         ),
         None => None,
     };
-    Ok(py.detach(move || match pool {
-        Some(pool) => pool.install(f),
-        None => f(),
-    }))
+    py.detach(move || {
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match pool {
+            Some(pool) => pool.install(f),
+            None => f(),
+        }))
+    })
+    .map_err(|_| GyrofuseError::new_err("internal error (panic); please report it"))
 }
 
 fn to_pyarrow(py: Python<'_>, t: Table) -> PyResult<Py<PyAny>> {
@@ -131,9 +121,9 @@ fn fuse(
     let summary = gyrofuse::report::summary::summary(&result.report);
     let t = result.tables;
     Ok((
-        to_pyarrow(py, t.fused.fused)?,
-        to_pyarrow(py, t.fused.weights)?,
-        to_pyarrow(py, t.fused.windows)?,
+        to_pyarrow(py, t.fused)?,
+        to_pyarrow(py, t.weights)?,
+        to_pyarrow(py, t.windows)?,
         to_pyarrow(py, t.faults)?,
         t.input_rate.map(|t| to_pyarrow(py, t)).transpose()?,
         result.report_json,
@@ -193,7 +183,8 @@ fn run_paths<'py>(
         .collect()
 }
 
-/// The units of an archive as JSON (`schemas/plan.schema.json`), every unit.
+/// The units of an archive as JSON (`schemas/plan.schema.json`), every unit; and the
+/// folders left out, with why.
 #[pyfunction]
 #[pyo3(signature = (root, out, pipeline_path=None, pipeline_json=None, calibration_path=None, method=None, format="parquet"))]
 #[allow(clippy::too_many_arguments)]
@@ -206,21 +197,16 @@ fn plan(
     calibration_path: Option<PathBuf>,
     method: Option<String>,
     format: &str,
-) -> PyResult<String> {
+) -> PyResult<(String, Vec<(String, String)>)> {
     let p = pipeline(pipeline_path, pipeline_json, calibration_path, method)?;
     let format = self::format(format)?;
-    if !root.is_dir() {
-        return Err(config_error(format!("{}: not a folder", root.display())));
-    }
-    let planned = py.detach(|| run::plan::plan(&root, &out, &p, format)).map_err(config_error)?;
-    Ok(serde_json::to_string(&planned.units).expect("units serialise"))
+    let planned = detached(py, None, || run::plan::plan(&root, &out, &p, format))?.map_err(config_error)?;
+    let skipped = planned.skipped.iter().map(|(dir, why)| (dir.display().to_string(), why.clone())).collect();
+    Ok((serde_json::to_string(&planned.units).expect("units serialise"), skipped))
 }
 
-/// A file's key-value metadata.
-type FileMetadata = Vec<(String, String)>;
-
-/// Reads a recording of any format into a table of the recording layout; returns the
-/// table and the file's metadata.
+/// Reads a recording of any format into a table of the recording layout (the file's
+/// metadata and the reader's notes in the schema's metadata).
 #[pyfunction]
 #[pyo3(signature = (path, pipeline_path=None, pipeline_json=None))]
 fn read_recording(
@@ -228,11 +214,11 @@ fn read_recording(
     path: PathBuf,
     pipeline_path: Option<PathBuf>,
     pipeline_json: Option<String>,
-) -> PyResult<(Py<PyAny>, FileMetadata)> {
+) -> PyResult<Py<PyAny>> {
     let p = pipeline(pipeline_path, pipeline_json, None, None)?;
-    let (schema, batches, info) =
-        py.detach(|| read_table(&path, &p.read_options())).map_err(|e| InputError::new_err(e.to_string()))?;
-    Ok((to_pyarrow(py, Table { schema, batches })?, info.metadata))
+    let (schema, batches) =
+        detached(py, None, || read_table(&path, &p.read_options()))?.map_err(|e| InputError::new_err(e.to_string()))?;
+    to_pyarrow(py, Table { schema, batches })
 }
 
 /// The native module.

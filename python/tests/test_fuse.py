@@ -166,3 +166,53 @@ def test_calibration_as_a_dict_equals_the_file():
     b = gyrofuse.fuse(table, calibration=path)
     for name in TABLES:
         assert_identical(getattr(a, name), getattr(b, name), name)
+
+
+def test_jittered_timestamps_in_odd_chunks_fuse_as_the_file_does(cli, tmp_path):
+    """The input period is learnt from the first samples: a table in chunks of 1 and 777
+    rows must learn it from the same samples as the file's reader."""
+    import numpy as np
+
+    raw = gyrofuse.read_recording(TESTDATA / "raw/array6_200hz_1min.parquet")
+    rng = np.random.default_rng(3)
+    t = raw["timestamp"].combine_chunks().cast(pa.int64()).to_numpy().copy()
+    t += rng.integers(-1_500_000, 1_500_000, t.size)  # +-1.5 ms at 200 Hz
+    t[6000:] += 2_000_000_000  # and a gap of two seconds
+    t.sort()
+    jittered = raw.set_column(0, "timestamp", pa.array(t, pa.int64()).cast(pa.timestamp("ns", tz="UTC")))
+    path = tmp_path / "jittered.parquet"
+    pq.write_table(jittered, path)
+    cal = TESTDATA / "raw/array6_200hz_1min.calibration.toml"
+    (tmp_path / "p.toml").write_text(RAW_10HZ_TOML)
+    gyrofuse_cli(cli, "run", path, "--out", tmp_path, "--quiet", "--calibration", cal, "--pipeline", tmp_path / "p.toml")
+    batches = jittered.to_batches()
+    rows = pa.Table.from_batches(batches)
+    odd = [rows.slice(0, 1)] + [rows.slice(a, 777) for a in range(1, rows.num_rows, 777)]
+    table = pa.Table.from_batches([b for s in odd for b in s.to_batches()], schema=rows.schema)
+    assert table.column(0).num_chunks > 10
+    r = gyrofuse.fuse(table, RAW_10HZ, cal)
+    for name in TABLES + ["fused_input_rate"]:
+        assert_identical(getattr(r, name), pq.read_table(tmp_path / "jittered" / f"{name}.parquet"), name)
+    assert r.report["segments"] == report(tmp_path / "jittered")["segments"]
+
+
+def test_a_column_map_applies_once_read_recording_has_applied_it(cli, tmp_path):
+    """A file read through the pipeline's [input.columns] fuses with the same pipeline."""
+    sample = pq.read_table(TESTDATA / "array6_1h.parquet")
+    renamed = sample.rename_columns([{"timestamp": "t"}.get(c, c.replace("gyro", "sensor_")) for c in sample.column_names])
+    path = tmp_path / "renamed.parquet"
+    pq.write_table(renamed, path)
+    gyros = ", ".join(
+        f'{{ name = "g{i}", column = "sensor_{i}_v", unit = "V", temperature = "sensor_{i}_temp_c" }}' for i in range(1, 7)
+    )
+    pipeline = tmp_path / "mapped.toml"
+    pipeline.write_text(f'[input.columns]\ntimestamp = "t"\ngyros = [{gyros}]\n')
+    cal = tmp_path / "cal.toml"
+    cal.write_text((TESTDATA / "array6_1h.calibration.toml").read_text().replace("[gyros.gyro", "[gyros.g"))
+    gyrofuse_cli(cli, "run", path, "--out", tmp_path, "--quiet", "--pipeline", pipeline, "--calibration", cal)
+    table = gyrofuse.read_recording(path, pipeline)
+    assert table.column_names[1] == "g1_v"
+    r = gyrofuse.fuse(table, pipeline, cal)
+    for name in TABLES:
+        assert_identical(getattr(r, name), pq.read_table(tmp_path / "renamed" / f"{name}.parquet"), name)
+    assert r.weights.column_names[1:] == [f"g{i}" for i in range(1, 7)]

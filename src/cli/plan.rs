@@ -50,9 +50,6 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if let Some(m) = &args.method {
         p.fusion.method = super::run::method_arg(m)?;
     }
-    if !args.root.is_dir() {
-        return Err(UsageError(format!("{}: not a folder", args.root.display())).into());
-    }
     let plan = plan(&args.root, &args.out, &p, args.format.into()).map_err(|e| UsageError(e.to_string()))?;
     for (dir, why) in &plan.skipped {
         eprintln!("warning: {}: left out ({why})", dir.display());

@@ -54,10 +54,7 @@ pub(super) enum FormatArg {
 
 /// The method named by `--method`.
 pub(super) fn method_arg(name: &str) -> Result<Method, UsageError> {
-    Method::from_name(name).ok_or_else(|| {
-        let names: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-        UsageError(format!("--method {name}: unknown method (one of {})", names.join(", ")))
-    })
+    Method::parse(name).map_err(|e| UsageError(format!("--method {e}")))
 }
 
 impl From<FormatArg> for OutputFormat {

@@ -67,6 +67,11 @@ impl Method {
         Method::ALL.into_iter().find(|m| m.name() == name)
     }
 
+    /// The method of a name, or an error that lists the names.
+    pub fn parse(name: &str) -> Result<Method, UnknownMethod> {
+        Method::from_name(name).ok_or_else(|| UnknownMethod(name.to_string()))
+    }
+
     /// Whether it needs the rolling GARCH estimation.
     pub fn is_rolling(self) -> bool {
         matches!(self, Method::Ccc | Method::Dcc)
@@ -90,6 +95,11 @@ impl Method {
         }
     }
 }
+
+/// A name that is none of the methods'.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}: unknown method (one of {names})", names = Method::ALL.map(Method::name).join(", "))]
+pub struct UnknownMethod(pub String);
 
 impl std::fmt::Display for Method {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {

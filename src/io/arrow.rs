@@ -166,8 +166,18 @@ fn floats(col: &ArrayRef) -> Vec<f64> {
     out
 }
 
-/// A recording held as Arrow record batches in memory, read in slices of at most
-/// [`BATCH_ROWS`] rows (a table may come as one batch of millions of rows).
+/// Schema metadata key of the tables [`read_table`] makes: their columns are named by the
+/// convention (any column map was applied when the file was read), so a pipeline's map
+/// no longer applies.
+pub const LAYOUT_KEY: &str = "gyrofuse_layout";
+
+/// Schema metadata key of the reader's notes (JSON array of strings) in the tables
+/// [`read_table`] makes, given back as the recording's notes when the table is fused.
+pub const NOTES_KEY: &str = "gyrofuse_notes";
+
+/// A recording held as Arrow record batches in memory, read in batches of exactly
+/// [`BATCH_ROWS`] rows (but the last) whatever the table's chunks: the resampler learns
+/// the input period from the first batch, as it does from a file's.
 pub struct TableReader {
     header: Header,
     columns: WideColumns,
@@ -178,7 +188,8 @@ pub struct TableReader {
 
 impl TableReader {
     /// A reader of `batches` (all of `schema`); `name` stands for the table in errors and
-    /// the report, `columns` overrides the naming convention.
+    /// the report, `columns` overrides the naming convention (unless the table says its
+    /// columns are already mapped, [`LAYOUT_KEY`]).
     pub fn new(
         name: &str,
         schema: &SchemaRef,
@@ -186,6 +197,8 @@ impl TableReader {
         columns: Option<&ColumnMap>,
     ) -> IoResult<Self> {
         let path = PathBuf::from(name);
+        let metadata = schema.metadata();
+        let columns = if metadata.get(LAYOUT_KEY).is_some_and(|v| v == "recording") { None } else { columns };
         let wide = WideColumns::resolve(schema, columns, &path)?;
         if let Some(b) = batches.iter().find(|b| b.schema_ref().fields() != schema.fields()) {
             return Err(IoError::new(
@@ -193,12 +206,41 @@ impl TableReader {
                 IoErrorKind::Invalid(format!("a record batch's columns differ from the table's: {:?}", b.schema())),
             ));
         }
+        let notes = match metadata.get(NOTES_KEY) {
+            Some(text) => serde_json::from_str(text).map_err(|e| {
+                IoError::new(
+                    &path,
+                    IoErrorKind::Invalid(format!("schema metadata {NOTES_KEY} is not a JSON list of strings: {e}")),
+                )
+            })?,
+            None => Vec::new(),
+        };
         Ok(TableReader {
-            header: Header { path, format: Format::Arrow, layout: wide.layout(), info: SourceInfo::default() },
+            header: Header {
+                path,
+                format: Format::Arrow,
+                layout: wide.layout(),
+                info: SourceInfo { metadata: Vec::new(), notes },
+            },
             columns: wide,
             batches: batches.into_iter(),
             current: None,
         })
+    }
+
+    /// The next slice of at most `rows` rows, across the table's chunks.
+    fn next_slice(&mut self, rows: usize) -> Option<RecordBatch> {
+        loop {
+            if let Some((rb, from)) = self.current.as_mut() {
+                if *from < rb.num_rows() {
+                    let len = rows.min(rb.num_rows() - *from);
+                    let slice = rb.slice(*from, len);
+                    *from += len;
+                    return Some(slice);
+                }
+            }
+            self.current = Some((self.batches.next()?, 0));
+        }
     }
 }
 
@@ -208,20 +250,18 @@ impl RecordingReader for TableReader {
     }
 
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
-        loop {
-            if let Some((rb, from)) = self.current.as_mut() {
-                if *from < rb.num_rows() {
-                    let len = BATCH_ROWS.min(rb.num_rows() - *from);
-                    let slice = rb.slice(*from, len);
-                    *from += len;
-                    return self.columns.convert(&slice, &self.header.path).map(Some);
-                }
-            }
-            match self.batches.next() {
-                Some(rb) => self.current = Some((rb, 0)),
-                None => return Ok(None),
+        let mut out: Option<Batch> = None;
+        let mut have = 0;
+        while have < BATCH_ROWS {
+            let Some(slice) = self.next_slice(BATCH_ROWS - have) else { break };
+            have += slice.num_rows();
+            let b = self.columns.convert(&slice, &self.header.path)?;
+            match out.as_mut() {
+                Some(all) => super::source::append(all, &b),
+                None => out = Some(b),
             }
         }
+        Ok(out.filter(|b| !b.is_empty()))
     }
 }
 
@@ -267,14 +307,99 @@ impl RecordingSchema {
 }
 
 /// A whole recording of any format as an Arrow table in the layout of
-/// [`RecordingSchema`] (values as recorded: volts stay volts), with the file's metadata.
-pub fn read_table(path: &Path, opts: &ReadOptions) -> IoResult<(SchemaRef, Vec<RecordBatch>, SourceInfo)> {
+/// [`RecordingSchema`] (volts stay volts, rates in deg/s), its schema's metadata the
+/// file's, [`LAYOUT_KEY`] and the reader's notes ([`NOTES_KEY`]): fused with the same
+/// pipeline, the table gives what the file gives.
+pub fn read_table(path: &Path, opts: &ReadOptions) -> IoResult<(SchemaRef, Vec<RecordBatch>)> {
     let mut reader = super::open(path, opts)?;
     let table = RecordingSchema::new(reader.layout());
     let mut batches = Vec::new();
     while let Some(b) = reader.next_batch()? {
-        let rb = table.record_batch(&b).map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?;
-        batches.push(rb);
+        batches.push(table.record_batch(&b).map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?);
     }
-    Ok((table.schema.clone(), batches, reader.info().clone()))
+    let info = reader.info();
+    let mut metadata: std::collections::HashMap<String, String> = info.metadata.iter().cloned().collect();
+    metadata.insert(LAYOUT_KEY.into(), "recording".into());
+    if !info.notes.is_empty() {
+        metadata.insert(NOTES_KEY.into(), serde_json::to_string(&info.notes).expect("strings serialise"));
+    }
+    let schema = Arc::new(table.schema.as_ref().clone().with_metadata(metadata));
+    let batches = batches
+        .into_iter()
+        .map(|b| b.with_schema(schema.clone()))
+        .collect::<Result<_, _>>()
+        .map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?;
+    Ok((schema, batches))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::columns::{ChannelUnit, GyroColumns};
+    use crate::series::{GyroInfo, Quantity};
+
+    fn table(rows: usize, chunk: usize, metadata: &[(&str, &str)]) -> (SchemaRef, Vec<RecordBatch>) {
+        let layout = Layout {
+            gyros: ["a", "b"]
+                .map(|n| GyroInfo { name: n.into(), quantity: Quantity::Rate, has_temperature: false })
+                .to_vec(),
+        };
+        let s = RecordingSchema::new(&layout);
+        let schema: SchemaRef = Arc::new(s.schema().as_ref().clone().with_metadata(
+            metadata.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect::<std::collections::HashMap<_, _>>(),
+        ));
+        let batches = (0..rows)
+            .step_by(chunk)
+            .map(|a| {
+                let n = chunk.min(rows - a);
+                let b = Batch {
+                    timestamps: (a..a + n).map(|t| t as i64 * 5_000_000).collect(),
+                    values: vec![(a..a + n).map(|t| t as f64).collect(), vec![0.5; n]],
+                    temperatures: vec![Vec::new(), Vec::new()],
+                };
+                s.record_batch(&b).unwrap().with_schema(schema.clone()).unwrap()
+            })
+            .collect();
+        (schema, batches)
+    }
+
+    #[test]
+    fn a_table_is_read_in_full_batches_whatever_its_chunks() {
+        let rows = 2 * BATCH_ROWS + 10;
+        for chunk in [1, 777, BATCH_ROWS + 1, rows] {
+            let (schema, batches) = table(rows, chunk, &[]);
+            let mut r = TableReader::new("t", &schema, batches, None).unwrap();
+            let mut sizes = Vec::new();
+            let mut next = 0.0;
+            while let Some(b) = r.next_batch().unwrap() {
+                assert_eq!(b.values[0][0], next, "rows in order");
+                next += b.len() as f64;
+                sizes.push(b.len());
+            }
+            assert_eq!(sizes, [BATCH_ROWS, BATCH_ROWS, 10], "chunks of {chunk}");
+        }
+    }
+
+    #[test]
+    fn a_read_recordings_notes_and_mapped_columns_come_back() {
+        let (schema, batches) = table(10, 4, &[(LAYOUT_KEY, "recording"), (NOTES_KEY, r#"["a: 3 late messages"]"#)]);
+        // the file's column map does not apply to columns already mapped
+        let map = ColumnMap {
+            timestamp: "t".into(),
+            gyros: vec![GyroColumns {
+                name: "x".into(),
+                column: "x_raw".into(),
+                unit: ChannelUnit::Volt,
+                temperature: None,
+            }],
+        };
+        let r = TableReader::new("t", &schema, batches.clone(), Some(&map)).unwrap();
+        assert_eq!(r.info().notes, ["a: 3 late messages"]);
+        assert_eq!(r.layout().names(), ["a", "b"]);
+        let (plain, batches) = table(10, 4, &[]);
+        let err = TableReader::new("night-7", &plain, batches, Some(&map)).err().expect("no column t");
+        assert!(err.to_string().starts_with("night-7: missing column 't'"), "{err}");
+        let (bad, batches) = table(10, 4, &[(NOTES_KEY, "not json")]);
+        assert!(TableReader::new("t", &bad, batches, None).is_err());
+    }
 }

@@ -22,5 +22,5 @@ pub mod source;
 pub mod writer;
 
 pub use error::{IoError, IoErrorKind, IoResult};
-pub use source::{open, ordered, read_all, Format, McapOptions, ReadOptions, RecordingReader, SourceInfo};
+pub use source::{open, ordered, read_all, Format, Header, McapOptions, ReadOptions, RecordingReader, SourceInfo};
 pub use writer::{create, AtomicPath, RecordingWriter, WriteOptions};

@@ -4,111 +4,20 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
+use std::sync::{Arc, Mutex};
 
-use arrow_array::RecordBatch;
-use arrow_schema::SchemaRef;
-
+use super::recording::{Hashed, Identity, Recording, SampleHash};
 use super::stream::{Fused, Reader, StreamOptions};
 use super::RunError;
 use crate::calibrate::{CalibrationFile, Calibrator};
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{self, Correlation, Fusion, RollingOptions};
 use crate::ingest::{ingest_from, IngestError, Ingested};
-use crate::io::arrow::TableReader;
-use crate::io::{self, IoError, RecordingReader};
-use crate::output::tables::{self, Destination, FusedInMemory, Table};
+use crate::io::{self, IoError};
+use crate::output::tables::{self, Destination, Table};
 use crate::pipeline::Pipeline;
-use crate::report::{self, InputInfo, Report, ReportInput};
+use crate::report::{self, Report, ReportInput};
 use crate::series::ModelSeries;
-
-/// A recording in memory: Arrow record batches in the recording layout (see
-/// [`crate::io::arrow`]).
-#[derive(Debug, Clone)]
-pub struct MemoryRecording {
-    /// What the recording is called in errors and the report.
-    pub name: String,
-    /// The table's schema.
-    pub schema: SchemaRef,
-    /// Its rows.
-    pub batches: Vec<RecordBatch>,
-}
-
-/// Where a job's recording comes from.
-#[derive(Debug, Clone, Copy)]
-pub enum Recording<'a> {
-    /// A file (Parquet, MCAP or CSV).
-    File(&'a Path),
-    /// A table in memory.
-    Memory(&'a MemoryRecording),
-}
-
-impl Recording<'_> {
-    /// Opens the recording for one pass (timestamp order checked, or sorted if asked).
-    pub fn open(&self, p: &Pipeline) -> Result<Box<dyn RecordingReader>, IoError> {
-        let read = p.read_options();
-        match self {
-            Recording::File(path) => io::open(path, &read),
-            Recording::Memory(m) => {
-                let reader = TableReader::new(&m.name, &m.schema, m.batches.clone(), read.columns.as_ref())?;
-                io::ordered(Box::new(reader), &read)
-            }
-        }
-    }
-
-    /// The path, or the name, as errors and the report show it.
-    pub fn label(&self) -> PathBuf {
-        match self {
-            Recording::File(path) => path.to_path_buf(),
-            Recording::Memory(m) => PathBuf::from(&m.name),
-        }
-    }
-
-    /// The recording's identity: `xxh3-128:<hex>` of a file's bytes; for a table, of its
-    /// samples as read (timestamps in ns and values as f64, in rows), with their size.
-    fn identity(&self, p: &Pipeline) -> Result<(String, u64), IoError> {
-        match self {
-            Recording::File(path) => {
-                let size = std::fs::metadata(path).map_err(|e| IoError::new(path, e))?.len();
-                Ok((super::content_hash(path)?, size))
-            }
-            Recording::Memory(_) => {
-                let mut reader = self.open(p)?;
-                let mut h = xxhash_rust::xxh3::Xxh3::new();
-                let mut bytes = 0u64;
-                while let Some(b) = reader.next_batch()? {
-                    for (i, t) in b.timestamps.iter().enumerate() {
-                        h.update(&t.to_le_bytes());
-                        for v in b.values.iter().chain(b.temperatures.iter().filter(|t| !t.is_empty())) {
-                            h.update(&v[i].to_bits().to_le_bytes());
-                        }
-                    }
-                    let columns = 1 + b.values.len() + b.temperatures.iter().filter(|t| !t.is_empty()).count();
-                    bytes += (8 * columns * b.len()) as u64;
-                }
-                Ok((format!("xxh3-128:{:032x}", h.digest128()), bytes))
-            }
-        }
-    }
-
-    fn info(&self, hash: &str, size_bytes: u64) -> InputInfo {
-        match self {
-            Recording::File(path) => InputInfo {
-                path: path.display().to_string(),
-                file_name: path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
-                format: io::Format::from_path(path).map_or("unknown", |f| f.name()).into(),
-                size_bytes,
-                content_hash: hash.to_string(),
-            },
-            Recording::Memory(m) => InputInfo {
-                path: m.name.clone(),
-                file_name: m.name.clone(),
-                format: io::Format::Arrow.name().into(),
-                size_bytes,
-                content_hash: hash.to_string(),
-            },
-        }
-    }
-}
 
 /// Where a job's results go.
 pub(super) struct Outputs<'a> {
@@ -133,8 +42,8 @@ pub(super) struct Computed {
     pub tables: Option<ResultTables>,
     /// The files written into the tables' folder.
     pub files: Vec<String>,
-    /// The input's hash and size.
-    pub hash: String,
+    /// The input's identity.
+    pub identity: Identity,
     /// Input samples read.
     pub rows: u64,
     /// Model-rate samples.
@@ -143,11 +52,16 @@ pub(super) struct Computed {
     pub windows: usize,
 }
 
-/// The result tables of a job in memory.
+/// The result tables of a job in memory (the columns of the Parquet files of the same
+/// names, `schemas/tables/`).
 #[derive(Debug, Clone)]
 pub struct ResultTables {
-    /// `fused`, `weights`, `windows`.
-    pub fused: FusedInMemory,
+    /// `fused`.
+    pub fused: Table,
+    /// `weights`.
+    pub weights: Table,
+    /// `windows`.
+    pub windows: Table,
     /// `faults`.
     pub faults: Table,
     /// `fused_input_rate`, when the pipeline asks for it.
@@ -201,13 +115,18 @@ pub(super) fn compute(
     let (tx, rx) = std::sync::mpsc::channel();
     // (only this thread receives; the lock makes the receiver shareable with the scope)
     let rx = std::sync::Mutex::new(rx);
-    let mut identity = None;
+    // a file is hashed beside the reading; a table as it is read
+    let mut file_hash = None;
+    let sample_hash = Arc::new(Mutex::new(SampleHash::default()));
     let mut ingested = None;
     let mut detection = None;
     let mut reader = Reader::new(stream_opts, p.detect.enabled.then_some(&p.detect));
     let queued = std::sync::atomic::AtomicUsize::new(0);
     rayon::scope_fifo(|sc| {
-        sc.spawn_fifo(|_| identity = Some(input.identity(p)));
+        if let Recording::File { path, size } = input {
+            let file_hash = &mut file_hash;
+            sc.spawn_fifo(move |_| *file_hash = Some(super::content_hash(path).map(|hash| Identity { hash, size })));
+        }
         let mut planner = rolling::ShardPlanner::new(&ropts);
         let ropts = &ropts;
         // a shard waiting for a thread holds a copy of its rows, and reading is faster
@@ -249,10 +168,14 @@ pub(super) fn compute(
             reader.fuse(partial, rows, rx.lock().expect("not poisoned").try_iter());
             reader.trim(partial, if rolling_needed { planner.needed_from() } else { usize::MAX });
         };
+        let hashed = |r| match input {
+            Recording::File { .. } => r,
+            Recording::Memory(_) => Box::new(Hashed::new(r, sample_hash.clone())),
+        };
         let mut got = input
             .open(p)
             .map_err(IngestError::from)
-            .and_then(|r| ingest_from(r, calibration, p.resample_options(), on_batch));
+            .and_then(|r| ingest_from(hashed(r), calibration, p.resample_options(), on_batch));
         if let Ok(g) = &mut got {
             if g.series.gyros.len() >= 2 {
                 detection = reader.end_reading(&mut g.series);
@@ -265,8 +188,11 @@ pub(super) fn compute(
         ingested = Some(got);
     });
     drop(tx);
-    let (hash, size) = identity.expect("hash task ran")?;
     let Ingested { mut series, stats, info, .. } = ingested.expect("ingest ran")?;
+    let identity = match file_hash {
+        Some(hashed) => hashed?,
+        None => sample_hash.lock().expect("not poisoned").identity(),
+    };
     if series.gyros.len() < 2 {
         return Err(RunError::TooFewGyros { path: input.label(), gyros: series.gyros.clone() });
     }
@@ -276,7 +202,7 @@ pub(super) fn compute(
     series.rates = Vec::new();
     let mut notes = info.notes.clone();
     notes.extend(fusion_notes);
-    let hash_meta = ("input_hash".to_string(), hash.clone());
+    let hash_meta = ("input_hash".to_string(), identity.hash.clone());
     meta.push(hash_meta.clone());
     if let Some(&(a, b)) = stats.gaps.iter().max_by_key(|(a, b)| b - a) {
         notes.push(format!(
@@ -310,7 +236,7 @@ pub(super) fn compute(
         &series,
         &mut recorded,
         &mut digest,
-        ReportInput { input: input.info(&hash, size), pipeline: p, notes, baselines, detection: detection.as_ref() },
+        ReportInput { input: input.info(&identity), pipeline: p, notes, baselines, detection: detection.as_ref() },
     )
     .map_err(|e| IoError::new(scratch, e))?;
     let report_json = report::json::to_json(&rep).expect("report serialises");
@@ -326,8 +252,9 @@ pub(super) fn compute(
             input_rate = write_input_rate(input, p, calibration, &series, f, dest, &meta)?;
             files.push("fused_input_rate.parquet".into());
         }
-        if let (Some(fused), Some(faults)) = (fused, faults) {
-            in_memory = Some(ResultTables { fused, faults, input_rate });
+        if let (Some(f), Some(faults)) = (fused, faults) {
+            in_memory =
+                Some(ResultTables { fused: f.fused, weights: f.weights, windows: f.windows, faults, input_rate });
         }
     }
     if let (Some(m), Some(path)) = (mcap, &mcap_path) {
@@ -343,7 +270,7 @@ pub(super) fn compute(
         report_json,
         tables: in_memory,
         files,
-        hash,
+        identity,
         rows: stats.input_samples,
         samples: series.len(),
         windows,

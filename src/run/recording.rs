@@ -1,0 +1,134 @@
+//! Where a job's recording comes from: a file, or Arrow record batches in memory (the
+//! Python package's tables), and how each is identified in the outputs.
+
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use arrow_array::RecordBatch;
+use arrow_schema::SchemaRef;
+
+use crate::io::arrow::TableReader;
+use crate::io::{self, Header, IoError, IoResult, RecordingReader};
+use crate::pipeline::Pipeline;
+use crate::report::InputInfo;
+use crate::series::Batch;
+
+/// A recording in memory: Arrow record batches in the recording layout (see
+/// [`crate::io::arrow`]).
+#[derive(Debug, Clone)]
+pub struct MemoryRecording {
+    /// What the recording is called in errors and the report.
+    pub name: String,
+    /// The table's schema.
+    pub schema: SchemaRef,
+    /// Its rows.
+    pub batches: Vec<RecordBatch>,
+}
+
+/// A job's recording.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Recording<'a> {
+    /// A file (Parquet, MCAP or CSV) of `size` bytes.
+    File { path: &'a Path, size: u64 },
+    /// A table in memory.
+    Memory(&'a MemoryRecording),
+}
+
+impl Recording<'_> {
+    /// Opens the recording for one pass (timestamp order checked, or sorted if asked).
+    pub fn open(&self, p: &Pipeline) -> Result<Box<dyn RecordingReader>, IoError> {
+        let read = p.read_options();
+        match self {
+            Recording::File { path, .. } => io::open(path, &read),
+            Recording::Memory(m) => {
+                let reader = TableReader::new(&m.name, &m.schema, m.batches.clone(), read.columns.as_ref())?;
+                io::ordered(Box::new(reader), &read)
+            }
+        }
+    }
+
+    /// The path, or the name, as errors and the report show it.
+    pub fn label(&self) -> PathBuf {
+        match self {
+            Recording::File { path, .. } => path.to_path_buf(),
+            Recording::Memory(m) => PathBuf::from(&m.name),
+        }
+    }
+
+    /// What the report says of the recording, with its identity.
+    pub fn info(&self, id: &Identity) -> InputInfo {
+        let (path, file_name, format) = match self {
+            Recording::File { path, .. } => (
+                path.display().to_string(),
+                path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+                io::Format::from_path(path).map_or("unknown", |f| f.name()),
+            ),
+            Recording::Memory(m) => (m.name.clone(), m.name.clone(), io::Format::Arrow.name()),
+        };
+        InputInfo { path, file_name, format: format.into(), size_bytes: id.size, content_hash: id.hash.clone() }
+    }
+}
+
+/// A recording's identity in the outputs: `xxh3-128:<hex>` of a file's bytes and its
+/// size; for a table, of its samples as read (each row's timestamp in ns, then its values
+/// as f64, little-endian) and their size, so that equal samples in any chunking or
+/// timestamp unit are the same table.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Identity {
+    /// `xxh3-128:<hex>`.
+    pub hash: String,
+    /// Bytes hashed.
+    pub size: u64,
+}
+
+/// The running hash of the samples a [`Hashed`] reader passes on.
+#[derive(Default)]
+pub(crate) struct SampleHash {
+    hasher: xxhash_rust::xxh3::Xxh3,
+    bytes: u64,
+}
+
+impl SampleHash {
+    fn update(&mut self, b: &Batch) {
+        let temps: Vec<&Vec<f64>> = b.temperatures.iter().filter(|t| !t.is_empty()).collect();
+        for (i, t) in b.timestamps.iter().enumerate() {
+            self.hasher.update(&t.to_le_bytes());
+            for v in b.values.iter().chain(temps.iter().copied()) {
+                self.hasher.update(&v[i].to_bits().to_le_bytes());
+            }
+        }
+        self.bytes += (8 * (1 + b.values.len() + temps.len()) * b.len()) as u64;
+    }
+
+    /// The identity of what was hashed.
+    pub fn identity(&self) -> Identity {
+        Identity { hash: format!("xxh3-128:{:032x}", self.hasher.digest128()), size: self.bytes }
+    }
+}
+
+/// A reader that hashes the samples it passes on (a table's identity, taken while the
+/// job reads it).
+pub(crate) struct Hashed {
+    inner: Box<dyn RecordingReader>,
+    hash: Arc<Mutex<SampleHash>>,
+}
+
+impl Hashed {
+    /// Wraps `inner`, hashing into `hash`.
+    pub fn new(inner: Box<dyn RecordingReader>, hash: Arc<Mutex<SampleHash>>) -> Self {
+        Hashed { inner, hash }
+    }
+}
+
+impl RecordingReader for Hashed {
+    fn header(&self) -> &Header {
+        self.inner.header()
+    }
+    fn next_batch(&mut self) -> IoResult<Option<Batch>> {
+        let b = self.inner.next_batch()?;
+        if let Some(b) = &b {
+            self.hash.lock().expect("not poisoned").update(b);
+        }
+        Ok(b)
+    }
+}
