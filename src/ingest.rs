@@ -3,6 +3,7 @@
 //! Memory stays at one input batch plus the model-rate series (86,400 samples a day at
 //! 1 Hz), whatever the recording's length.
 
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use thiserror::Error;
@@ -34,6 +35,9 @@ pub enum IngestError {
         /// The problem.
         source: ResampleError,
     },
+    /// The caller stopped the reading (see [`ingest_from`]).
+    #[error("{0}: stopped before the end")]
+    Stopped(String),
 }
 
 /// What was read on the way.
@@ -56,28 +60,19 @@ pub fn ingest(
     calibration: Option<&CalibrationFile>,
     resample: ResampleOptions,
 ) -> Result<Ingested, IngestError> {
-    ingest_with(path, read, calibration, resample, &mut |_| {})
+    ingest_from(io::open(path, read)?, calibration, resample, &mut |_| ControlFlow::Continue(()))
 }
 
-/// [`ingest`], showing the model series as it grows to `progress` after every input batch
-/// (so that estimation and fusion can start before the file is read to the end; it may set
-/// samples missing, see [`Resampler::partial_mut`]).
-pub fn ingest_with(
-    path: &Path,
-    read: &ReadOptions,
-    calibration: Option<&CalibrationFile>,
-    resample: ResampleOptions,
-    progress: &mut dyn FnMut(&mut ModelSeries),
-) -> Result<Ingested, IngestError> {
-    ingest_from(io::open(path, read)?, calibration, resample, progress)
-}
-
-/// [`ingest_with`] on a recording already open (a file, or a table in memory).
+/// [`ingest`] of a recording already open (a file, or a table in memory), showing the
+/// model series as it grows to `progress` after every input batch (so that estimation and
+/// fusion can start before the input is read to the end; it may set samples missing, see
+/// [`Resampler::partial_mut`]). `progress` may stop the reading
+/// ([`IngestError::Stopped`]).
 pub fn ingest_from(
     mut reader: Box<dyn RecordingReader>,
     calibration: Option<&CalibrationFile>,
     resample: ResampleOptions,
-    progress: &mut dyn FnMut(&mut ModelSeries),
+    progress: &mut dyn FnMut(&mut ModelSeries) -> ControlFlow<()>,
 ) -> Result<Ingested, IngestError> {
     let layout = reader.layout().clone();
     let path = reader.path().to_path_buf();
@@ -89,7 +84,9 @@ pub fn ingest_from(
     while let Some(mut b) = reader.next_batch()? {
         cal.apply(&mut b);
         rs.push(&b).map_err(|source| IngestError::Resample { path: name(), source })?;
-        progress(rs.partial_mut());
+        if progress(rs.partial_mut()).is_break() {
+            return Err(IngestError::Stopped(name()));
+        }
     }
     let (series, stats) = rs.finish();
     if series.is_empty() {

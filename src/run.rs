@@ -29,7 +29,7 @@ pub mod plan;
 mod recording;
 mod stream;
 pub use batch::{run_inputs, InputOutcome, InputWatch, JobFailure, Unwatched, Watch};
-pub use compute::ResultTables;
+pub use compute::{Cancel, ResultTables};
 use recording::Recording;
 pub use recording::{Identity, MemoryRecording};
 
@@ -75,6 +75,8 @@ pub struct JobOptions<'a> {
     pub format: OutputFormat,
     /// Recompute even if the manifest matches.
     pub force: bool,
+    /// Set by the caller to stop the run (the inputs not finished fail as cancelled).
+    pub cancel: Option<&'a Cancel>,
 }
 
 /// How a job ended.
@@ -122,6 +124,9 @@ pub enum RunError {
     /// The calibration file is unreadable.
     #[error(transparent)]
     Calibration(#[from] CalibrationError),
+    /// The caller stopped the job ([`JobOptions::cancel`]); nothing was written.
+    #[error("{}: cancelled", .0.display())]
+    Cancelled(PathBuf),
     /// Fewer than two gyros: nothing to fuse.
     #[error("{}: only {} gyro ({}); fusing needs at least two", path.display(), gyros.len(), gyros.join(", "))]
     TooFewGyros {
@@ -302,7 +307,7 @@ pub fn run_job(
         meta,
     };
     let recording = Recording::File { path: input, size };
-    let c = compute::compute(recording, p, calibration.as_ref(), outputs, on_plan, on_window)?;
+    let c = compute::compute(recording, p, calibration.as_ref(), outputs, opts.cancel, on_plan, on_window)?;
     let mut files = c.files;
     write_synced(&tmp.join("report.json"), c.report_json.as_bytes())?;
     files.push("report.json".into());
@@ -362,11 +367,13 @@ pub struct TableResult {
 
 /// Fuses a recording held in memory with pipeline `p` (and `calibration` for gyros in
 /// volts, else the pipeline's): the same computation as [`run_job`], with the tables
-/// kept in memory and no file written. Runs on the current rayon pool.
+/// kept in memory and no file written. Runs on the current rayon pool; `cancel`, once
+/// set, stops it.
 pub fn fuse_table(
     input: &MemoryRecording,
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
+    cancel: Option<&Cancel>,
 ) -> Result<TableResult, RunError> {
     let configured;
     let calibration = match calibration {
@@ -379,7 +386,7 @@ pub fn fuse_table(
     let scratch = std::env::temp_dir();
     let meta = table_metadata(p, &input.name, None);
     let outputs = compute::Outputs { tables: Some(Destination::Memory), mcap: None, scratch: &scratch, meta };
-    let c = compute::compute(Recording::Memory(input), p, calibration, outputs, &|_| {}, &|| {})?;
+    let c = compute::compute(Recording::Memory(input), p, calibration, outputs, cancel, &|_| {}, &|| {})?;
     Ok(TableResult { tables: c.tables.expect("tables kept in memory"), report: c.report, report_json: c.report_json })
 }
 

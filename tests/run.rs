@@ -592,7 +592,7 @@ fn a_table_in_memory_fuses_to_the_rows_the_file_job_writes() {
     )
     .unwrap();
     p.input.calibration = Some(testdata.join("raw/array6_200hz_1min.calibration.toml"));
-    let opts = JobOptions { pipeline: &p, out_dir: &dir, format: OutputFormat::Parquet, force: true };
+    let opts = JobOptions { pipeline: &p, out_dir: &dir, format: OutputFormat::Parquet, force: true, cancel: None };
     run_job(&input, "file", &opts, &|_| {}, &|| {}).unwrap();
 
     // a table of the recording, in batches unlike the file's
@@ -603,7 +603,7 @@ fn a_table_in_memory_fuses_to_the_rows_the_file_job_writes() {
         .collect();
     assert!(odd.len() > batches.len());
     let table = MemoryRecording { name: "minute".into(), schema, batches: odd };
-    let r = fuse_table(&table, &p, None).unwrap();
+    let r = fuse_table(&table, &p, None, None).unwrap();
     let t = &r.tables;
     let pairs = [
         ("fused", &t.fused),

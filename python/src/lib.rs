@@ -13,7 +13,7 @@ use gyrofuse::fusion::method::Method;
 use gyrofuse::io::arrow::read_table;
 use gyrofuse::output::tables::Table;
 use gyrofuse::pipeline::Pipeline;
-use gyrofuse::run::{self, JobOptions, JobStatus, MemoryRecording, OutputFormat, RunError, Unwatched};
+use gyrofuse::run::{self, Cancel, JobOptions, JobStatus, MemoryRecording, OutputFormat, RunError, Unwatched};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyException, PyValueError};
 use pyo3::prelude::*;
@@ -68,9 +68,12 @@ fn format(name: &str) -> PyResult<OutputFormat> {
 }
 
 /// Runs `f` without the GIL, on a pool of `threads` threads if given (else rayon's global
-/// pool, one thread per core). A panic (a bug) comes back as a `GyrofuseError`, which
-/// `except Exception` catches, not as pyo3's `PanicException`.
-fn detached<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() -> T + Send) -> PyResult<T> {
+/// pool, one thread per core), while this thread watches for Ctrl-C: a signal sets the
+/// flag `f` is given (a job stops at its next input batch, its temporary files removed)
+/// and its exception (KeyboardInterrupt) is raised once `f` has returned. A panic (a bug)
+/// comes back as a `GyrofuseError`, which `except Exception` catches, not as pyo3's
+/// `PanicException`.
+fn detached<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce(&Cancel) -> T + Send) -> PyResult<T> {
     let pool = match threads {
         Some(0) => return Err(PyValueError::new_err("threads must be at least 1")),
         Some(n) => Some(
@@ -81,13 +84,38 @@ fn detached<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce() ->
         ),
         None => None,
     };
-    py.detach(move || {
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match pool {
-            Some(pool) => pool.install(f),
-            None => f(),
-        }))
-    })
-    .map_err(|_| GyrofuseError::new_err("internal error (panic); please report it"))
+    let cancel = Cancel::new(false);
+    let (result, interrupted) = py.detach(|| {
+        std::thread::scope(|scope| {
+            let (done, finished) = std::sync::mpsc::channel();
+            let cancel = &cancel;
+            scope.spawn(move || {
+                let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| match pool {
+                    Some(pool) => pool.install(|| f(cancel)),
+                    None => f(cancel),
+                }));
+                let _ = done.send(r);
+            });
+            let mut interrupted = None;
+            loop {
+                match finished.recv_timeout(std::time::Duration::from_millis(50)) {
+                    Ok(r) => return (r, interrupted),
+                    Err(_) if interrupted.is_none() => {
+                        // signals reach Python's main thread only; elsewhere this is a no-op
+                        if let Err(e) = Python::attach(|py| py.check_signals()) {
+                            cancel.store(true, std::sync::atomic::Ordering::Relaxed);
+                            interrupted = Some(e);
+                        }
+                    }
+                    Err(_) => {}
+                }
+            }
+        })
+    });
+    if let Some(e) = interrupted {
+        return Err(e);
+    }
+    result.map_err(|_| GyrofuseError::new_err("internal error (panic); please report it"))
 }
 
 fn to_pyarrow(py: Python<'_>, t: Table) -> PyResult<Py<PyAny>> {
@@ -117,7 +145,8 @@ fn fuse(
     };
     let (batches, schema) = table.into_table()?.into_inner();
     let recording = MemoryRecording { name, schema, batches };
-    let result = detached(py, threads, || run::fuse_table(&recording, &p, calibration.as_ref()))?.map_err(run_error)?;
+    let result = detached(py, threads, |cancel| run::fuse_table(&recording, &p, calibration.as_ref(), Some(cancel)))?
+        .map_err(run_error)?;
     let summary = gyrofuse::report::summary::summary(&result.report);
     let t = result.tables;
     Ok((
@@ -151,8 +180,10 @@ fn run_paths<'py>(
     let p = pipeline(pipeline_path, pipeline_json, calibration_path, method)?;
     let format = self::format(format)?;
     let inputs = gyrofuse::archive::expand(&paths).map_err(config_error)?;
-    let opts = JobOptions { pipeline: &p, out_dir: &out, format, force };
-    let outcomes = detached(py, threads, || run::run_inputs(&inputs, &opts, &Unwatched))?;
+    let outcomes = detached(py, threads, |cancel| {
+        let opts = JobOptions { pipeline: &p, out_dir: &out, format, force, cancel: Some(cancel) };
+        run::run_inputs(&inputs, &opts, &Unwatched)
+    })?;
     outcomes
         .into_iter()
         .map(|o| {
@@ -200,7 +231,7 @@ fn plan(
 ) -> PyResult<(String, Vec<(String, String)>)> {
     let p = pipeline(pipeline_path, pipeline_json, calibration_path, method)?;
     let format = self::format(format)?;
-    let planned = detached(py, None, || run::plan::plan(&root, &out, &p, format))?.map_err(config_error)?;
+    let planned = detached(py, None, |_| run::plan::plan(&root, &out, &p, format))?.map_err(config_error)?;
     let skipped = planned.skipped.iter().map(|(dir, why)| (dir.display().to_string(), why.clone())).collect();
     Ok((serde_json::to_string(&planned.units).expect("units serialise"), skipped))
 }
@@ -216,8 +247,8 @@ fn read_recording(
     pipeline_json: Option<String>,
 ) -> PyResult<Py<PyAny>> {
     let p = pipeline(pipeline_path, pipeline_json, None, None)?;
-    let (schema, batches) =
-        detached(py, None, || read_table(&path, &p.read_options()))?.map_err(|e| InputError::new_err(e.to_string()))?;
+    let (schema, batches) = detached(py, None, |_| read_table(&path, &p.read_options()))?
+        .map_err(|e| InputError::new_err(e.to_string()))?;
     to_pyarrow(py, Table { schema, batches })
 }
 

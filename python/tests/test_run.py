@@ -116,3 +116,43 @@ def test_the_command_line_tables_read_the_same_in_pyarrow_polars_and_duckdb(cli_
     assert b"gyrofuse_version" in meta and b"pipeline" in meta and b"input_hash" in meta
     kv = duckdb.sql(f"select key, value from parquet_kv_metadata('{path}')").fetchall()
     assert any(k == b"input_hash" for k, _ in kv)
+
+
+INTERRUPT = r"""
+import os, signal, sys, threading, time
+import gyrofuse
+path, cal, out = sys.argv[1:4]
+pipeline = {"resample": {"model_rate_hz": 10.0}}
+table = gyrofuse.read_recording(path)
+t0 = time.monotonic()
+gyrofuse.fuse(table, pipeline, cal)
+whole = time.monotonic() - t0
+for call in (lambda: gyrofuse.fuse(table, pipeline, cal), lambda: gyrofuse.run(path, out, pipeline, cal)):
+    threading.Timer(whole / 4, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    t0 = time.monotonic()
+    try:
+        call()
+        print("finished")
+    except KeyboardInterrupt:
+        print(f"interrupted {(time.monotonic() - t0) / whole:.2f}")
+"""
+
+
+def test_ctrl_c_stops_a_fusion_and_a_run_leaves_no_output(cli, tmp_path):
+    import subprocess
+    import sys
+
+    rec = tmp_path / "hour.parquet"
+    gyrofuse_cli(cli, "simulate", "-o", rec, "--duration", 3600, "--seed", 5)
+    out = tmp_path / "out"
+    p = subprocess.run(
+        [sys.executable, "-c", INTERRUPT, rec, tmp_path / "hour.calibration.toml", out],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert p.returncode == 0, p.stderr
+    lines = p.stdout.split()
+    assert lines[0::2] == ["interrupted", "interrupted"], p.stdout
+    # stopped well before the end (the whole fusion takes `whole`)
+    assert all(float(x) < 0.8 for x in lines[1::2]), p.stdout
+    left = [e.name for e in out.iterdir()] if out.exists() else []
+    assert all(name.endswith(".lock") for name in left), left

@@ -86,7 +86,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mp = MultiProgress::with_draw_target(target);
     let files_bar = mp.add(ProgressBar::new(inputs.len() as u64));
     files_bar.set_style(ProgressStyle::with_template("files {bar:30} {pos}/{len} {elapsed}").expect("valid template"));
-    let opts = JobOptions { pipeline: &pipeline, out_dir: &args.out, format, force: args.force };
+    let opts = JobOptions { pipeline: &pipeline, out_dir: &args.out, format, force: args.force, cancel: None };
     let watch = Bars { mp: &mp, files: &files_bar, quiet: args.quiet };
     let outcomes = pool.install(|| run_inputs(&inputs, &opts, &watch));
     files_bar.finish_and_clear();

@@ -83,6 +83,9 @@ pub fn run_inputs(inputs: &[PathBuf], opts: &JobOptions, watch: &dyn Watch) -> V
         .map(|(input, name)| {
             let heard = watch.start(&name);
             let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                if opts.cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed)) {
+                    return Err(RunError::Cancelled(input.clone()));
+                }
                 run_job(input, &name, opts, &|n| heard.planned(n), &|| heard.window())
             }));
             drop(heard);

@@ -2,6 +2,7 @@
 //! an output folder ([`super::run_job`]) or a table in memory into tables in memory
 //! ([`super::fuse_table`]). Both are this one function, so they give the same numbers.
 
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
@@ -31,6 +32,10 @@ pub(super) struct Outputs<'a> {
     /// The tables' footer metadata (the input's hash is added).
     pub meta: Vec<(String, String)>,
 }
+
+/// What a caller may set to stop a job: it is checked after every input batch, and a
+/// stopped job fails with [`RunError::Cancelled`], its temporary files removed.
+pub type Cancel = std::sync::atomic::AtomicBool;
 
 /// What a job computed.
 pub(super) struct Computed {
@@ -71,12 +76,14 @@ pub struct ResultTables {
 /// Reads `input`, estimates, fuses with every compared method, and writes the tables and
 /// the MCAP to `out` (the report is returned, not written). `on_plan` learns the number of
 /// windows once the input is read; `on_window` is called after each estimated window
-/// (from any thread).
+/// (from any thread); `cancel`, once set, stops the reading.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn compute(
     input: Recording,
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
     out: Outputs,
+    cancel: Option<&Cancel>,
     on_plan: &(dyn Fn(u64) + Sync),
     on_window: &(dyn Fn() + Sync),
 ) -> Result<Computed, RunError> {
@@ -158,8 +165,11 @@ pub(super) fn compute(
             }
         };
         let on_batch = &mut |partial: &mut ModelSeries| {
+            if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                return ControlFlow::Break(());
+            }
             if partial.gyros.len() < 2 || reader.failed() {
-                return; // refused below
+                return ControlFlow::Continue(()); // refused below
             }
             let rows = reader.decide(partial);
             if rolling_needed {
@@ -167,6 +177,7 @@ pub(super) fn compute(
             }
             reader.fuse(partial, rows, rx.lock().expect("not poisoned").try_iter());
             reader.trim(partial, if rolling_needed { planner.needed_from() } else { usize::MAX });
+            ControlFlow::Continue(())
         };
         let hashed = |r| match input {
             Recording::File { .. } => r,
@@ -188,7 +199,10 @@ pub(super) fn compute(
         ingested = Some(got);
     });
     drop(tx);
-    let Ingested { mut series, stats, info, .. } = ingested.expect("ingest ran")?;
+    let Ingested { mut series, stats, info, .. } = match ingested.expect("ingest ran") {
+        Err(IngestError::Stopped(_)) => return Err(RunError::Cancelled(input.label())),
+        got => got?,
+    };
     let identity = match file_hash {
         Some(hashed) => hashed?,
         None => sample_hash.lock().expect("not poisoned").identity(),
