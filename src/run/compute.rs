@@ -45,7 +45,7 @@ pub(super) struct Computed {
     pub report_json: String,
     /// The tables, when kept in memory.
     pub tables: Option<ResultTables>,
-    /// The files written into the tables' folder.
+    /// The files written (tables and MCAP), by name.
     pub files: Vec<String>,
     /// The input's identity.
     pub identity: Identity,
