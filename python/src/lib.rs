@@ -98,16 +98,21 @@ fn detached<T: Send>(py: Python<'_>, threads: Option<usize>, f: impl FnOnce(&Can
             });
             let mut interrupted = None;
             loop {
+                use std::sync::mpsc::RecvTimeoutError;
                 match finished.recv_timeout(std::time::Duration::from_millis(50)) {
                     Ok(r) => return (r, interrupted),
-                    Err(_) if interrupted.is_none() => {
+                    // (the work catches its panics, so this is not expected)
+                    Err(RecvTimeoutError::Disconnected) => {
+                        return (Err(Box::new("the work's thread ended")), interrupted)
+                    }
+                    Err(RecvTimeoutError::Timeout) if interrupted.is_none() => {
                         // signals reach Python's main thread only; elsewhere this is a no-op
                         if let Err(e) = Python::attach(|py| py.check_signals()) {
                             cancel.store(true, std::sync::atomic::Ordering::Relaxed);
                             interrupted = Some(e);
                         }
                     }
-                    Err(_) => {}
+                    Err(RecvTimeoutError::Timeout) => {}
                 }
             }
         })
