@@ -300,15 +300,27 @@ pub fn run_job(
     std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
     let guard = TmpDir(tmp.clone());
     let parquet = matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both);
+    let mcap = opts.format != OutputFormat::Parquet;
+    let mcap_name = format!("{name}.mcap");
     let outputs = compute::Outputs {
         tables: parquet.then(|| Destination::Dir(tmp.clone())),
-        mcap: (opts.format != OutputFormat::Parquet).then(|| tmp.join(format!("{name}.mcap"))),
+        mcap: mcap.then(|| tmp.join(&mcap_name)),
         scratch: &tmp,
         meta,
     };
     let recording = Recording::File { path: input, size };
     let c = compute::compute(recording, p, calibration.as_ref(), outputs, opts.cancel, on_plan, on_window)?;
-    let mut files = c.files;
+    // the files the options say, in the manifest's order
+    let mut files: Vec<String> = Vec::new();
+    if parquet {
+        files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
+        if p.fusion.input_rate_output {
+            files.push("fused_input_rate.parquet".into());
+        }
+    }
+    if mcap {
+        files.push(mcap_name);
+    }
     write_synced(&tmp.join("report.json"), c.report_json.as_bytes())?;
     files.push("report.json".into());
     if p.report.html {

@@ -292,14 +292,14 @@ impl RecordingSchema {
         &self.schema
     }
 
-    /// `batch` as a record batch of this table.
-    pub fn record_batch(&self, batch: &Batch) -> Result<RecordBatch, ArrowError> {
-        let mut cols: Vec<ArrayRef> =
-            vec![Arc::new(TimestampNanosecondArray::from(batch.timestamps.clone()).with_timezone("UTC"))];
-        cols.extend(batch.values.iter().map(|v| Arc::new(Float64Array::from(v.clone())) as ArrayRef));
-        for (g, t) in self.map.gyros.iter().zip(&batch.temperatures) {
+    /// `batch` as a record batch of this table (its columns moved, not copied).
+    pub fn record_batch(&self, batch: Batch) -> Result<RecordBatch, ArrowError> {
+        let Batch { timestamps, values, temperatures } = batch;
+        let mut cols: Vec<ArrayRef> = vec![Arc::new(TimestampNanosecondArray::from(timestamps).with_timezone("UTC"))];
+        cols.extend(values.into_iter().map(|v| Arc::new(Float64Array::from(v)) as ArrayRef));
+        for (g, t) in self.map.gyros.iter().zip(temperatures) {
             if g.temperature.is_some() {
-                cols.push(Arc::new(Float64Array::from(t.clone())));
+                cols.push(Arc::new(Float64Array::from(t)));
             }
         }
         RecordBatch::try_new(self.schema.clone(), cols)
@@ -315,7 +315,7 @@ pub fn read_table(path: &Path, opts: &ReadOptions) -> IoResult<(SchemaRef, Vec<R
     let table = RecordingSchema::new(reader.layout());
     let mut batches = Vec::new();
     while let Some(b) = reader.next_batch()? {
-        batches.push(table.record_batch(&b).map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?);
+        batches.push(table.record_batch(b).map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?);
     }
     let info = reader.info();
     let mut metadata: std::collections::HashMap<String, String> = info.metadata.iter().cloned().collect();
@@ -357,7 +357,7 @@ mod tests {
                     values: vec![(a..a + n).map(|t| t as f64).collect(), vec![0.5; n]],
                     temperatures: vec![Vec::new(), Vec::new()],
                 };
-                s.record_batch(&b).unwrap().with_schema(schema.clone()).unwrap()
+                s.record_batch(b).unwrap().with_schema(schema.clone()).unwrap()
             })
             .collect();
         (schema, batches)

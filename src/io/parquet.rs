@@ -111,7 +111,7 @@ impl ParquetRecordingWriter {
 
 impl RecordingWriter for ParquetRecordingWriter {
     fn write(&mut self, batch: &Batch) -> IoResult<()> {
-        let rb = self.schema.record_batch(batch).map_err(|e| corrupt(&self.path, e))?;
+        let rb = self.schema.record_batch(batch.clone()).map_err(|e| corrupt(&self.path, e))?;
         self.writer.as_mut().expect("not finished").write(&rb).map_err(|e| corrupt(&self.path, e))
     }
 

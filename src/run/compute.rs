@@ -45,8 +45,6 @@ pub(super) struct Computed {
     pub report_json: String,
     /// The tables, when kept in memory.
     pub tables: Option<ResultTables>,
-    /// The files written (tables and MCAP), by name.
-    pub files: Vec<String>,
     /// The input's identity.
     pub identity: Identity,
     /// Input samples read.
@@ -255,25 +253,21 @@ pub(super) fn compute(
     .map_err(|e| IoError::new(scratch, e))?;
     let report_json = report::json::to_json(&rep).expect("report serialises");
     let windows = digest.method(primary).expect("the run's method is computed").windows;
-    let mut files = Vec::new();
     let mut in_memory = None;
     if let (Some(t), Some(dest)) = (tables, &table_dest) {
         let fused = t.finish(&series, &[hash_meta])?;
         let faults = tables::write_faults(dest, &rep.faults, &meta)?;
-        files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
         let mut input_rate = None;
         if let Some(f) = &whole_own {
             input_rate = write_input_rate(input, p, calibration, &series, f, dest, &meta)?;
-            files.push("fused_input_rate.parquet".into());
         }
         if let (Some(f), Some(faults)) = (fused, faults) {
             in_memory =
                 Some(ResultTables { fused: f.fused, weights: f.weights, windows: f.windows, faults, input_rate });
         }
     }
-    if let (Some(m), Some(path)) = (mcap, &mcap_path) {
+    if let Some(m) = mcap {
         m.finish(&series, &rep.faults, &report_json, &meta)?;
-        files.push(path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default());
     }
     // the spill files go now (where a file system cannot remove an open file, they are
     // removed only when dropped, and the output folder is renamed after this)
@@ -283,7 +277,6 @@ pub(super) fn compute(
         report: rep,
         report_json,
         tables: in_memory,
-        files,
         identity,
         rows: stats.input_samples,
         samples: series.len(),
