@@ -29,6 +29,7 @@ use thiserror::Error;
 
 use crate::detect::DetectOptions;
 use crate::fusion::baseline::BaselineOptions;
+use crate::fusion::errors::ErrorModel;
 use crate::fusion::method::Method;
 use crate::io::columns::ColumnMap;
 use crate::io::{McapOptions, ReadOptions};
@@ -86,6 +87,9 @@ impl Default for ResampleConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ModelConfig {
+    /// What the models describe: `consensus` (each gyro's error against the array's
+    /// median, right whether the array moves or not) or `outputs` (the paper: static only).
+    pub errors: ErrorModel,
     /// Mean model of every gyro.
     pub mean: MeanModel,
     /// GARCH order (number of betas).
@@ -101,6 +105,7 @@ pub struct ModelConfig {
 impl Default for ModelConfig {
     fn default() -> Self {
         ModelConfig {
+            errors: ErrorModel::default(),
             mean: MeanModel::Constant,
             garch_p: 1,
             garch_q: 1,

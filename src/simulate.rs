@@ -44,7 +44,19 @@ pub enum Profile {
         /// Hz.
         frequency_hz: f64,
     },
+    /// Band-limited random motion like a vehicle's yaw rate: a fixed sum of
+    /// [`VEHICLE_TONES`] sines spread over `(0, bandwidth]` with a first-order roll-off
+    /// from a tenth of it, scaled so that `|rate| <= peak`.
+    Vehicle {
+        /// Largest rate, deg/s.
+        peak_dps: f64,
+        /// Highest frequency, Hz.
+        bandwidth_hz: f64,
+    },
 }
+
+/// Sines in [`Profile::Vehicle`].
+pub const VEHICLE_TONES: usize = 24;
 
 impl Profile {
     /// True rate at `t` seconds from the start.
@@ -58,7 +70,29 @@ impl Profile {
             Profile::Sine { amplitude_dps, frequency_hz } => {
                 amplitude_dps * (2.0 * std::f64::consts::PI * frequency_hz * t).sin()
             }
+            Profile::Vehicle { peak_dps, bandwidth_hz } => {
+                // frequencies and phases from the golden-ratio sequence: fixed, incommensurate
+                let golden = 0.618_033_988_749_894_9_f64;
+                let corner = 0.1 * bandwidth_hz;
+                let (mut sum, mut norm) = (0.0, 0.0);
+                for k in 0..VEHICLE_TONES {
+                    let u = (k as f64 + (k as f64 * golden).fract()) / VEHICLE_TONES as f64;
+                    let f = bandwidth_hz * u.max(1e-3);
+                    let amp = 1.0 / (1.0 + f / corner);
+                    let phase = 2.0 * std::f64::consts::PI * ((k as f64 + 1.0) * golden * golden).fract();
+                    sum += amp * (2.0 * std::f64::consts::PI * f * t + phase).sin();
+                    norm += amp;
+                }
+                peak_dps * sum / norm
+            }
         }
+    }
+
+    /// The mean true rate over the samples `first..first + count` of a recording sampled
+    /// at `rate_hz`: what a block-averaged output row carries of the motion.
+    pub fn block_mean(&self, first: u64, count: u64, rate_hz: f64) -> f64 {
+        let dt = 1.0 / rate_hz;
+        (first..first + count).map(|k| self.rate(k as f64 * dt)).sum::<f64>() / count.max(1) as f64
     }
 }
 

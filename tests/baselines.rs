@@ -75,7 +75,9 @@ fn static_olc_weights_minimise_the_span_variance_and_stay_fixed() {
 #[test]
 fn ccc_holds_one_correlation_per_window_while_dcc_moves() {
     let s = series_of(common::paper_rates());
-    let opts = RollingOptions::default();
+    // the models' own correlations: those of the outputs (with consensus errors the
+    // figures show the identified errors' covariance, whose correlations move with h)
+    let opts = RollingOptions { errors: gyrofuse::fusion::errors::ErrorModel::Outputs, ..RollingOptions::default() };
     let est = estimate_windows(&s, &opts);
     let dcc = fuse(&s, &opts, &est);
     let ccc = fuse(&s, &RollingOptions { correlation: Correlation::Constant, ..opts.clone() }, &est);

@@ -10,6 +10,7 @@ use std::fs::File;
 use arrow_array::cast::AsArray;
 use arrow_array::types::Float64Type;
 use common::*;
+use gyrofuse::fusion::errors::ErrorModel;
 use gyrofuse::fusion::rolling::{fuse, run_rolling, window_plan, Fusion, Mode, RollingOptions, WindowEstimate};
 use gyrofuse::model::allan::{allan_deviation, allan_figures, TauGrid};
 use gyrofuse::model::dcc::DccParams;
@@ -48,8 +49,13 @@ fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
 
+/// The reference's method: the paper's, which models the outputs of its static recording.
+fn paper() -> RollingOptions {
+    RollingOptions { errors: ErrorModel::Outputs, ..RollingOptions::default() }
+}
+
 fn fused() -> Fusion {
-    run_rolling(&series(), &RollingOptions::default())
+    run_rolling(&series(), &paper())
 }
 
 #[test]
@@ -156,7 +162,7 @@ fn table3(f: &Fusion, refj: &serde_json::Value, tol: [f64; 4]) {
 fn replaying_the_reference_estimates_reproduces_its_fusion() {
     let refj = reference();
     let s = series();
-    let opts = RollingOptions::default();
+    let opts = paper();
     let plan = window_plan(&s, &opts);
     let estimates: Vec<WindowEstimate> = refj["rolling_fusion"]["windows"]
         .as_array()
@@ -200,7 +206,7 @@ fn output_is_identical_for_one_two_and_four_threads() {
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| run_rolling(&s, &RollingOptions { shard_windows: 7, ..RollingOptions::default() }))
+            .install(|| run_rolling(&s, &RollingOptions { shard_windows: 7, ..paper() }))
     };
     let a = run(1);
     for threads in [2, 4] {
@@ -219,7 +225,7 @@ fn output_is_identical_for_one_two_and_four_threads() {
 fn shards_planned_while_reading_give_the_same_result() {
     use gyrofuse::fusion::rolling::{assemble, ShardPlanner};
     let s = series();
-    let opts = RollingOptions { shard_windows: 5, ..RollingOptions::default() };
+    let opts = RollingOptions { shard_windows: 5, ..paper() };
     let whole = run_rolling(&s, &opts);
     let mut planner = ShardPlanner::new(&opts);
     let mut parts = Vec::new();
@@ -245,7 +251,7 @@ fn shards_planned_while_reading_give_the_same_result() {
 fn masked_shards_planned_while_reading_give_the_same_result() {
     use gyrofuse::fusion::rolling::{assemble, ShardPlanner};
     let s = series();
-    let opts = RollingOptions { shard_windows: 5, ..RollingOptions::default() };
+    let opts = RollingOptions { shard_windows: 5, ..paper() };
     // gyro 2 left out over rows 1000..1400, gyro 4 over 2500..2510
     let mut excluded = vec![vec![false; 3600]; 6];
     excluded[2][1000..1400].iter_mut().for_each(|x| *x = true);
@@ -283,4 +289,41 @@ fn masked_shards_planned_while_reading_give_the_same_result() {
     for g in 0..6 {
         assert_eq!(bits(&streamed.weights[g]), bits(&whole.weights[g]));
     }
+}
+
+/// The default error model (each gyro's error against the array's consensus) on the static reference recording: Table 3 moves a little from the
+/// reference's (paper's) DCC fusion, and the faulty gyro 4 still loses its weight
+/// (docs/errors.md states the figures and why).
+#[test]
+fn the_consensus_error_model_keeps_the_static_reference_figures_nearly() {
+    let refj = reference();
+    let f = run_rolling(&series(), &RollingOptions { errors: ErrorModel::Consensus, ..RollingOptions::default() });
+    assert!(f.windows.iter().all(|w| matches!(w.outcome, gyrofuse::fusion::rolling::Outcome::Fitted)));
+    let y: Vec<f64> = f.rate[360..].to_vec();
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    let std = (y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    let curve = allan_deviation(&y, 1.0, &TauGrid::Octave).unwrap();
+    let fig = allan_figures(&y, 1.0, &curve).unwrap();
+    let (arw, bi) = (fig.arw_deg_sqrt_h.unwrap(), fig.bias_instability_deg_h);
+    let r = &refj["table3"]["dcc_fusion"];
+    let avg = &refj["table3"]["simple_average"];
+    let want = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap();
+    eprintln!(
+        "consensus errors, Table 3 DCC: mean {mean:.5} (reference {:.5}), std {std:.5} ({:.5}), ARW {arw:.4} ({:.4}), \
+         BI {bi:.2} ({:.2}); simple average std {:.5}, ARW {:.4}",
+        want(r, "mean_dps"),
+        want(r, "std_dps"),
+        want(r, "arw_deg_per_sqrt_h"),
+        want(r, "bias_instability_deg_per_h"),
+        want(avg, "std_dps"),
+        want(avg, "arw_deg_per_sqrt_h"),
+    );
+    assert!(rel(std, want(r, "std_dps")) < 0.08, "std {std}");
+    assert!(rel(arw, want(r, "arw_deg_per_sqrt_h")) < 0.05, "ARW {arw}");
+    assert!(std < want(avg, "std_dps") && arw < want(avg, "arw_deg_per_sqrt_h"));
+    let mean_before: f64 = f.weights[3][360..1000].iter().sum::<f64>() / 640.0;
+    let mean_after: f64 = f.weights[3][1300..].iter().sum::<f64>() / 2300.0;
+    eprintln!("gyro 4 mean weight before the fault {mean_before:.3}, after {mean_after:.3}");
+    assert!(mean_after < 0.3 * mean_before, "gyro 4 weight {mean_before} -> {mean_after}");
 }

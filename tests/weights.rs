@@ -212,3 +212,72 @@ fn clarabel_handles_general_bounds_exactly() {
         assert!(cl.iter().all(|v| *v >= 0.0 && *v <= cap));
     }
 }
+
+/// The consensus error model's bound (docs/errors.md): residuals against any common
+/// consensus have the covariance `Sigma + b1' + 1b'`; the identifying tilt makes the weights
+/// independent of `b`, exact for `Sigma = D + c11'`, and in general their excess fused
+/// variance is at most `2 (max a* - min a*)`, with `a*` the tilt of `Sigma` itself. Without
+/// the tilt the excess is bounded only by the consensus' `2 (max b - min b)`, and reached.
+#[test]
+fn the_identifying_tilt_removes_the_consensus_bias_within_its_bound() {
+    use gyrofuse::fusion::errors::identifying_tilt;
+    use gyrofuse::fusion::weights::{objective, solve_clarabel_tilted};
+    let mut rng = ChaCha8Rng::seed_from_u64(19);
+    let mut worst_untilted = 0.0f64;
+    for case in 0..2000 {
+        let n = 3 + case % 6;
+        // errors: independent variances, a common mode, and (in half the cases) arbitrary
+        // correlations on top
+        let d: Vec<f64> = (0..n).map(|_| 0.2 + rng.random::<f64>() * 3.0).collect();
+        let c = rng.random::<f64>();
+        let mut sigma = DMatrix::from_fn(n, n, |i, j| if i == j { d[i] } else { 0.0 } + c);
+        if case % 2 == 1 {
+            let l = DMatrix::from_fn(n, n, |_, _| 0.4 * rng.sample::<f64, _>(StandardNormal));
+            sigma += &l * l.transpose();
+        }
+        let sigma_flat: Vec<f64> = sigma.transpose().iter().copied().collect();
+        // a consensus delta = g'eps + nu, correlated with each gyro's own error as a median
+        // is: b_i = Var(delta) / 2 - Cov(eps_i, delta)
+        let g = DVector::from_fn(n, |_, _| rng.random::<f64>() * 2.0 / n as f64);
+        let sg = &sigma * &g;
+        let var_delta = g.dot(&sg) + 0.1 * rng.random::<f64>();
+        let b: Vec<f64> = (0..n).map(|i| var_delta / 2.0 - sg[i]).collect();
+        let resid: Vec<f64> = (0..n * n).map(|x| sigma_flat[x] + b[x / n] + b[x % n]).collect();
+        let mut best = vec![0.0; n];
+        ActiveSetSolver::new(n).solve(&sigma_flat, &mut best).unwrap();
+        let optimum = fused_variance(&sigma_flat, &best);
+        let mut tilt = vec![0.0; n];
+        identifying_tilt(&resid, n, &mut tilt);
+        let mut w = vec![0.0; n];
+        ActiveSetSolver::new(n).solve_tilted(&resid, Some(&tilt), &mut w).unwrap();
+        // Clarabel agrees on the tilted problem
+        let cl = solve_clarabel_tilted(&resid, Some(&tilt), &vec![0.0; n], &vec![1.0; n]).unwrap();
+        assert!(
+            (objective(&resid, Some(&tilt), &cl.weights) - objective(&resid, Some(&tilt), &w)).abs() < 1e-9,
+            "case {case}: the solvers disagree"
+        );
+        let excess = fused_variance(&sigma_flat, &w) - optimum;
+        let mut own = vec![0.0; n];
+        identifying_tilt(&sigma_flat, n, &mut own);
+        let spread =
+            |v: &[f64]| v.iter().cloned().fold(f64::MIN, f64::max) - v.iter().cloned().fold(f64::MAX, f64::min);
+        assert!(
+            excess <= 2.0 * spread(&own) + 1e-9,
+            "case {case}: excess {excess} over the bound {}",
+            2.0 * spread(&own)
+        );
+        if case % 2 == 0 {
+            // diagonal plus common mode: exact
+            assert!(excess.abs() < 1e-9, "case {case}: excess {excess}");
+            assert!(w.iter().zip(&best).all(|(a, b)| (a - b).abs() < 1e-6), "case {case}: {w:?} vs {best:?}");
+        }
+        // the residuals' covariance without the tilt
+        let mut plain = vec![0.0; n];
+        ActiveSetSolver::new(n).solve(&resid, &mut plain).unwrap();
+        let plain_excess = fused_variance(&sigma_flat, &plain) - optimum;
+        assert!(plain_excess <= 2.0 * spread(&b) + 1e-9, "case {case}");
+        worst_untilted = worst_untilted.max(plain_excess / optimum);
+    }
+    // the bias the tilt removes is real: without it some weights are far from the optimum
+    assert!(worst_untilted > 0.5, "untilted worst relative excess {worst_untilted}");
+}

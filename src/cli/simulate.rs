@@ -57,7 +57,8 @@ pub struct Args {
     /// Share of the white-noise variance common to all gyros.
     #[arg(long, default_value_t = 0.3)]
     common_mode: f64,
-    /// True rate: static, ratetable:R1,R2,...@DWELL_S or sine:AMP_DPS@FREQ_HZ.
+    /// True rate: static, ratetable:R1,R2,...@DWELL_S, sine:AMP_DPS@FREQ_HZ or
+    /// vehicle:PEAK_DPS@BANDWIDTH_HZ (band-limited random motion like a vehicle's yaw).
     #[arg(long, default_value = "static")]
     profile: String,
     /// Inject a fault: GYRO:KIND[:VALUE]@START_S[+DURATION_S], KIND one of bias_drift:DPS_PER_S,
@@ -83,7 +84,12 @@ fn parse_profile(s: &str) -> Result<Profile, String> {
     if s == "static" {
         return Ok(Profile::Static);
     }
-    let bad = || format!("bad --profile '{s}': use static, ratetable:R1,R2,...@DWELL_S or sine:AMP_DPS@FREQ_HZ");
+    let bad = || {
+        format!(
+            "bad --profile '{s}': use static, ratetable:R1,R2,...@DWELL_S, sine:AMP_DPS@FREQ_HZ or \
+             vehicle:PEAK_DPS@BANDWIDTH_HZ"
+        )
+    };
     let (kind, rest) = s.split_once(':').ok_or_else(bad)?;
     let (a, b) = rest.split_once('@').ok_or_else(bad)?;
     match kind {
@@ -94,6 +100,10 @@ fn parse_profile(s: &str) -> Result<Profile, String> {
         "sine" => Ok(Profile::Sine {
             amplitude_dps: a.parse().map_err(|_| bad())?,
             frequency_hz: b.parse().map_err(|_| bad())?,
+        }),
+        "vehicle" => Ok(Profile::Vehicle {
+            peak_dps: a.parse().map_err(|_| bad())?,
+            bandwidth_hz: b.parse().map_err(|_| bad())?,
         }),
         _ => Err(bad()),
     }

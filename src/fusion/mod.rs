@@ -1,11 +1,13 @@
 //! Fusion: turning per-step covariance forecasts into weights for the virtual gyro.
 //!
 //! - [`weights`]: the minimum-variance quadratic program (METHOD.md section 5);
+//! - [`errors`]: what the models describe, outputs or errors against the array's consensus;
 //! - [`rolling`]: the rolling-window estimation and the causal fusion (section 6);
 //! - [`baseline`]: the methods the report compares it with;
 //! - [`fuser`]: every method advanced over a series block by block.
 
 pub mod baseline;
+pub mod errors;
 pub mod fuser;
 pub mod method;
 pub mod rolling;

@@ -17,6 +17,10 @@
 //! (or, if there is none, the simple average) and is marked `fallback`. Nothing depends on the number of threads, so the output is byte-identical
 //! for any of them.
 //!
+//! What the models describe is [`RollingOptions::errors`]: by default each gyro's error
+//! against the array's per-sample consensus, with the identifying tilt in the weights
+//! ([`crate::fusion::errors`]); the weights are always applied to the outputs.
+//!
 //! Gyros with missing samples in a window, or with a constant (stuck) output, are left out
 //! of that window's model and get weight 0; a missing sample inside the filtered block is
 //! handled by the recursions' expectations and that gyro is left out of that step's weights.
@@ -25,9 +29,10 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::decimate::{Buckets, Decimated, Decimator};
+use crate::fusion::errors::{self, ErrorModel};
 use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
-use crate::fusion::weights::{fused_variance, solve_clarabel, ActiveSetSolver};
+use crate::fusion::weights::{objective, solve_clarabel_tilted, ActiveSetSolver};
 use crate::model::dcc::{self, DccFitOptions, DccParams, DccRecursion, DccSpec, DccStart};
 use crate::model::garch::{self, FitOptions, GarchParams, GarchRecursion, GarchSpec, Start};
 use crate::series::{ModelSeries, Segment};
@@ -50,6 +55,9 @@ pub struct RollingOptions {
     /// Dynamic (DCC) or constant (CCC) correlation. Estimation fits the DCC only for
     /// `Dynamic`; estimates made for `Dynamic` can be fused with `Constant` too.
     pub correlation: Correlation,
+    /// What the models describe: the gyros' errors against the array's consensus, or
+    /// (the paper, static recordings only) their outputs.
+    pub errors: ErrorModel,
 }
 
 /// The correlation model of the rolling fusion.
@@ -82,6 +90,7 @@ impl Default for RollingOptions {
             dcc: DccSpec::default(),
             max_weight: 1.0,
             correlation: Correlation::Dynamic,
+            errors: ErrorModel::default(),
         }
     }
 }
@@ -380,6 +389,8 @@ struct WindowModel {
     start: usize,
     /// Gyros in the model.
     included: Vec<usize>,
+    /// Relative scale-factor error of each included gyro (consensus errors; zeros else).
+    scale: Vec<f64>,
     /// GARCH parameters and backcasts of the included gyros.
     garch: Vec<(GarchParams, f64)>,
     /// `Qbar` of the standardised residuals (absent with a single gyro).
@@ -408,6 +419,7 @@ impl WindowModel {
             window: self.window,
             start: self.start,
             included: keep.to_vec(),
+            scale: pos.iter().map(|&i| self.scale[i]).collect(),
             garch: pos.iter().map(|&i| self.garch[i].clone()).collect(),
             dcc: if qbar.is_some() { self.dcc } else { None },
             qbar,
@@ -471,8 +483,9 @@ impl WindowEstimate {
     ) -> Result<Self, crate::model::ModelError> {
         let mut pairs = Vec::new();
         let mut zs = Vec::new();
+        let inputs = model_inputs(series, opts.errors, start, end).columns;
         for (g, p) in garch.iter().enumerate() {
-            let y = &series.rates[g][start..end];
+            let y: &[f64] = &inputs[g];
             let mut base = opts.garch.mean.innovations_base(y);
             if opts.garch.mean.has_mu() {
                 let m = base.iter().sum::<f64>() / base.len() as f64;
@@ -502,12 +515,76 @@ impl WindowEstimate {
             window,
             start,
             included: (0..garch.len()).collect(),
+            scale: vec![0.0; garch.len()],
             garch: pairs,
             qbar: Some(qbar),
             dcc: Some(dcc),
         };
         Ok(WindowEstimate { record, model: Some(model), dcc_failure: None })
     }
+}
+
+/// What the models of rows `[s, e)` describe, per gyro: the outputs themselves, or their
+/// residuals against each row's consensus (NaN where the output is missing); with the
+/// consensus itself.
+fn model_inputs(series: &ModelSeries, errors: ErrorModel, s: usize, e: usize) -> WindowInputs<'_> {
+    let n = series.gyros.len();
+    if errors == ErrorModel::Outputs {
+        return WindowInputs {
+            columns: (0..n).map(|g| std::borrow::Cow::Borrowed(&series.rates[g][s..e])).collect(),
+            consensus: None,
+        };
+    }
+    let mut out = vec![Vec::with_capacity(e - s); n];
+    let mut consensus = Vec::with_capacity(e - s);
+    let mut scratch = Vec::with_capacity(n);
+    for t in s..e {
+        let m = row_consensus(series, t, &mut scratch);
+        for (g, col) in out.iter_mut().enumerate() {
+            col.push(series.rates[g][t] - m);
+        }
+        consensus.push(m);
+    }
+    WindowInputs { columns: out.into_iter().map(std::borrow::Cow::Owned).collect(), consensus: Some(consensus) }
+}
+
+/// The series a window's models are fitted to ([`model_inputs`]).
+struct WindowInputs<'a> {
+    /// Per gyro: outputs, or residuals against the consensus.
+    columns: Vec<std::borrow::Cow<'a, [f64]>>,
+    /// The consensus per row (consensus errors only).
+    consensus: Option<Vec<f64>>,
+}
+
+impl WindowInputs<'_> {
+    /// Takes each gyro's relative scale-factor error out of its residuals (consensus
+    /// errors only): returns it per gyro of `gyros`, in order (zeros for outputs).
+    fn take_out_scale(&mut self, gyros: &[usize]) -> Vec<f64> {
+        let Some(m) = &self.consensus else { return vec![0.0; gyros.len()] };
+        let cols: Vec<&[f64]> = gyros.iter().map(|&g| &*self.columns[g]).collect();
+        let kappa = errors::relative_scale(&cols, m);
+        for (&g, &k) in gyros.iter().zip(&kappa) {
+            if k != 0.0 {
+                self.columns[g].to_mut().iter_mut().zip(m).for_each(|(v, m)| *v -= k * m);
+            }
+        }
+        kappa
+    }
+}
+
+/// The consensus of row `t` over every gyro with a value there.
+fn row_consensus(series: &ModelSeries, t: usize, scratch: &mut Vec<f64>) -> f64 {
+    errors::consensus(series.rates.iter().map(|c| c[t]), scratch)
+}
+
+/// Whether a window of outputs is constant (a stuck gyro), by the test the GARCH fit
+/// applies to its own input.
+fn is_constant(y: &[f64]) -> bool {
+    let n = y.len() as f64;
+    let mean = y.iter().sum::<f64>() / n;
+    let sd = (y.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n).sqrt();
+    let max_abs = y.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    !(sd > 1e-12 * max_abs) || !(sd > 1e-280)
 }
 
 /// The windows of every segment, `(estimation start, end, cover end)` in time order.
@@ -982,9 +1059,18 @@ fn estimate(
     // first missing sample of each gyro in the window, if any
     let missing: Vec<Option<usize>> =
         (0..n).map(|g| series.rates[g][s..e].iter().position(|v| !v.is_finite())).collect();
+    let mut inputs = model_inputs(series, opts.errors, s, e);
+    // a stuck gyro's residuals move with the consensus: its outputs say it is stuck
+    let stuck: Vec<bool> = (0..n)
+        .map(|g| opts.errors == ErrorModel::Consensus && missing[g].is_none() && is_constant(&series.rates[g][s..e]))
+        .collect();
+    let modelled: Vec<usize> = (0..n).filter(|&g| missing[g].is_none() && !stuck[g]).collect();
+    let kappa = inputs.take_out_scale(&modelled);
+    let inputs = inputs.columns;
+    let mut scale = Vec::new();
     for g in 0..n {
-        let y = &series.rates[g][s..e];
-        if missing[g].is_none() {
+        let y: &[f64] = &inputs[g];
+        if missing[g].is_none() && !stuck[g] {
             let warm = prev.and_then(|p| p.included.iter().position(|&k| k == g).map(|i| p.garch[i].0.clone()));
             let start = match warm {
                 Some(p) => Start::WarmAndCold(p),
@@ -996,13 +1082,22 @@ fn estimate(
     }
     let mut fitted = garch::fit_many(&usable, &opts.garch, &fit_opts).into_iter();
     for g in 0..n {
-        let y = &series.rates[g][s..e];
+        let y: &[f64] = &inputs[g];
         if let Some(i) = missing[g] {
             rec.gyros.push(GyroWindow {
                 params: None,
                 loglik: f64::NAN,
                 converged: false,
                 excluded: Some(format!("missing sample at row {}", offset + s + i)),
+            });
+            continue;
+        }
+        if stuck[g] {
+            rec.gyros.push(GyroWindow {
+                params: None,
+                loglik: f64::NAN,
+                converged: false,
+                excluded: Some("constant output (stuck)".into()),
             });
             continue;
         }
@@ -1020,6 +1115,7 @@ fn estimate(
                     excluded: None,
                 });
                 included.push(g);
+                scale.push(kappa[modelled.iter().position(|&k| k == g).expect("fitted gyros are modelled")]);
                 garch.push((fit.params, fit.backcast));
                 zs.push(z);
             }
@@ -1065,7 +1161,7 @@ fn estimate(
             dcc_failure = Some("DCC not fitted (constant-correlation estimation)".into());
         }
     }
-    let model = WindowModel { window: w, start: offset + s, included, garch, qbar, dcc: dcc_params };
+    let model = WindowModel { window: w, start: offset + s, included, scale, garch, qbar, dcc: dcc_params };
     WindowEstimate { record: rec, model: Some(model), dcc_failure }
 }
 
@@ -1082,6 +1178,12 @@ struct WindowFilter {
     h: Vec<f64>,
     z: Vec<f64>,
     cov: Vec<f64>,
+    /// The identifying tilt of the row being weighed (consensus errors only).
+    tilt: Vec<f64>,
+    /// The consensus of the row before `t` (NaN before the first): the rate that the
+    /// scale-factor errors multiply in the weights of `t`.
+    last_centre: f64,
+    scratch: Vec<f64>,
 }
 
 impl WindowFilter {
@@ -1103,6 +1205,9 @@ impl WindowFilter {
             h: vec![0.0; k],
             z: vec![0.0; k],
             cov: vec![0.0; k * k],
+            tilt: vec![0.0; k],
+            last_centre: f64::NAN,
+            scratch: Vec::new(),
         }
     }
 
@@ -1123,11 +1228,17 @@ impl WindowFilter {
                 *hj = r.variance();
             }
             if t >= rows.start {
-                let row = Row { t, h: &self.h, dcc: self.dcc.as_ref(), mode: self.mode };
-                weigh_row(series, m, row, &mut self.cov, opts, &mut self.solver, conditional.as_deref_mut(), f);
+                let row = Row { t, h: &self.h, dcc: self.dcc.as_ref(), mode: self.mode, rate: self.last_centre };
+                let work = Work { cov: &mut self.cov, tilt: &mut self.tilt, solver: &mut self.solver };
+                weigh_row(series, m, row, work, opts, conditional.as_deref_mut(), f);
             }
+            let centre = match opts.errors {
+                ErrorModel::Consensus => row_consensus(series, t, &mut self.scratch),
+                ErrorModel::Outputs => 0.0,
+            };
+            self.last_centre = centre;
             for (j, &g) in m.included.iter().enumerate() {
-                let y = series.rates[g][t];
+                let y = series.rates[g][t] - (1.0 + m.scale[j]) * centre;
                 let e = self.garch[j].update(y.is_finite().then_some(y));
                 self.z[j] = e.map_or(f64::NAN, |e| e / self.h[j].sqrt());
             }
@@ -1147,35 +1258,59 @@ struct Row<'a> {
     h: &'a [f64],
     dcc: Option<&'a DccRecursion>,
     mode: Mode,
+    /// The last known rate (the previous row's consensus; consensus errors only).
+    rate: f64,
+}
+
+/// A window filter's buffers for weighing one row.
+struct Work<'a> {
+    cov: &'a mut [f64],
+    tilt: &'a mut [f64],
+    solver: &'a mut ActiveSetSolver,
 }
 
 /// Weights of row `t` from the one-step-ahead covariance.
-#[allow(clippy::too_many_arguments)]
 fn weigh_row(
     series: &ModelSeries,
     m: &WindowModel,
     row: Row,
-    cov: &mut [f64],
+    work: Work,
     opts: &RollingOptions,
-    solver: &mut ActiveSetSolver,
     conditional: Option<&mut Decimator>,
     f: &mut Fusion,
 ) {
-    let Row { t, h, dcc, mode } = row;
+    let Row { t, h, dcc, mode, rate: last_rate } = row;
+    let Work { cov, tilt, solver } = work;
     let k = m.included.len();
     match dcc {
         Some(d) => d.covariance_into(h, cov),
         None => cov[0] = h[0],
     }
+    // residuals' covariance to errors' covariance: the tilt of `errors`, and the scale
+    // factors' errors at the last known rate
+    let tilted = opts.errors == ErrorModel::Consensus && k >= 3;
+    if tilted {
+        errors::identifying_tilt(cov, k, tilt);
+        if last_rate.is_finite() {
+            let r2 = last_rate * last_rate;
+            for i in 0..k {
+                for j in 0..k {
+                    cov[i * k + j] += r2 * m.scale[i] * m.scale[j];
+                }
+            }
+        }
+    }
     if let Some(c) = conditional {
-        // per gyro sd, then per pair correlation; gyros not in the model have none
+        // per gyro sd, then per pair correlation of the errors' covariance; gyros not in
+        // the model have none
         let n = series.gyros.len();
         let mut values = vec![f64::NAN; n + n * n.saturating_sub(1) / 2];
+        let at = |i: usize, j: usize| cov[i * k + j] + if tilted { tilt[i] + tilt[j] } else { 0.0 };
         for (i, &gi) in m.included.iter().enumerate() {
-            let si = cov[i * k + i].sqrt();
+            let si = at(i, i).sqrt();
             values[gi] = si;
             for (j, &gj) in m.included.iter().enumerate().skip(i + 1) {
-                values[n + pair_index(n, gi, gj)] = cov[i * k + j] / (si * cov[j * k + j].sqrt());
+                values[n + pair_index(n, gi, gj)] = at(i, j) / (si * at(j, j).sqrt());
             }
         }
         c.push_row(&series.segments, t, &values);
@@ -1188,14 +1323,16 @@ fn weigh_row(
     }
     let p = present.len();
     let sub: Vec<f64> = (0..p * p).map(|i| cov[present[i / p] * k + present[i % p]]).collect();
+    let sub_tilt: Option<Vec<f64>> = tilted.then(|| present.iter().map(|&j| tilt[j]).collect());
+    let sub_tilt = sub_tilt.as_deref();
     let mut w = vec![0.0; p];
     let solved = if opts.max_weight >= 1.0 {
         let mut s = if p == k { None } else { Some(ActiveSetSolver::new(p)) };
         let s = s.as_mut().unwrap_or(solver);
-        s.solve(&sub, &mut w).is_ok()
+        s.solve_tilted(&sub, sub_tilt, &mut w).is_ok()
     } else {
         let hi = vec![opts.max_weight.max(1.0 / p as f64); p];
-        match solve_clarabel(&sub, &vec![0.0; p], &hi) {
+        match solve_clarabel_tilted(&sub, sub_tilt, &vec![0.0; p], &hi) {
             Ok(sol) => {
                 w = sol.weights;
                 true
@@ -1211,7 +1348,7 @@ fn weigh_row(
     for (i, &j) in present.iter().enumerate() {
         rate += w[i] * series.rates[m.included[j]][t];
     }
-    f.set_row(t, if solved { mode } else { Mode::Fallback }, rate, fused_variance(&sub, &w));
+    f.set_row(t, if solved { mode } else { Mode::Fallback }, rate, objective(&sub, sub_tilt, &w));
     for (i, &j) in present.iter().enumerate() {
         f.set_weight(m.included[j], t, w[i]);
     }

@@ -97,6 +97,7 @@ pub(super) fn compute(
         max_weight: p.fusion.max_weight,
         // DCC estimates serve the CCC fusion too; without DCC, skip its stage 2
         correlation: if methods.contains(&Method::Dcc) { Correlation::Dynamic } else { Correlation::Constant },
+        errors: p.model.errors,
     };
     let rolling_needed = methods.iter().any(|m| m.is_rolling());
     // the input-rate output applies the model-rate weights afterwards: it keeps them whole

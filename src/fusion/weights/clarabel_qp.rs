@@ -5,7 +5,7 @@ use clarabel::solver::{DefaultSettingsBuilder, DefaultSolver, IPSolver, Nonnegat
 
 use nalgebra::{DMatrix, DVector};
 
-use super::{check_input, fused_variance, WeightError};
+use super::{check_input, check_tilt, objective, WeightError};
 
 /// Solves `min w'Hw, sum w = 1, lower <= w <= upper` for the row-major `n x n` `h`.
 ///
@@ -16,8 +16,21 @@ use super::{check_input, fused_variance, WeightError};
 /// equality-constrained problem on the rest is solved exactly, and the polished point is
 /// kept if it is feasible and no worse. See [`BoundedSolution::polished`].
 pub fn solve_clarabel(h: &[f64], lower: &[f64], upper: &[f64]) -> Result<BoundedSolution, WeightError> {
+    solve_clarabel_tilted(h, None, lower, upper)
+}
+
+/// Solves `min w'Hw + 2 tilt'w` on the constraints of [`solve_clarabel`] (`None`: no tilt).
+pub fn solve_clarabel_tilted(
+    h: &[f64],
+    tilt: Option<&[f64]>,
+    lower: &[f64],
+    upper: &[f64],
+) -> Result<BoundedSolution, WeightError> {
     let n = lower.len();
     check_input(h, n)?;
+    if let Some(a) = tilt {
+        check_tilt(a, n)?;
+    }
     if upper.len() != n {
         return Err(WeightError::Shape { len: upper.len(), n });
     }
@@ -30,7 +43,10 @@ pub fn solve_clarabel(h: &[f64], lower: &[f64], upper: &[f64]) -> Result<Bounded
     let p_rows: Vec<Vec<f64>> =
         (0..n).map(|i| (0..n).map(|j| if j >= i { 2.0 * h[i * n + j] / scale } else { 0.0 }).collect()).collect();
     let p = CscMatrix::from(p_rows.iter().map(|r| r.iter()));
-    let q = vec![0.0; n];
+    let q: Vec<f64> = match tilt {
+        None => vec![0.0; n],
+        Some(a) => a.iter().map(|v| 2.0 * v / scale).collect(),
+    };
     // rows: sum w = 1 (zero cone); w - lower >= 0; upper - w >= 0
     let mut a_rows: Vec<Vec<f64>> = Vec::with_capacity(2 * n + 1);
     a_rows.push(vec![1.0; n]);
@@ -70,9 +86,9 @@ pub fn solve_clarabel(h: &[f64], lower: &[f64], upper: &[f64]) -> Result<Bounded
     if w.iter().any(|v| !v.is_finite()) {
         return Err(WeightError::Solver("non-finite solution".into()));
     }
-    let raw_variance = fused_variance(h, &w);
-    if let Some(p) = polish(h, &w, lower, upper) {
-        let v = fused_variance(h, &p);
+    let raw_variance = objective(h, tilt, &w);
+    if let Some(p) = polish(h, tilt, &w, lower, upper) {
+        let v = objective(h, tilt, &p);
         if v <= raw_variance + 1e-12 * scale {
             return Ok(BoundedSolution { weights: p, variance: v, polished: true });
         }
@@ -85,15 +101,15 @@ pub fn solve_clarabel(h: &[f64], lower: &[f64], upper: &[f64]) -> Result<Bounded
 pub struct BoundedSolution {
     /// The weights, within their bounds, summing to one.
     pub weights: Vec<f64>,
-    /// `w'Hw`.
+    /// The objective at the solution, `w'Hw + 2 a'w` (`w'Hw` without a tilt).
     pub variance: f64,
     /// Whether the active-set polish replaced the interior-point solution.
     pub polished: bool,
 }
 
 /// Exact solution on the active set guessed from `w`: bounds within 1e-6 are fixed, the
-/// free weights solve `[2 H_FF 1; 1' 0] [w_F; nu] = [-2 H_FB w_B; 1 - sum w_B]`.
-fn polish(h: &[f64], w: &[f64], lower: &[f64], upper: &[f64]) -> Option<Vec<f64>> {
+/// free weights solve `[2 H_FF 1; 1' 0] [w_F; nu] = [-2 H_FB w_B - 2 a_F; 1 - sum w_B]`.
+fn polish(h: &[f64], tilt: Option<&[f64]>, w: &[f64], lower: &[f64], upper: &[f64]) -> Option<Vec<f64>> {
     let n = w.len();
     let mut out = w.to_vec();
     let mut is_free = vec![false; n];
@@ -120,7 +136,8 @@ fn polish(h: &[f64], w: &[f64], lower: &[f64], upper: &[f64]) -> Option<Vec<f64>
         }
         k[(a, m)] = 1.0;
         k[(m, a)] = 1.0;
-        rhs[a] = -2.0 * (0..n).filter(|&j| !is_free[j]).map(|j| h[i * n + j] * out[j]).sum::<f64>();
+        rhs[a] = -2.0 * (0..n).filter(|&j| !is_free[j]).map(|j| h[i * n + j] * out[j]).sum::<f64>()
+            - 2.0 * tilt.map_or(0.0, |t| t[i]);
     }
     rhs[m] = 1.0 - fixed_sum;
     let sol = k.lu().solve(&rhs)?;

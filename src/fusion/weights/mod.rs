@@ -1,4 +1,7 @@
-//! Minimum-variance fusion weights: `min w'Hw  s.t.  sum w = 1, lower <= w <= upper`.
+//! Minimum-variance fusion weights: `min w'Hw  s.t.  sum w = 1, lower <= w <= upper`,
+//! optionally with a linear term, `min w'Hw + 2 a'w`: on the plane `sum w = 1` that is the
+//! variance under `H + a1' + 1a'`, the form in which the error model of a moving array
+//! identifies the gyros' error covariance ([`crate::fusion::errors`]).
 //!
 //! Two solvers for one problem:
 //! - [`ActiveSetSolver`], for the hot path (one solve per output sample): the closed form
@@ -15,7 +18,7 @@ mod active_set;
 mod clarabel_qp;
 
 pub use active_set::{ActiveSetSolver, Solution};
-pub use clarabel_qp::{solve_clarabel, BoundedSolution};
+pub use clarabel_qp::{solve_clarabel, solve_clarabel_tilted, BoundedSolution};
 
 use thiserror::Error;
 
@@ -58,6 +61,26 @@ pub fn fused_variance(h: &[f64], w: &[f64]) -> f64 {
         v += w[i] * row;
     }
     v
+}
+
+/// The objective `w'Hw + 2 a'w` (`w'Hw` without a tilt): on `sum w = 1`, the fused variance
+/// under `H + a1' + 1a'`.
+pub fn objective(h: &[f64], tilt: Option<&[f64]>, w: &[f64]) -> f64 {
+    let v = fused_variance(h, w);
+    match tilt {
+        None => v,
+        Some(a) => v + 2.0 * a.iter().zip(w).map(|(a, w)| a * w).sum::<f64>(),
+    }
+}
+
+pub(crate) fn check_tilt(a: &[f64], n: usize) -> Result<(), WeightError> {
+    if a.len() != n {
+        return Err(WeightError::Shape { len: a.len(), n });
+    }
+    match a.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(WeightError::NonFinite { index }),
+        None => Ok(()),
+    }
 }
 
 pub(crate) fn check_input(h: &[f64], n: usize) -> Result<(), WeightError> {

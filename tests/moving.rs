@@ -1,0 +1,217 @@
+//! Moving arrays: the rolling DCC fusion against the true rate of simulated recordings that
+//! move (sines, rate-table steps, a vehicle's yaw), with GARCH noise, common-mode bursts,
+//! heterogeneous gyros and scale-factor errors (issue 19, docs/errors.md).
+
+use gyrofuse::fusion::errors::ErrorModel;
+use gyrofuse::fusion::rolling::{run_rolling, Fusion, Mode, RollingOptions};
+use gyrofuse::model::allan::{allan_deviation, allan_figures, TauGrid};
+use gyrofuse::series::ModelSeries;
+use gyrofuse::simulate::{Profile, SimConfig, Simulation};
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// One simulated moving recording at the 1 Hz model rate (block means of 200 Hz).
+#[derive(Clone)]
+struct Case {
+    name: &'static str,
+    profile: Profile,
+    seconds: f64,
+    seed: u64,
+    /// Relative scale-factor error of each gyro left by the calibration.
+    scale_errors: Vec<f64>,
+    /// Extra white noise per gyro at the model rate, deg/s (heterogeneous arrays).
+    extra_noise: Vec<f64>,
+    common_mode: f64,
+}
+
+impl Case {
+    fn new(name: &'static str, profile: Profile, seed: u64) -> Case {
+        Case {
+            name,
+            profile,
+            seconds: 3600.0,
+            seed,
+            scale_errors: vec![0.0; 6],
+            extra_noise: vec![0.0; 6],
+            common_mode: 0.3,
+        }
+    }
+
+    /// The recording and its true rate per row.
+    fn series(&self) -> (ModelSeries, Vec<f64>) {
+        let rate_hz = 200.0;
+        let cfg = SimConfig {
+            seed: self.seed,
+            rate_hz,
+            duration_s: self.seconds,
+            voltage: false,
+            temperature: false,
+            average_s: Some(1.0),
+            common_mode_fraction: self.common_mode,
+            profile: self.profile.clone(),
+            ..SimConfig::default()
+        };
+        let mut s = Simulation::new(cfg).unwrap().into_series();
+        let truth: Vec<f64> = (0..s.len()).map(|k| self.profile.block_mean(k as u64 * 200, 200, rate_hz)).collect();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.seed ^ 0x5eed);
+        for (g, col) in s.rates.iter_mut().enumerate() {
+            let (sf, extra) = (self.scale_errors[g], self.extra_noise[g]);
+            for t in 0..truth.len() {
+                let z: f64 = StandardNormal.sample(&mut rng);
+                col[t] = (1.0 + sf) * col[t] + extra * z;
+            }
+        }
+        (s, truth)
+    }
+}
+
+/// Error figures of one output against the truth, from the first window's end.
+#[derive(Debug, Clone, Copy)]
+struct Figures {
+    sigma: f64,
+    arw: f64,
+}
+
+fn figures(rate: &[f64], truth: &[f64], from: usize) -> Figures {
+    let e: Vec<f64> = rate[from..].iter().zip(&truth[from..]).map(|(r, t)| r - t).collect();
+    let m = e.iter().sum::<f64>() / e.len() as f64;
+    let sigma = (e.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (e.len() - 1) as f64).sqrt();
+    let curve = allan_deviation(&e, 1.0, &TauGrid::Octave).unwrap();
+    let arw = allan_figures(&e, 1.0, &curve).unwrap().arw_deg_sqrt_h.unwrap();
+    Figures { sigma, arw }
+}
+
+struct Outcome {
+    dcc: Figures,
+    average: Figures,
+    gyros: Vec<Figures>,
+    /// Mean weight per gyro over the modelled rows.
+    mean_weight: Vec<f64>,
+    /// Share of modelled rows where one gyro holds more than 0.9.
+    dominated: f64,
+    /// Share of windows that fell back.
+    fallback_windows: f64,
+}
+
+fn run(case: &Case, errors: ErrorModel) -> Outcome {
+    let (s, truth) = case.series();
+    let opts = RollingOptions { errors, ..RollingOptions::default() };
+    let f: Fusion = run_rolling(&s, &opts);
+    let from = opts.window;
+    let n = s.gyros.len();
+    let average: Vec<f64> = (0..s.len()).map(|t| (0..n).map(|g| s.rates[g][t]).sum::<f64>() / n as f64).collect();
+    let rows: Vec<usize> = (from..s.len()).filter(|&t| f.mode[t] == Mode::Model).collect();
+    let mean_weight = (0..n).map(|g| rows.iter().map(|&t| f.weights[g][t]).sum::<f64>() / rows.len() as f64).collect();
+    let dominated =
+        rows.iter().filter(|&&t| (0..n).any(|g| f.weights[g][t] > 0.9)).count() as f64 / rows.len().max(1) as f64;
+    let fallback_windows = f.windows.iter().filter(|w| w.failure.is_some()).count() as f64 / f.windows.len() as f64;
+    Outcome {
+        dcc: figures(&f.rate, &truth, from),
+        average: figures(&average, &truth, from),
+        gyros: (0..n).map(|g| figures(&s.rates[g][..], &truth, from)).collect(),
+        mean_weight,
+        dominated,
+        fallback_windows,
+    }
+}
+
+fn report(case: &Case, errors: ErrorModel, o: &Outcome) {
+    let best = o.gyros.iter().map(|g| g.arw).fold(f64::INFINITY, f64::min);
+    eprintln!(
+        "{:<28} {:<9} dcc sigma {:.4} arw {:.3} | average sigma {:.4} arw {:.3} | best gyro arw {:.3} | \
+         dominated {:.3} fallback {:.3} | weights {:?}",
+        case.name,
+        errors.name(),
+        o.dcc.sigma,
+        o.dcc.arw,
+        o.average.sigma,
+        o.average.arw,
+        best,
+        o.dominated,
+        o.fallback_windows,
+        o.mean_weight.iter().map(|w| (w * 1000.0).round() / 1000.0).collect::<Vec<_>>()
+    );
+}
+
+fn cases() -> Vec<Case> {
+    let sine = |a, f| Profile::Sine { amplitude_dps: a, frequency_hz: f };
+    let mut v = vec![
+        Case::new("sine 20@0.01", sine(20.0, 0.01), 1),
+        Case::new("sine 100@0.05", sine(100.0, 0.05), 2),
+        Case::new("vehicle 100@0.5", Profile::Vehicle { peak_dps: 100.0, bandwidth_hz: 0.5 }, 3),
+        Case::new(
+            "ratetable",
+            Profile::RateTable { rates: vec![0.0, 50.0, -100.0, 150.0, -20.0, 80.0], dwell_s: 600.0 },
+            4,
+        ),
+    ];
+    let mut sf = Case::new("sine 100@0.05 gyro3 sf 0.5%", sine(100.0, 0.05), 5);
+    sf.scale_errors = vec![0.0, 0.0, -0.005, 0.0, 0.0, 0.0];
+    v.push(sf);
+    let mut sf = Case::new("sine 100@0.05 spread+gyro3 0.5%", sine(100.0, 0.05), 9);
+    sf.scale_errors = vec![0.001, -0.002, -0.005, 0.0015, -0.001, 0.002];
+    v.push(sf);
+    let mut spread = Case::new("sine 20@0.01 sf spread 0.2%", sine(20.0, 0.01), 7);
+    spread.scale_errors = vec![0.001, -0.002, 0.0005, 0.0015, -0.001, -0.0003];
+    v.push(spread);
+    let mut spread =
+        Case::new("vehicle 100 sf spread 0.2%", Profile::Vehicle { peak_dps: 100.0, bandwidth_hz: 0.5 }, 8);
+    spread.scale_errors = vec![0.001, -0.002, 0.0005, 0.0015, -0.001, -0.0003];
+    v.push(spread);
+    let mut het = Case::new("vehicle, heterogeneous", Profile::Vehicle { peak_dps: 60.0, bandwidth_hz: 0.3 }, 6);
+    het.extra_noise = vec![0.0, 0.0, 0.0, 0.03, 0.05, 0.08];
+    v.push(het);
+    v
+}
+
+/// The issue's campaign: against the true rate, the default (consensus errors) DCC fusion is
+/// within 3 % of the simple average on homogeneous arrays, beats it on heterogeneous ones,
+/// is never worse than the best single gyro, turns a gyro 0.5 % off in scale factor down,
+/// keeps its windows fitted, and lets no gyro dominate.
+#[test]
+fn moving_arrays_are_fused_as_well_as_static_ones() {
+    for case in cases() {
+        let o = run(&case, ErrorModel::Consensus);
+        report(&case, ErrorModel::Consensus, &o);
+        let best = o.gyros.iter().map(|g| g.arw).fold(f64::INFINITY, f64::min);
+        let best_sigma = o.gyros.iter().map(|g| g.sigma).fold(f64::INFINITY, f64::min);
+        assert!(o.dcc.arw < best && o.dcc.sigma < best_sigma, "{}: worse than the best gyro", case.name);
+        let heterogeneous = case.extra_noise.iter().any(|&v| v > 0.0);
+        if heterogeneous {
+            assert!(o.dcc.arw < 0.9 * o.average.arw && o.dcc.sigma < 0.9 * o.average.sigma, "{}", case.name);
+        } else {
+            assert!(o.dcc.arw < 1.03 * o.average.arw, "{}: ARW {} vs {}", case.name, o.dcc.arw, o.average.arw);
+            assert!(
+                o.dcc.sigma < 1.03 * o.average.sigma,
+                "{}: 1-sigma {} vs {}",
+                case.name,
+                o.dcc.sigma,
+                o.average.sigma
+            );
+        }
+        for (g, &sf) in case.scale_errors.iter().enumerate() {
+            if sf.abs() >= 0.005 {
+                assert!(
+                    o.mean_weight[g] < 1.0 / 6.0,
+                    "{}: gyro {} keeps weight {}",
+                    case.name,
+                    g + 1,
+                    o.mean_weight[g]
+                );
+            }
+        }
+        assert!(o.fallback_windows < 0.01, "{}: {} of the windows fell back", case.name, o.fallback_windows);
+        assert!(o.dominated < 0.05, "{}: one gyro holds > 0.9 on {} of the rows", case.name, o.dominated);
+    }
+}
+
+/// What the issue found, kept as the contrast: modelling the outputs of a moving array hands
+/// the weight to the gyro whose scale factor under-reads the motion.
+#[test]
+fn modelling_the_outputs_of_a_moving_array_picks_the_under_reading_gyro() {
+    let case = &cases()[4];
+    assert_eq!(case.scale_errors[2], -0.005);
+    let o = run(case, ErrorModel::Outputs);
+    report(case, ErrorModel::Outputs, &o);
+    assert!(o.mean_weight[2] > 0.9 && o.dcc.arw > 3.0 * o.average.arw);
+}
