@@ -101,6 +101,9 @@ fn run(case: &Case, errors: ErrorModel) -> Outcome {
     let n = s.gyros.len();
     let average: Vec<f64> = (0..s.len()).map(|t| (0..n).map(|g| s.rates[g][t]).sum::<f64>() / n as f64).collect();
     let rows: Vec<usize> = (from..s.len()).filter(|&t| f.mode[t] == Mode::Model).collect();
+    // the fused variance under the identified errors' covariance is a variance
+    let bad = rows.iter().filter(|&&t| !(f.variance[t] > 0.0)).count();
+    assert_eq!(bad, 0, "{}: {bad} rows without a positive fused variance", case.name);
     let mean_weight = (0..n).map(|g| rows.iter().map(|&t| f.weights[g][t]).sum::<f64>() / rows.len() as f64).collect();
     let dominated =
         rows.iter().filter(|&&t| (0..n).any(|g| f.weights[g][t] > 0.9)).count() as f64 / rows.len().max(1) as f64;
