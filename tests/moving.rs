@@ -22,6 +22,8 @@ struct Case {
     /// Extra white noise per gyro at the model rate, deg/s (heterogeneous arrays).
     extra_noise: Vec<f64>,
     common_mode: f64,
+    /// Model rate, Hz (block means of the 200 Hz signal).
+    model_rate_hz: f64,
 }
 
 impl Case {
@@ -34,6 +36,7 @@ impl Case {
             scale_errors: vec![0.0; 6],
             extra_noise: vec![0.0; 6],
             common_mode: 0.3,
+            model_rate_hz: 1.0,
         }
     }
 
@@ -46,13 +49,14 @@ impl Case {
             duration_s: self.seconds,
             voltage: false,
             temperature: false,
-            average_s: Some(1.0),
+            average_s: Some(1.0 / self.model_rate_hz),
             common_mode_fraction: self.common_mode,
             profile: self.profile.clone(),
             ..SimConfig::default()
         };
         let mut s = Simulation::new(cfg).unwrap().into_series();
-        let truth: Vec<f64> = (0..s.len()).map(|k| self.profile.block_mean(k as u64 * 200, 200, rate_hz)).collect();
+        let per = (rate_hz / self.model_rate_hz).round() as u64;
+        let truth: Vec<f64> = (0..s.len()).map(|k| self.profile.block_mean(k as u64 * per, per, rate_hz)).collect();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(self.seed ^ 0x5eed);
         for (g, col) in s.rates.iter_mut().enumerate() {
             let (sf, extra) = (self.scale_errors[g], self.extra_noise[g]);
@@ -72,12 +76,12 @@ struct Figures {
     arw: f64,
 }
 
-fn figures(rate: &[f64], truth: &[f64], from: usize) -> Figures {
+fn figures(rate: &[f64], truth: &[f64], from: usize, rate_hz: f64) -> Figures {
     let e: Vec<f64> = rate[from..].iter().zip(&truth[from..]).map(|(r, t)| r - t).collect();
     let m = e.iter().sum::<f64>() / e.len() as f64;
     let sigma = (e.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (e.len() - 1) as f64).sqrt();
-    let curve = allan_deviation(&e, 1.0, &TauGrid::Octave).unwrap();
-    let arw = allan_figures(&e, 1.0, &curve).unwrap().arw_deg_sqrt_h.unwrap();
+    let curve = allan_deviation(&e, rate_hz, &TauGrid::Octave).unwrap();
+    let arw = allan_figures(&e, rate_hz, &curve).unwrap().arw_deg_sqrt_h.unwrap();
     Figures { sigma, arw }
 }
 
@@ -109,9 +113,9 @@ fn run(case: &Case, errors: ErrorModel) -> Outcome {
         rows.iter().filter(|&&t| (0..n).any(|g| f.weights[g][t] > 0.9)).count() as f64 / rows.len().max(1) as f64;
     let fallback_windows = f.windows.iter().filter(|w| w.failure.is_some()).count() as f64 / f.windows.len() as f64;
     Outcome {
-        dcc: figures(&f.rate, &truth, from),
-        average: figures(&average, &truth, from),
-        gyros: (0..n).map(|g| figures(&s.rates[g][..], &truth, from)).collect(),
+        dcc: figures(&f.rate, &truth, from, s.rate_hz),
+        average: figures(&average, &truth, from, s.rate_hz),
+        gyros: (0..n).map(|g| figures(&s.rates[g][..], &truth, from, s.rate_hz)).collect(),
         mean_weight,
         dominated,
         fallback_windows,
@@ -161,6 +165,12 @@ fn cases() -> Vec<Case> {
         Case::new("vehicle 100 sf spread 0.2%", Profile::Vehicle { peak_dps: 100.0, bandwidth_hz: 0.5 }, 8);
     spread.scale_errors = vec![0.001, -0.002, 0.0005, 0.0015, -0.001, -0.0003];
     v.push(spread);
+    let mut fast =
+        Case::new("vehicle 100@0.5 at 10 Hz, sf spread", Profile::Vehicle { peak_dps: 100.0, bandwidth_hz: 0.5 }, 10);
+    fast.model_rate_hz = 10.0;
+    fast.seconds = 1800.0;
+    fast.scale_errors = vec![0.001, -0.002, 0.0005, 0.0015, -0.001, -0.0003];
+    v.push(fast);
     let mut het = Case::new("vehicle, heterogeneous", Profile::Vehicle { peak_dps: 60.0, bandwidth_hz: 0.3 }, 6);
     het.extra_noise = vec![0.0, 0.0, 0.0, 0.03, 0.05, 0.08];
     v.push(het);
@@ -217,4 +227,87 @@ fn modelling_the_outputs_of_a_moving_array_picks_the_under_reading_gyro() {
     let o = run(case, ErrorModel::Outputs);
     report(case, ErrorModel::Outputs, &o);
     assert!(o.mean_weight[2] > 0.9 && o.dcc.arw > 3.0 * o.average.arw);
+}
+
+/// The whole run (detection, every method, the input-rate output) on a 200 Hz moving
+/// recording with a realistic scale-factor spread: no fault is raised by the motion, and the
+/// input-rate output fuses as well as the simple average of the input samples does.
+#[test]
+fn a_moving_recording_runs_whole_without_false_alarms_and_fuses_at_the_input_rate() {
+    for profile in [
+        Profile::Sine { amplitude_dps: 20.0, frequency_hz: 0.01 },
+        Profile::Vehicle { peak_dps: 100.0, bandwidth_hz: 0.5 },
+    ] {
+        whole_run_at_the_input_rate(profile);
+    }
+}
+
+fn whole_run_at_the_input_rate(profile: Profile) {
+    use arrow_array::{ArrayRef, Float64Array, RecordBatch, TimestampNanosecondArray};
+    use arrow_schema::{DataType, Field, Schema, TimeUnit};
+    use gyrofuse::pipeline::Pipeline;
+    use gyrofuse::run::{fuse_table, MemoryRecording};
+    use std::sync::Arc;
+
+    let rate_hz = 200.0;
+    let cfg = SimConfig {
+        seed: 21,
+        rate_hz,
+        duration_s: 2400.0,
+        voltage: false,
+        temperature: false,
+        profile: profile.clone(),
+        ..SimConfig::default()
+    };
+    let scale = [0.001, -0.002, 0.0005, 0.0015, -0.001, -0.0003];
+    let mut sim = Simulation::new(cfg).unwrap();
+    let names = sim.layout().names();
+    let mut fields =
+        vec![Field::new("timestamp", DataType::Timestamp(TimeUnit::Nanosecond, Some("UTC".into())), false)];
+    fields.extend(names.iter().map(|g| Field::new(format!("{g}_rate"), DataType::Float64, true)));
+    let schema = Arc::new(Schema::new(fields));
+    let (mut batches, mut truth, mut inputs) = (Vec::new(), Vec::new(), vec![Vec::new(); 6]);
+    let mut k = 0u64;
+    while let Some(b) = sim.next_batch(65_536) {
+        let mut cols: Vec<ArrayRef> =
+            vec![Arc::new(TimestampNanosecondArray::from(b.timestamps.clone()).with_timezone("UTC"))];
+        for (g, v) in b.values.iter().enumerate() {
+            let scaled: Vec<f64> = v.iter().map(|x| (1.0 + scale[g]) * x).collect();
+            inputs[g].extend_from_slice(&scaled);
+            cols.push(Arc::new(Float64Array::from(scaled)));
+        }
+        for _ in 0..b.len() {
+            truth.push(profile.rate(k as f64 / rate_hz));
+            k += 1;
+        }
+        batches.push(RecordBatch::try_new(schema.clone(), cols).unwrap());
+    }
+    let table = MemoryRecording { name: "moving".into(), schema, batches };
+    let p = Pipeline::parse("[fusion]\ninput_rate_output = true\n", std::path::Path::new("moving.toml")).unwrap();
+    let r = fuse_table(&table, &p, None, None).unwrap();
+    let faults: usize = r.tables.faults.batches.iter().map(|b| b.num_rows()).sum();
+    assert_eq!(faults, 0, "faults raised on a fault-free moving recording: {:?}", r.tables.faults.batches);
+    // truth = "auto" does not take the moving recording for a static one
+    assert!(r.report.accuracy.is_none(), "{profile:?}: accuracy figures against a static truth");
+    let fused: Vec<f64> = r
+        .tables
+        .input_rate
+        .as_ref()
+        .expect("asked for")
+        .batches
+        .iter()
+        .flat_map(|b| {
+            b.column_by_name("rate").unwrap().as_any().downcast_ref::<Float64Array>().unwrap().values().to_vec()
+        })
+        .collect();
+    assert_eq!(fused.len(), truth.len());
+    let average: Vec<f64> = (0..truth.len()).map(|t| inputs.iter().map(|c| c[t]).sum::<f64>() / 6.0).collect();
+    let from = 400 * 200; // after the first window
+    let dcc = figures(&fused, &truth, from, rate_hz);
+    let avg = figures(&average, &truth, from, rate_hz);
+    eprintln!(
+        "{profile:?} at the input rate: dcc sigma {:.4} arw {:.3}; average sigma {:.4} arw {:.3}",
+        dcc.sigma, dcc.arw, avg.sigma, avg.arw
+    );
+    assert!(dcc.arw < 1.03 * avg.arw && dcc.sigma < 1.03 * avg.sigma);
 }

@@ -67,6 +67,7 @@ pub fn build(
         summary.samples_dcc = r.modes[0];
         summary.samples_warmup = r.modes[1];
         summary.samples_fallback = r.modes[2];
+        summary.samples_dominated = r.dominated;
     }
     let traces = digest.traces();
     // the simple average of the recording, when the `average` method did not compute it:

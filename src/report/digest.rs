@@ -20,6 +20,10 @@ use crate::report::faults::WindowFaults;
 use crate::series::ModelSeries;
 use crate::spill::SpilledColumn;
 
+/// A weight above which one gyro all but decides the fused rate: the weight-stability
+/// figure counts the rows where a gyro holds more.
+pub const DOMINANT_WEIGHT: f64 = 0.9;
+
 /// One method's part of the digest.
 #[derive(Debug)]
 pub struct MethodDigest {
@@ -32,6 +36,9 @@ pub struct MethodDigest {
     pub compared_fallbacks: usize,
     /// Rows per mode over the whole series: model, warm-up, fallback.
     pub modes: [usize; 3],
+    /// Rows of its own model where one gyro holds more than [`DOMINANT_WEIGHT`] of the
+    /// weight (counted where the weights are kept: the run's own method).
+    pub dominated: usize,
     /// How many windows it had (counted for the methods that keep their windows, see
     /// [`crate::fusion::rolling::Keep`]).
     pub windows: usize,
@@ -93,6 +100,7 @@ impl FusionDigest {
                     compared: if accuracy { Some(SpilledColumn::new(dir)?) } else { None },
                     compared_fallbacks: 0,
                     modes: [0; 3],
+                    dominated: 0,
                     windows: 0,
                     conditional: None,
                 })
@@ -114,8 +122,11 @@ impl FusionDigest {
         assert_eq!(rows.start, self.done, "blocks in order");
         for (d, b) in self.methods.iter_mut().zip(blocks.iter_mut()) {
             assert_eq!((d.method, b.start, b.end()), (b.method, rows.start, rows.end), "one block per method");
-            for m in &b.mode {
+            for (i, m) in b.mode.iter().enumerate() {
                 d.modes[mode_index(*m)] += 1;
+                if *m == Mode::Model && b.weights.iter().any(|w| w[i] > DOMINANT_WEIGHT) {
+                    d.dominated += 1;
+                }
             }
             d.windows += b.windows.len();
             match self.windows.as_mut() {

@@ -190,6 +190,10 @@ pub struct WindowSummary {
     pub samples_warmup: usize,
     /// Samples of failed windows.
     pub samples_fallback: usize,
+    /// The weights' stability: samples of the model where one gyro held more than 0.9 of
+    /// the weight (a share of `samples_dcc` near 0 is what a healthy array gives).
+    #[serde(default)]
+    pub samples_dominated: usize,
 }
 
 /// One gap-free segment.

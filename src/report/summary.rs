@@ -35,6 +35,16 @@ pub fn summary(r: &Report) -> String {
         r.window_summary.fitted,
         r.window_summary.fallback_previous + r.window_summary.fallback_average
     );
+    let ws = &r.window_summary;
+    if ws.samples_dcc > 0 {
+        let share = ws.samples_dominated as f64 / ws.samples_dcc as f64;
+        let _ = writeln!(
+            out,
+            "weights: one gyro held more than 0.9 on {:.1} % of the modelled samples{}",
+            100.0 * share,
+            if share > 0.1 { " (unstable weights: is the array moving with errors = \"outputs\"?)" } else { "" }
+        );
+    }
     match (&r.accuracy, &r.compared) {
         (Some(acc), Some(c)) => {
             let _ = writeln!(out, "Table 3 over {} samples ({} .. {}):", c.samples, c.start_time, c.end_time);
