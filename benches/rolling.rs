@@ -2,7 +2,9 @@
 //!
 //! 0. The reference's own 108 windows (`../shared/reference/paper_like_seed1`, the
 //!    windows behind the Python figure of 2.36 windows/s), one thread: windows per second
-//!    and the log-likelihood of every window against the reference's.
+//!    and the log-likelihood of every window against the reference's (the paper's model of
+//!    the outputs), then the same windows with the default consensus errors: what modelling
+//!    the errors adds (docs/errors.md).
 //! 1. Windows per second of the rolling estimation (6 gyros, window 360, step 30) on a
 //!    simulated 6-hour, 1-Hz recording, with 1 and 2 threads.
 //! 2. The whole `gyrofuse run` on the 24-hour, 200-Hz recording of `benches/ingest.rs`
@@ -19,6 +21,7 @@ use std::time::Instant;
 #[path = "../tests/common/mod.rs"]
 mod common;
 
+use gyrofuse::fusion::errors::ErrorModel;
 use gyrofuse::fusion::rolling::{estimate_windows, fuse, RollingOptions};
 use gyrofuse::series::{ModelSeries, Segment};
 use gyrofuse::simulate::{SimConfig, Simulation};
@@ -65,16 +68,27 @@ fn reference_windows() {
         segments: vec![Segment { start: 0, end: 3600 }],
         temperatures: None,
     };
-    let opts = RollingOptions::default();
+    let opts = RollingOptions { errors: ErrorModel::Outputs, ..RollingOptions::default() };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let mut best = f64::INFINITY;
-    let mut est = Vec::new();
-    for _ in 0..5 {
+    let timed_fusion = |opts: &RollingOptions| {
+        let mut best = f64::INFINITY;
+        let mut est = Vec::new();
+        for _ in 0..5 {
+            let t = Instant::now();
+            est = pool.install(|| estimate_windows(&series, opts));
+            best = best.min(t.elapsed().as_secs_f64());
+        }
         let t = Instant::now();
-        est = pool.install(|| estimate_windows(&series, &opts));
-        best = best.min(t.elapsed().as_secs_f64());
-    }
-    let f = fuse(&series, &opts, &est);
+        let f = fuse(&series, opts, &est);
+        (best, t.elapsed().as_secs_f64(), f)
+    };
+    let (best, fuse_secs, f) = timed_fusion(&opts);
+    let (best_errors, fuse_errors, _) = timed_fusion(&RollingOptions::default());
+    println!(
+        "consensus errors on the same windows: estimation {best_errors:.4} s ({:+.1} % of the outputs' {best:.4} s), \
+         fusion {fuse_errors:.4} s ({fuse_secs:.4} s)",
+        100.0 * (best_errors / best - 1.0)
+    );
     let refj = common::reference();
     let rw = refj["rolling_fusion"]["windows"].as_array().unwrap();
     assert_eq!(f.windows.len(), rw.len(), "the reference's window plan");

@@ -167,7 +167,9 @@ impl Default for FusionConfig {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Truth {
-    /// Static when the simple average's mean is under 1 deg/s and its spread under 1 deg/s.
+    /// Static when the simple average's mean is under 1 deg/s and its spread under 1 deg/s,
+    /// and it varies at most [`crate::fusion::errors::MOTION_RATIO`] times as much as the
+    /// gyros' differences explain (a moving array is never taken for a static one).
     #[default]
     Auto,
     /// The recording is static.

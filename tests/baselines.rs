@@ -40,7 +40,7 @@ fn std_after(y: &[f64], from: usize) -> f64 {
 #[test]
 fn static_olc_weights_minimise_the_span_variance_and_stay_fixed() {
     let s = series_of(common::paper_rates());
-    let params = baseline::parameters(&s, &BaselineOptions::default());
+    let params = baseline::parameters(&s, &BaselineOptions::default(), gyrofuse::fusion::errors::ErrorModel::Outputs);
     let w = params.olc_weights.clone().unwrap();
     assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
     let span = params.span.unwrap();
@@ -121,7 +121,7 @@ fn ccc_holds_one_correlation_per_window_while_dcc_moves() {
 fn kalman_filters_weight_the_quieter_gyros_and_read_the_noise_right() {
     let (s, sd) = white_array(11, 6000);
     let opts = BaselineOptions { calibration_span: 2000, ..BaselineOptions::default() };
-    let params = baseline::parameters(&s, &opts);
+    let params = baseline::parameters(&s, &opts, gyrofuse::fusion::errors::ErrorModel::Outputs);
     // white noise only: N = sd / sqrt(rate) (rate 1 Hz), within the Allan estimate's spread
     for (g, n) in params.gyros.iter().enumerate() {
         let rel = (n.noise_density_dps_sqrt_hz - sd[g]).abs() / sd[g];
@@ -154,7 +154,7 @@ fn a_stuck_or_missing_gyro_is_left_out_of_the_baselines() {
     s.rates[2][100..150].iter_mut().for_each(|v| *v = f64::NAN); // a long hole in the span
     s.rates[3][200] = f64::NAN; // a single missing sample in the span: kept
     s.rates[0][800] = f64::NAN; // a hole after it
-    let params = baseline::parameters(&s, &BaselineOptions::default());
+    let params = baseline::parameters(&s, &BaselineOptions::default(), gyrofuse::fusion::errors::ErrorModel::Outputs);
     assert!(params.gyros[1].excluded.as_deref().unwrap().contains("stuck"));
     assert!(params.gyros[2].excluded.as_deref().unwrap().contains("missing"));
     assert!(params.gyros[3].included(), "{:?}", params.gyros[3].excluded);
@@ -180,7 +180,7 @@ fn a_stuck_or_missing_gyro_is_left_out_of_the_baselines() {
 fn a_compared_method_keeps_less_and_the_same_rate() {
     use gyrofuse::fusion::rolling::{fuse_keeping, Keep};
     let (s, _) = white_array(13, 2400);
-    let params = baseline::parameters(&s, &BaselineOptions::default());
+    let params = baseline::parameters(&s, &BaselineOptions::default(), gyrofuse::fusion::errors::ErrorModel::Outputs);
     let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
     let slim = Keep::Comparison { figures: false };
     for m in [Method::Average, Method::StaticOlc, Method::KalmanRw, Method::KalmanMarkov] {

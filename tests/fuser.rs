@@ -112,7 +112,7 @@ fn every_method_fused_in_blocks_equals_the_whole() {
         }
     }
     let options = BaselineOptions { calibration_span: 300, ..BaselineOptions::default() };
-    let params = baseline::parameters(&s, &options);
+    let params = baseline::parameters(&s, &options, gyrofuse::fusion::errors::ErrorModel::Outputs);
     for method in [Method::Average, Method::KalmanRw, Method::KalmanMarkov, Method::StaticOlc] {
         let whole = baseline::run_keeping(method, &s, &params, Keep::All);
         for seed in [1, 2, 3] {

@@ -311,3 +311,37 @@ fn whole_run_at_the_input_rate(profile: Profile) {
     );
     assert!(dcc.arw < 1.03 * avg.arw && dcc.sigma < 1.03 * avg.sigma);
 }
+
+/// The calibration-span baselines read their figures off the gyros' errors too: on moving
+/// recordings they are no longer nonsense (docs/errors.md section 6).
+#[test]
+fn the_baselines_read_the_errors_of_a_moving_array() {
+    use gyrofuse::fusion::baseline::{self, BaselineOptions};
+    use gyrofuse::fusion::method::Method;
+    for case in cases() {
+        let (s, truth) = case.series();
+        let from = 360;
+        let n = s.gyros.len();
+        let average: Vec<f64> = (0..s.len()).map(|t| (0..n).map(|g| s.rates[g][t]).sum::<f64>() / n as f64).collect();
+        let avg = figures(&average, &truth, from, s.rate_hz);
+        let mut line = format!("{:<30} average arw {:.3}", case.name, avg.arw);
+        // the rate table's span holds one rate: it cannot show the Kalman rate models the
+        // steps to come (docs/errors.md section 7)
+        let span_moves = !matches!(case.profile, Profile::RateTable { .. });
+        for errors in [ErrorModel::Consensus, ErrorModel::Outputs] {
+            let params = baseline::parameters(&s, &BaselineOptions::default(), errors);
+            for m in [Method::StaticOlc, Method::KalmanRw, Method::KalmanMarkov] {
+                let f = baseline::run(m, &s, &params).fusion;
+                let fig = figures(&f.rate, &truth, from, s.rate_hz);
+                line += &format!(" | {} {} arw {:.3}", errors.name(), m.name(), fig.arw);
+                if errors == ErrorModel::Consensus {
+                    let limit = if m == Method::StaticOlc { 1.05 } else { 1.6 };
+                    if m == Method::StaticOlc || span_moves {
+                        assert!(fig.arw < limit * avg.arw, "{}: {m} ARW {} vs average {}", case.name, fig.arw, avg.arw);
+                    }
+                }
+            }
+        }
+        eprintln!("{line}");
+    }
+}

@@ -45,6 +45,21 @@ impl ErrorModel {
     }
 }
 
+/// A span of an array moves when its simple average varies more than this many times as
+/// much as the gyros' differences explain: at rest the ratio is that of the average's own
+/// noise and the errors' common mode (0.2-0.8 on the simulated and reference recordings),
+/// while motion adds its whole variance (a 0.1 deg/s sine over an hour: about 8).
+pub const MOTION_RATIO: f64 = 4.0;
+
+/// [`MOTION_RATIO`]'s ratio from the variance of the simple average of `n >= 2` gyros and
+/// the mean of the gyros' own variances over the same samples:
+/// `mean_i Var(y_i - avg) = mean_i Var(y_i) - Var(avg)` is what motion does not change.
+/// `None` when the gyros never differ (nothing to tell motion from).
+pub fn motion_ratio(average_var: f64, mean_gyro_var: f64) -> Option<f64> {
+    let spread = mean_gyro_var - average_var;
+    (spread > 0.0).then(|| average_var / spread)
+}
+
 /// The array's consensus of one row: the median of its finite values (NaN if none).
 /// `scratch` is reused between rows.
 pub fn consensus(values: impl Iterator<Item = f64>, scratch: &mut Vec<f64>) -> f64 {

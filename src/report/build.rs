@@ -11,6 +11,7 @@ use super::{
 use crate::decimate::Decimated;
 use crate::detect::Detection;
 use crate::fusion::baseline::BaselineParameters;
+use crate::fusion::errors::{motion_ratio, MOTION_RATIO};
 use crate::fusion::method::Method;
 use crate::fusion::rolling::WindowRecord;
 use crate::io::csv::format_timestamp;
@@ -97,7 +98,18 @@ pub fn build(
     }
     let mut notes = ctx.notes;
     let table = match table {
-        Some(t) => t.finish(digest)?,
+        Some(t) => match t.finish(digest)? {
+            Finished::Table(t) => Some(t),
+            Finished::None => None,
+            Finished::Moving { ratio } => {
+                notes.push(format!(
+                    "no accuracy figures: the array moves (the simple average varies {ratio:.3e} times as much as \
+                     the gyros' differences explain, more than {MOTION_RATIO}); give the true rate to compare the \
+                     methods (report.truth)"
+                ));
+                None
+            }
+        },
         None => None,
     };
     if let Some(t) = &table {
@@ -298,6 +310,17 @@ fn first_window(
     Some(FirstWindow { start: w.start, end: w.end, garch: garch_entries, dcc: dcc_entry, engle_sheppard: es })
 }
 
+/// What [`Table3Builder::finish`] gives.
+enum Finished {
+    /// Table 3.
+    Table(Table3),
+    /// No figures could be computed.
+    None,
+    /// `truth = "auto"` found the array moving: the ratio of [`MOTION_RATIO`]
+    /// (`truth = "auto"` takes a recording for one at rest only below it).
+    Moving { ratio: f64 },
+}
+
 /// Table 3 and the Allan curves.
 struct Table3 {
     compared: ComparedRows,
@@ -318,6 +341,8 @@ struct Table3Builder {
     accuracy: accuracy::Accuracy,
     allan: Vec<AllanEntry>,
     gyro_figures: Vec<Figures>,
+    /// Whether the truth is `auto` (the motion check of [`MOTION_RATIO`] applies).
+    auto: bool,
 }
 
 impl Table3Builder {
@@ -370,6 +395,7 @@ impl Table3Builder {
             accuracy: accuracy::Accuracy::new(),
             allan: Vec::new(),
             gyro_figures: Vec::new(),
+            auto: truth == Truth::Auto,
         }))
     }
 
@@ -385,10 +411,18 @@ impl Table3Builder {
         }
     }
 
-    /// Adds every method's figures and the improvement factors.
-    fn finish(self, digest: &mut FusionDigest) -> std::io::Result<Option<Table3>> {
-        let Table3Builder { compared, average, rate_hz, mut accuracy, mut allan, gyro_figures } = self;
-        let Some(avg) = average else { return Ok(None) };
+    /// Adds every method's figures and the improvement factors, unless `truth = "auto"`
+    /// finds the array moving ([`motion_ratio`]).
+    fn finish(self, digest: &mut FusionDigest) -> std::io::Result<Finished> {
+        let Table3Builder { compared, average, rate_hz, mut accuracy, mut allan, gyro_figures, auto } = self;
+        let Some(avg) = average else { return Ok(Finished::None) };
+        // (one gyro, or gyros that never differ, cannot tell)
+        let mean_var = gyro_figures.iter().map(|f| f.std * f.std).sum::<f64>() / gyro_figures.len().max(1) as f64;
+        if let (true, Some(ratio)) = (auto && gyro_figures.len() >= 2, motion_ratio(avg.std * avg.std, mean_var)) {
+            if !(ratio <= MOTION_RATIO) {
+                return Ok(Finished::Moving { ratio });
+            }
+        }
         let refs: Vec<&Figures> = gyro_figures.iter().collect();
         let mut methods = Vec::new();
         for d in &mut digest.methods {
@@ -403,7 +437,7 @@ impl Table3Builder {
         if !accuracy.contains_key("average") {
             accuracy.insert("average".into(), avg);
         }
-        Ok(Some(Table3 { compared, accuracy, methods, allan }))
+        Ok(Finished::Table(Table3 { compared, accuracy, methods, allan }))
     }
 }
 

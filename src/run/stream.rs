@@ -111,7 +111,9 @@ impl<'a> FusionStream<'a> {
         if self.started.is_none() {
             let needs_span = self.opts.methods.iter().any(|m| m.uses_span());
             let params = match needs_span {
-                true => baseline::parameters_within(series, rows, complete, self.opts.baselines),
+                true => {
+                    baseline::parameters_within(series, rows, complete, self.opts.baselines, self.opts.rolling.errors)
+                }
                 false => Some(BaselineParameters::without_span(self.opts.baselines)),
             };
             let Some(params) = params else { return Ok(()) };

@@ -18,6 +18,7 @@ pub mod static_olc;
 
 use serde::{Deserialize, Serialize};
 
+use crate::fusion::errors::ErrorModel;
 use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Fusion, Keep};
@@ -60,8 +61,18 @@ pub struct BaselineParameters {
     pub gyros: Vec<GyroNoise>,
     /// The fixed weights of `static_olc`, one per gyro (0 for gyros left out).
     pub olc_weights: Option<Vec<f64>>,
-    /// The settings.
+    /// The settings, with the Kalman rate model raised to the span's motion under
+    /// consensus errors.
     pub options: BaselineOptions,
+    /// What the span's figures describe: the outputs (the span at rest, or outputs asked
+    /// for), or the errors against the array's consensus (consensus errors and a moving span).
+    #[serde(default = "outputs_model")]
+    pub errors: ErrorModel,
+}
+
+/// Reports written before the error model was recorded described the outputs.
+fn outputs_model() -> ErrorModel {
+    ErrorModel::Outputs
 }
 
 /// A baseline's output and what to tell the reader about it.
@@ -108,13 +119,23 @@ pub fn fuser(method: Method, series: &ModelSeries, params: &BaselineParameters, 
 impl BaselineParameters {
     /// No span: for a run that computes no method using one ([`Method::uses_span`]).
     pub fn without_span(options: &BaselineOptions) -> Self {
-        BaselineParameters { span: None, gyros: Vec::new(), olc_weights: None, options: options.clone() }
+        BaselineParameters {
+            span: None,
+            gyros: Vec::new(),
+            olc_weights: None,
+            options: options.clone(),
+            errors: ErrorModel::default(),
+        }
     }
 }
 
-/// The span and noise figures every calibration-span baseline uses.
-pub fn parameters(series: &ModelSeries, options: &BaselineOptions) -> BaselineParameters {
-    parameters_within(series, series.len(), true, options).expect("a whole series decides")
+/// The span and noise figures every calibration-span baseline uses: of the outputs, as
+/// published (right at rest), or under consensus `errors` and a span that moves, of the
+/// gyros' errors against the array's consensus (docs/errors.md: the noise figures from the
+/// differences between gyros, the covariance identified by the tilt, the Kalman rate model
+/// no slower than the span's consensus moves).
+pub fn parameters(series: &ModelSeries, options: &BaselineOptions, errors: ErrorModel) -> BaselineParameters {
+    parameters_within(series, series.len(), true, options, errors).expect("a whole series decides")
 }
 
 /// [`parameters`] of a series still being read, of which only the first `rows` rows are
@@ -126,12 +147,30 @@ pub fn parameters_within(
     rows: usize,
     complete: bool,
     options: &BaselineOptions,
+    errors: ErrorModel,
 ) -> Option<BaselineParameters> {
     let span = CalibrationSpan::find_within(series, rows, options.calibration_span);
     if span.is_none() && !complete {
         return None;
     }
-    let gyros = span.as_ref().map(|s| s.noise(series)).unwrap_or_default();
-    let olc_weights = span.as_ref().and_then(|s| static_olc::weights(series, s, &gyros).ok());
-    Some(BaselineParameters { span, gyros, olc_weights, options: options.clone() })
+    // the published figures of the outputs where the span is at rest (they are the errors'
+    // there, common mode included); the errors' where it moves
+    let errors = match (&span, errors) {
+        (Some(s), ErrorModel::Consensus) => {
+            let present: Vec<usize> = (0..series.gyros.len()).collect();
+            if s.moves(series, &present) {
+                ErrorModel::Consensus
+            } else {
+                ErrorModel::Outputs
+            }
+        }
+        _ => ErrorModel::Outputs,
+    };
+    let gyros = span.as_ref().map(|s| s.noise(series, errors)).unwrap_or_default();
+    let olc_weights = span.as_ref().and_then(|s| static_olc::weights(series, s, &gyros, errors).ok());
+    let mut options = options.clone();
+    if let (Some(s), ErrorModel::Consensus) = (&span, errors) {
+        s.raise_rate_model(series, &mut options);
+    }
+    Some(BaselineParameters { span, gyros, olc_weights, options, errors })
 }
