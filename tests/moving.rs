@@ -95,6 +95,8 @@ struct Outcome {
     dominated: f64,
     /// Share of windows that fell back.
     fallback_windows: f64,
+    /// The `scale_factor` annotations: gyro and detail.
+    scale_faults: Vec<(String, String)>,
 }
 
 fn run(case: &Case, errors: ErrorModel) -> Outcome {
@@ -112,6 +114,11 @@ fn run(case: &Case, errors: ErrorModel) -> Outcome {
     let dominated =
         rows.iter().filter(|&&t| (0..n).any(|g| f.weights[g][t] > 0.9)).count() as f64 / rows.len().max(1) as f64;
     let fallback_windows = f.windows.iter().filter(|w| w.failure.is_some()).count() as f64 / f.windows.len() as f64;
+    let scale_faults = gyrofuse::report::faults::from_fusion(&s, &f.windows, false)
+        .into_iter()
+        .filter(|x| x.kind == "scale_factor")
+        .map(|x| (x.gyro, x.detail))
+        .collect();
     Outcome {
         dcc: figures(&f.rate, &truth, from, s.rate_hz),
         average: figures(&average, &truth, from, s.rate_hz),
@@ -119,6 +126,7 @@ fn run(case: &Case, errors: ErrorModel) -> Outcome {
         mean_weight,
         dominated,
         fallback_windows,
+        scale_faults,
     }
 }
 
@@ -213,6 +221,13 @@ fn moving_arrays_are_fused_as_well_as_static_ones() {
                 );
             }
         }
+        // the gyro 0.5 % off is annotated `scale_factor`, and only that one: a calibration's
+        // spread (up to 0.2 % here) raises nothing
+        let off: Vec<String> =
+            (0..6).filter(|&g| case.scale_errors[g].abs() >= 0.005).map(|g| format!("gyro{}", g + 1)).collect();
+        let flagged: Vec<String> = o.scale_faults.iter().map(|(g, _)| g.clone()).collect();
+        eprintln!("  scale_factor: {:?}", o.scale_faults);
+        assert_eq!(flagged, off, "{}: scale_factor annotations", case.name);
         assert!(o.fallback_windows < 0.01, "{}: {} of the windows fell back", case.name, o.fallback_windows);
         assert!(o.dominated < 0.05, "{}: one gyro holds > 0.9 on {} of the rows", case.name, o.dominated);
     }

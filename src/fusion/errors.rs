@@ -60,6 +60,11 @@ pub fn motion_ratio(average_var: f64, mean_gyro_var: f64) -> Option<f64> {
     (spread > 0.0).then(|| average_var / spread)
 }
 
+/// A gyro whose relative scale-factor error reaches this (0.4 %) in a window is annotated
+/// `scale_factor`: above the spread a calibration leaves (0.1-0.3 %), where the error it
+/// carries while the array moves starts to count against its noise (at 100 deg/s, 0.4 deg/s).
+pub const SCALE_FACTOR_LIMIT: f64 = 0.004;
+
 /// The array's consensus of one row: the median of its finite values (NaN if none).
 /// `scratch` is reused between rows.
 pub fn consensus(values: impl Iterator<Item = f64>, scratch: &mut Vec<f64>) -> f64 {
@@ -109,8 +114,9 @@ pub fn identifying_tilt(h: &[f64], k: usize, a: &mut [f64]) {
 }
 
 /// Relative scale-factor errors of the gyros in one window, `kappa_i ~ s_i - median(s)`: the
-/// slope of each residual on the consensus, shrunk to zero where the window's motion does
-/// not show it (a static window, a rate table holding one rate).
+/// slope of each residual on the consensus, zero where the window does not move (its
+/// consensus varies at most [`MOTION_RATIO`] times the residuals' variance: at rest, or a
+/// rate table holding one rate) and shrunk to zero where the motion does not show it.
 ///
 /// The residual `e_i = y_i - m` of a gyro whose scale factor reads `1 + s_i` carries
 /// `(s_i - s_m) omega`, which is the motion, not noise. Its covariance with the consensus
@@ -152,6 +158,12 @@ pub fn relative_scale(e: &[&[f64]], m: &[f64]) -> Vec<f64> {
             cov[i * k + j] /= tf;
             cov[j * k + i] = cov[i * k + j];
         }
+    }
+    // only motion shows a scale factor: where the consensus moves no more than the
+    // residuals' noise ([`MOTION_RATIO`]), the slopes are the consensus' noise
+    let residual_var = (0..k).map(|i| cov[i * k + i]).sum::<f64>() / k as f64;
+    if !(vm > MOTION_RATIO * residual_var) {
+        return vec![0.0; k];
     }
     let mut a = vec![0.0; k];
     identifying_tilt(&cov, k, &mut a);

@@ -129,6 +129,9 @@ pub struct GyroWindow {
     pub converged: bool,
     /// Why the gyro was left out, if it was.
     pub excluded: Option<String>,
+    /// Its relative scale-factor error against the array's median gyro, as the window's
+    /// motion shows it (consensus errors; 0 when not seen, or for outputs).
+    pub scale_error: f64,
 }
 
 /// What became of a window.
@@ -503,7 +506,13 @@ impl WindowEstimate {
             cover_end,
             gyros: garch
                 .iter()
-                .map(|p| GyroWindow { params: Some(p.clone()), loglik: f64::NAN, converged: true, excluded: None })
+                .map(|p| GyroWindow {
+                    params: Some(p.clone()),
+                    loglik: f64::NAN,
+                    converged: true,
+                    excluded: None,
+                    scale_error: 0.0,
+                })
                 .collect(),
             dcc: Some(dcc),
             dcc_loglik: f64::NAN,
@@ -1089,6 +1098,7 @@ fn estimate(
                 loglik: f64::NAN,
                 converged: false,
                 excluded: Some(format!("missing sample at row {}", offset + s + i)),
+                scale_error: 0.0,
             });
             continue;
         }
@@ -1098,6 +1108,7 @@ fn estimate(
                 loglik: f64::NAN,
                 converged: false,
                 excluded: Some("constant output (stuck)".into()),
+                scale_error: 0.0,
             });
             continue;
         }
@@ -1108,14 +1119,16 @@ fn estimate(
                     failed.push(format!("{}: GARCH {}", series.gyros[g], fit.status.name()));
                 }
                 let z = fit.params.filter(&fit.spec, y, fit.backcast).map(|f| f.standardized()).unwrap_or_default();
+                let scale_error = kappa[modelled.iter().position(|&k| k == g).expect("fitted gyros are modelled")];
                 rec.gyros.push(GyroWindow {
                     params: Some(fit.params.clone()),
                     loglik: fit.loglik,
                     converged,
                     excluded: None,
+                    scale_error,
                 });
                 included.push(g);
-                scale.push(kappa[modelled.iter().position(|&k| k == g).expect("fitted gyros are modelled")]);
+                scale.push(scale_error);
                 garch.push((fit.params, fit.backcast));
                 zs.push(z);
             }
@@ -1124,7 +1137,13 @@ fn estimate(
                     crate::model::ModelError::ConstantSeries { .. } => "constant output (stuck)".to_string(),
                     other => other.to_string(),
                 };
-                rec.gyros.push(GyroWindow { params: None, loglik: f64::NAN, converged: false, excluded: Some(why) });
+                rec.gyros.push(GyroWindow {
+                    params: None,
+                    loglik: f64::NAN,
+                    converged: false,
+                    excluded: Some(why),
+                    scale_error: 0.0,
+                });
             }
         }
     }

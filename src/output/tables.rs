@@ -444,6 +444,7 @@ mod tests {
             loglik: -(k as f64),
             converged: true,
             excluded: (k % 7 == g).then(|| "stuck".to_string()),
+            scale_error: 0.0,
         };
         WindowRecord {
             start: k,

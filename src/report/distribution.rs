@@ -159,7 +159,13 @@ mod tests {
         use crate::fusion::rolling::GyroWindow;
         use crate::model::dcc::DccParams;
         use crate::model::garch::GarchParams;
-        let gyro = |p: Option<GarchParams>| GyroWindow { params: p, loglik: 0.0, converged: true, excluded: None };
+        let gyro = |p: Option<GarchParams>| GyroWindow {
+            params: p,
+            loglik: 0.0,
+            converged: true,
+            excluded: None,
+            scale_error: 0.0,
+        };
         let window = |k: usize, outcome: Outcome| WindowRecord {
             start: k,
             end: k + 10,

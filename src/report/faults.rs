@@ -3,13 +3,16 @@
 //! Two sources: the fault detection ([`crate::detect`]: `stuck`, `bias_drift`,
 //! `noise_burst`, `dropout`, `saturation`), and the estimation itself (`fit_failure`: a
 //! gyro's GARCH fit that did not converge; `window_fallback`: a window whose model was not
-//! used). Without the detection, the estimation's own exclusions (a constant window, missing
+//! used; `scale_factor`: under consensus errors, a gyro whose scale factor the window's
+//! motion shows off by [`SCALE_FACTOR_LIMIT`] or more against the array's median gyro; the
+//! weights already turn it down, so it stays in the fusion). Without the detection, the estimation's own exclusions (a constant window, missing
 //! samples) are reported as `stuck` and `missing_data`. Consecutive windows with the same
 //! gyro and kind are merged into one interval.
 
 use serde::{Deserialize, Serialize};
 
 use crate::detect::{Detection, FaultKind};
+use crate::fusion::errors::SCALE_FACTOR_LIMIT;
 use crate::fusion::rolling::{Outcome, WindowRecord};
 use crate::series::ModelSeries;
 
@@ -112,6 +115,8 @@ struct RowFault {
     start: usize,
     end: usize,
     detail: String,
+    /// The largest relative scale-factor error over the interval (`scale_factor`).
+    peak: f64,
 }
 
 impl WindowFaults {
@@ -123,6 +128,12 @@ impl WindowFaults {
             }
             if gw.params.is_some() && !gw.converged {
                 self.add(Some(g), "fit_failure", w.start, w.end, "GARCH fit did not converge");
+            }
+            if gw.scale_error.abs() >= SCALE_FACTOR_LIMIT {
+                let f = self.add(Some(g), "scale_factor", w.start, w.end, "");
+                if gw.scale_error.abs() > self.found[f].peak.abs() {
+                    self.found[f].peak = gw.scale_error;
+                }
             }
         }
         if !matches!(w.outcome, Outcome::Fitted) {
@@ -136,15 +147,16 @@ impl WindowFaults {
     }
 
     /// Extends the last fault of the gyro and kind if the rows meet or overlap it, else
-    /// opens one.
-    fn add(&mut self, gyro: Option<usize>, kind: &'static str, start: usize, end: usize, detail: &str) {
-        if let Some(last) = self.found.iter_mut().rev().find(|f| f.gyro == gyro && f.kind == kind) {
-            if start <= last.end {
-                last.end = last.end.max(end);
-                return;
+    /// opens one; returns its index.
+    fn add(&mut self, gyro: Option<usize>, kind: &'static str, start: usize, end: usize, detail: &str) -> usize {
+        if let Some(i) = self.found.iter().rposition(|f| f.gyro == gyro && f.kind == kind) {
+            if start <= self.found[i].end {
+                self.found[i].end = self.found[i].end.max(end);
+                return i;
             }
         }
-        self.found.push(RowFault { gyro, kind, start, end, detail: detail.to_string() });
+        self.found.push(RowFault { gyro, kind, start, end, detail: detail.to_string(), peak: 0.0 });
+        self.found.len() - 1
     }
 
     /// The faults found, with the times of `series`; `data_faults`: with the gyros left
@@ -154,9 +166,20 @@ impl WindowFaults {
         let ts = |i: usize| series.boundary_ns(i);
         self.found
             .into_iter()
-            .filter(|f| data_faults || f.gyro.is_none() || f.kind == "fit_failure")
+            .filter(|f| data_faults || f.gyro.is_none() || f.kind == "fit_failure" || f.kind == "scale_factor")
             .map(|f| {
                 let (start_ns, end_ns) = (ts(f.start), ts(f.end));
+                let (score, detail) = match f.kind {
+                    "scale_factor" => (
+                        0.5,
+                        format!(
+                            "scale factor {:+.2} % against the array's median gyro (largest over the interval), \
+                             seen while the array moved; kept, its weight turned down",
+                            100.0 * f.peak
+                        ),
+                    ),
+                    _ => (1.0, f.detail),
+                };
                 Fault {
                     gyro: f.gyro.map_or_else(|| "*".to_string(), |g| series.gyros[g].clone()),
                     start: crate::io::csv::format_timestamp(start_ns),
@@ -164,8 +187,8 @@ impl WindowFaults {
                     start_ns,
                     end_ns,
                     kind: f.kind.to_string(),
-                    score: 1.0,
-                    detail: f.detail,
+                    score,
+                    detail,
                 }
             })
             .collect()
