@@ -65,6 +65,11 @@ pub fn motion_ratio(average_var: f64, mean_gyro_var: f64) -> Option<f64> {
 /// carries while the array moves starts to count against its noise (at 100 deg/s, 0.4 deg/s).
 pub const SCALE_FACTOR_LIMIT: f64 = 0.004;
 
+/// The consensus of row `t` of `series` over every gyro with a value there ([`consensus`]).
+pub fn row_consensus(series: &crate::series::ModelSeries, t: usize, scratch: &mut Vec<f64>) -> f64 {
+    consensus(series.rates.iter().map(|c| c[t]), scratch)
+}
+
 /// The array's consensus of one row: the median of its finite values (NaN if none).
 /// `scratch` is reused between rows.
 pub fn consensus(values: impl Iterator<Item = f64>, scratch: &mut Vec<f64>) -> f64 {

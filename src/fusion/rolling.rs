@@ -29,7 +29,7 @@ use nalgebra::DMatrix;
 use rayon::prelude::*;
 
 use crate::decimate::{Buckets, Decimated, Decimator};
-use crate::fusion::errors::{self, ErrorModel};
+use crate::fusion::errors::{self, row_consensus, ErrorModel};
 use crate::fusion::fuser::{fuse_whole, Fuser};
 use crate::fusion::method::Method;
 use crate::fusion::weights::{objective, solve_clarabel_tilted, ActiveSetSolver};
@@ -579,11 +579,6 @@ impl WindowInputs<'_> {
         }
         kappa
     }
-}
-
-/// The consensus of row `t` over every gyro with a value there.
-fn row_consensus(series: &ModelSeries, t: usize, scratch: &mut Vec<f64>) -> f64 {
-    errors::consensus(series.rates.iter().map(|c| c[t]), scratch)
 }
 
 /// Whether a window of outputs is constant (a stuck gyro), by the test the GARCH fit

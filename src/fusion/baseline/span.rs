@@ -146,7 +146,7 @@ impl CalibrationSpan {
     pub fn raise_rate_model(&self, series: &ModelSeries, options: &mut super::BaselineOptions) {
         let mut scratch = Vec::new();
         let m: Vec<f64> = (self.start..self.end)
-            .map(|t| crate::fusion::errors::consensus(series.rates.iter().map(|c| c[t]), &mut scratch))
+            .map(|t| crate::fusion::errors::row_consensus(series, t, &mut scratch))
             .filter(|v| v.is_finite())
             .collect();
         if m.len() < 3 {

@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use nalgebra::{DMatrix, DVector};
 
 use super::{BaselineParameters, CalibrationSpan, GyroNoise};
-use crate::fusion::errors::{consensus, identified, identifying_tilt, relative_scale, ErrorModel};
+use crate::fusion::errors::{identified, identifying_tilt, relative_scale, row_consensus, ErrorModel};
 use crate::fusion::fuser::Fuser;
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Fusion, Keep, Mode};
@@ -36,7 +36,7 @@ fn span_covariance(
         .iter()
         .map(|&r| match errors {
             ErrorModel::Outputs => 0.0,
-            ErrorModel::Consensus => consensus(series.rates.iter().map(|c| c[r]), &mut scratch),
+            ErrorModel::Consensus => row_consensus(series, r, &mut scratch),
         })
         .collect();
     let mut cols: Vec<Vec<f64>> =
