@@ -163,7 +163,7 @@ impl Default for FusionConfig {
     }
 }
 
-/// Whether the true rate is known to be zero (accuracy figures need a known truth).
+/// What is known of the true rate (accuracy figures need a known truth).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Truth {
@@ -176,6 +176,59 @@ pub enum Truth {
     Static,
     /// The true rate is unknown: no accuracy figures.
     Unknown,
+    /// The true rate is recorded: [`ReportConfig::reference`] says where (a moving
+    /// recording's accuracy can only be measured so).
+    Reference,
+}
+
+/// Where a recorded true rate is: a column of the recording itself (a rate table's
+/// commanded rate logged beside the gyros), or of a second recording (a reference IMU's
+/// log, or `gyrofuse simulate --reference`), averaged to the model rate like the gyros and
+/// matched to them by time.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceRate {
+    /// The column holding it, deg/s. Optional for a second recording with exactly one
+    /// `<name>_rate` column (what `simulate --reference` writes).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub column: Option<String>,
+    /// A second recording (Parquet or CSV) holding it; a relative path is taken from the
+    /// pipeline file's folder. Absent: the column is in the recording being fused.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<PathBuf>,
+}
+
+impl ReferenceRate {
+    /// Parses the command line's `--truth` value when it is not a keyword: `PATH#COLUMN`,
+    /// a `PATH` that exists or names a recording by its extension (a second recording),
+    /// else a column of the recording.
+    pub fn parse_arg(value: &str) -> ReferenceRate {
+        if let Some((path, column)) = value.rsplit_once('#') {
+            return ReferenceRate {
+                column: (!column.is_empty()).then(|| column.to_string()),
+                recording: Some(PathBuf::from(path)),
+            };
+        }
+        if Path::new(value).exists() || crate::io::Format::from_path(Path::new(value)).is_some() {
+            return ReferenceRate { column: None, recording: Some(PathBuf::from(value)) };
+        }
+        ReferenceRate { column: Some(value.to_string()), recording: None }
+    }
+
+    /// The column of the fused recording that holds the true rate (so it is not a gyro).
+    pub fn own_column(&self) -> Option<&str> {
+        self.column.as_deref().filter(|_| self.recording.is_none())
+    }
+
+    /// How the report names it.
+    pub fn describe(&self) -> String {
+        match (&self.recording, &self.column) {
+            (Some(r), Some(c)) => format!("column '{c}' of {}", r.display()),
+            (Some(r), None) => format!("the rate of {}", r.display()),
+            (None, Some(c)) => format!("column '{c}' of the recording"),
+            (None, None) => "nothing".into(),
+        }
+    }
 }
 
 /// The report.
@@ -188,6 +241,9 @@ pub struct ReportConfig {
     pub engle_sheppard_lags: usize,
     /// What is known of the true rate.
     pub truth: Truth,
+    /// Where the true rate is recorded (`truth = "reference"`, which this implies).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reference: Option<ReferenceRate>,
     /// The methods the report compares (the run's method is always among them).
     pub methods: Vec<Method>,
     /// Write `report.html` next to `report.json`.
@@ -200,6 +256,7 @@ impl Default for ReportConfig {
             arch_lm_lags: 1,
             engle_sheppard_lags: 1,
             truth: Truth::Auto,
+            reference: None,
             methods: Method::ALL.to_vec(),
             html: true,
         }
@@ -247,15 +304,39 @@ impl Pipeline {
         p.checked(origin)
     }
 
-    /// Validates a parsed pipeline and anchors its calibration path at `origin`'s folder.
+    /// Validates a parsed pipeline and anchors its relative paths (calibration, reference
+    /// recording) at `origin`'s folder.
     fn checked(mut self, origin: &Path) -> Result<Pipeline, PipelineError> {
+        if self.report.reference.is_some() && self.report.truth == Truth::Auto {
+            self.report.truth = Truth::Reference;
+        }
         self.validate().map_err(|detail| PipelineError { path: origin.to_path_buf(), detail })?;
-        if let (Some(c), Some(dir)) = (&self.input.calibration, origin.parent()) {
-            if c.is_relative() && !dir.as_os_str().is_empty() {
-                self.input.calibration = Some(dir.join(c));
+        let anchored = |path: &mut Option<PathBuf>| {
+            if let (Some(c), Some(dir)) = (path.as_ref(), origin.parent()) {
+                if c.is_relative() && !dir.as_os_str().is_empty() {
+                    *path = Some(dir.join(c));
+                }
             }
+        };
+        anchored(&mut self.input.calibration);
+        if let Some(r) = self.report.reference.as_mut() {
+            anchored(&mut r.recording);
         }
         Ok(self)
+    }
+
+    /// Sets what is known of the true rate (the command line's `--truth`): `auto`, `static`,
+    /// `unknown`, or where it is recorded ([`ReferenceRate::parse_arg`]).
+    pub fn set_truth(&mut self, value: &str) -> Result<(), PipelineError> {
+        let (truth, reference) = match value {
+            "auto" => (Truth::Auto, None),
+            "static" => (Truth::Static, None),
+            "unknown" => (Truth::Unknown, None),
+            _ => (Truth::Reference, Some(ReferenceRate::parse_arg(value))),
+        };
+        self.report.truth = truth;
+        self.report.reference = reference;
+        self.validate().map_err(|detail| PipelineError { path: PathBuf::from("--truth"), detail })
     }
 
     /// Reads a pipeline file.
@@ -291,6 +372,21 @@ impl Pipeline {
         }
         if !(self.fusion.max_weight > 0.0 && self.fusion.max_weight <= 1.0) {
             return Err(format!("fusion.max_weight must be in (0, 1], got {}", self.fusion.max_weight));
+        }
+        match (&self.report.truth, &self.report.reference) {
+            (Truth::Reference, None) => {
+                return Err("report.truth = \"reference\" needs [report.reference] (column, recording)".into())
+            }
+            (Truth::Reference, Some(r)) if r.column.is_none() && r.recording.is_none() => {
+                return Err("report.reference needs a column, a recording, or both".into())
+            }
+            (Truth::Static | Truth::Unknown, Some(_)) => {
+                return Err(format!(
+                    "report.truth = \"{}\" contradicts [report.reference]; keep one",
+                    if self.report.truth == Truth::Static { "static" } else { "unknown" }
+                ))
+            }
+            _ => {}
         }
         if self.report.arch_lm_lags == 0 || self.report.engle_sheppard_lags == 0 {
             return Err("report.arch_lm_lags and report.engle_sheppard_lags must be at least 1".into());
@@ -343,7 +439,12 @@ impl Pipeline {
 
     /// Reader options of this pipeline.
     pub fn read_options(&self) -> ReadOptions {
-        ReadOptions { columns: self.input.columns.clone(), mcap: self.input.mcap.clone(), sort: self.input.sort }
+        ReadOptions {
+            columns: self.input.columns.clone(),
+            not_gyros: self.report.reference.iter().filter_map(|r| r.own_column()).map(str::to_string).collect(),
+            mcap: self.input.mcap.clone(),
+            sort: self.input.sort,
+        }
     }
 
     /// Resampler options (the input rate is detected).
@@ -365,6 +466,29 @@ impl Pipeline {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_reference_implies_its_truth_and_contradictions_are_refused() {
+        let p = Pipeline::parse("[report.reference]\nrecording = \"t.parquet\"\n", Path::new("dir/p.toml")).unwrap();
+        assert_eq!(p.report.truth, Truth::Reference);
+        assert_eq!(p.report.reference.unwrap().recording.unwrap(), Path::new("dir/t.parquet"));
+        let e = Pipeline::parse("[report]\ntruth = \"reference\"\n", Path::new("p.toml")).unwrap_err().to_string();
+        assert!(e.contains("[report.reference]"), "{e}");
+        let e =
+            Pipeline::parse("[report]\ntruth = \"static\"\n[report.reference]\ncolumn = \"r\"\n", Path::new("p.toml"))
+                .unwrap_err()
+                .to_string();
+        assert!(e.contains("contradicts"), "{e}");
+        let mut p = Pipeline::paper();
+        p.set_truth("table_rate").unwrap();
+        assert_eq!(p.read_options().not_gyros, vec!["table_rate".to_string()]);
+        p.set_truth("ref.csv#rate").unwrap();
+        let r = p.report.reference.clone().unwrap();
+        assert_eq!((r.column.as_deref(), r.recording.as_deref()), (Some("rate"), Some(Path::new("ref.csv"))));
+        assert!(p.read_options().not_gyros.is_empty());
+        p.set_truth("static").unwrap();
+        assert_eq!((p.report.truth, p.report.reference.is_none()), (Truth::Static, true));
+    }
 
     #[test]
     fn unknown_keys_and_bad_values_name_the_key() {

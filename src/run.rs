@@ -27,6 +27,7 @@ pub mod batch;
 mod compute;
 pub mod plan;
 mod recording;
+mod reference;
 mod stream;
 pub use batch::{run_inputs, InputOutcome, InputWatch, JobFailure, Unwatched, Watch};
 pub use compute::{Cancel, ResultTables};
@@ -127,6 +128,14 @@ pub enum RunError {
     /// The caller stopped the job ([`JobOptions::cancel`]); nothing was written.
     #[error("{}: cancelled", .0.display())]
     Cancelled(PathBuf),
+    /// The recorded true rate (`report.reference`) could not be read.
+    #[error("the true rate ({what}, report.reference): {source}")]
+    Reference {
+        /// Where it was looked for.
+        what: String,
+        /// The problem.
+        source: IngestError,
+    },
     /// Fewer than two gyros: nothing to fuse.
     #[error("{}: only {} gyro ({}); fusing needs at least two", path.display(), gyros.len(), gyros.join(", "))]
     TooFewGyros {
@@ -168,10 +177,14 @@ pub struct InputFingerprint {
 }
 
 /// Hash of everything besides the input that decides the outputs: the pipeline, the
-/// calibration actually used (its content, wherever it came from), the format, the version.
+/// calibration actually used (its content, wherever it came from), the content of a
+/// second recording holding the true rate, the format, the version.
 fn config_hash(p: &Pipeline, calibration: Option<&CalibrationFile>, format: OutputFormat) -> String {
     let cal = calibration.map(CalibrationFile::to_toml).unwrap_or_default();
-    let text = format!("{}\n{cal}\n{:?}\n{}", p.to_toml(), format, crate::VERSION);
+    let mut text = format!("{}\n{cal}\n{:?}\n{}", p.to_toml(), format, crate::VERSION);
+    if let Some(path) = p.report.reference.as_ref().and_then(|r| r.recording.as_deref()) {
+        text.push_str(&content_hash(path).unwrap_or_default());
+    }
     format!("xxh3-128:{:032x}", xxhash_rust::xxh3::xxh3_128(text.as_bytes()))
 }
 

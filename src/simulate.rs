@@ -441,9 +441,29 @@ impl Simulation {
 
     /// Up to `rows` output samples; `None` when the recording is complete.
     pub fn next_batch(&mut self, rows: usize) -> Option<Batch> {
+        self.next_batch_with_truth(rows).map(|(b, _)| b)
+    }
+
+    /// The layout of the true rate as a recording of its own ([`Self::reference_batch`]):
+    /// one rate column, `true_rate`.
+    pub fn reference_layout() -> Layout {
+        Layout { gyros: vec![GyroInfo { name: "true".into(), quantity: Quantity::Rate, has_temperature: false }] }
+    }
+
+    /// The true rate of the rows of `b` (from [`Self::next_batch_with_truth`]) as a batch
+    /// of [`Self::reference_layout`].
+    pub fn reference_batch(b: &Batch, truth: Vec<f64>) -> Batch {
+        Batch { timestamps: b.timestamps.clone(), values: vec![truth], temperatures: vec![Vec::new()] }
+    }
+
+    /// [`Self::next_batch`] with the true rate of each row (the mean of the motion over
+    /// the row's samples, as its output carries it).
+    pub fn next_batch_with_truth(&mut self, rows: usize) -> Option<(Batch, Vec<f64>)> {
         if self.k >= self.total {
             return None;
         }
+        let mut truth = Vec::new();
+        let mut acc_truth = 0.0;
         let n = self.cfg.n_gyros;
         let mut b = Batch::with_gyros(n);
         let dt = 1.0 / self.cfg.rate_hz;
@@ -456,6 +476,7 @@ impl Simulation {
         while b.len() < rows && self.k < self.total {
             let t = self.k as f64 * dt;
             let truth_rate = self.cfg.profile.rate(t);
+            acc_truth += truth_rate;
             // common mode
             let c_sd = (self.cfg.common_mode_fraction).max(0.0).sqrt();
             let common_z = normal(&mut self.common_rng);
@@ -528,6 +549,8 @@ impl Simulation {
             if acc_n == self.per_out {
                 let first = self.k - self.per_out;
                 b.timestamps.push(self.cfg.start_ns + (first as f64 * dt * 1e9).round() as i64);
+                truth.push(acc_truth / acc_n as f64);
+                acc_truth = 0.0;
                 for i in 0..n {
                     b.values[i].push(acc[i] / acc_n as f64);
                     if self.cfg.temperature {
@@ -543,7 +566,7 @@ impl Simulation {
         if b.is_empty() {
             None
         } else {
-            Some(b)
+            Some((b, truth))
         }
     }
 }

@@ -108,7 +108,7 @@ fn run(case: &Case, errors: ErrorModel) -> Outcome {
     let average: Vec<f64> = (0..s.len()).map(|t| (0..n).map(|g| s.rates[g][t]).sum::<f64>() / n as f64).collect();
     let rows: Vec<usize> = (from..s.len()).filter(|&t| f.mode[t] == Mode::Model).collect();
     // the fused variance under the identified errors' covariance is a variance
-    let bad = rows.iter().filter(|&&t| !(f.variance[t] > 0.0)).count();
+    let bad = rows.iter().filter(|&&t| f.variance[t].is_nan() || f.variance[t] <= 0.0).count();
     assert_eq!(bad, 0, "{}: {bad} rows without a positive fused variance", case.name);
     let mean_weight = (0..n).map(|g| rows.iter().map(|&t| f.weights[g][t]).sum::<f64>() / rows.len() as f64).collect();
     let dominated =
@@ -274,16 +274,18 @@ fn whole_run_at_the_input_rate(profile: Profile) {
         profile: profile.clone(),
         ..SimConfig::default()
     };
-    let scale = [0.001, -0.002, 0.0005, 0.0015, -0.001, -0.0003];
+    let scale = [0.001, -0.003, 0.0005, 0.003, -0.001, -0.0003]; // a spread of 0.1-0.3 %
     let mut sim = Simulation::new(cfg).unwrap();
     let names = sim.layout().names();
     let mut fields =
         vec![Field::new("timestamp", DataType::Timestamp(TimeUnit::Nanosecond, Some("UTC".into())), false)];
     fields.extend(names.iter().map(|g| Field::new(format!("{g}_rate"), DataType::Float64, true)));
+    // the true rate rides along as a column, named like a gyro's: the reference says what
+    // it is, and without one it would be a seventh gyro
+    fields.push(Field::new("table_rate", DataType::Float64, false));
     let schema = Arc::new(Schema::new(fields));
     let (mut batches, mut truth, mut inputs) = (Vec::new(), Vec::new(), vec![Vec::new(); 6]);
-    let mut k = 0u64;
-    while let Some(b) = sim.next_batch(65_536) {
+    while let Some((b, true_rate)) = sim.next_batch_with_truth(65_536) {
         let mut cols: Vec<ArrayRef> =
             vec![Arc::new(TimestampNanosecondArray::from(b.timestamps.clone()).with_timezone("UTC"))];
         for (g, v) in b.values.iter().enumerate() {
@@ -291,19 +293,50 @@ fn whole_run_at_the_input_rate(profile: Profile) {
             inputs[g].extend_from_slice(&scaled);
             cols.push(Arc::new(Float64Array::from(scaled)));
         }
-        for _ in 0..b.len() {
-            truth.push(profile.rate(k as f64 / rate_hz));
-            k += 1;
-        }
+        truth.extend_from_slice(&true_rate);
+        cols.push(Arc::new(Float64Array::from(true_rate)));
         batches.push(RecordBatch::try_new(schema.clone(), cols).unwrap());
     }
     let table = MemoryRecording { name: "moving".into(), schema, batches };
-    let p = Pipeline::parse("[fusion]\ninput_rate_output = true\n", std::path::Path::new("moving.toml")).unwrap();
+    let p = Pipeline::parse(
+        "[fusion]\ninput_rate_output = true\n[report.reference]\ncolumn = \"table_rate\"\n",
+        std::path::Path::new("moving.toml"),
+    )
+    .unwrap();
     let r = fuse_table(&table, &p, None, None).unwrap();
+    assert_eq!(r.report.gyros, names, "the true rate's column is not a gyro");
     let faults: usize = r.tables.faults.batches.iter().map(|b| b.num_rows()).sum();
     assert_eq!(faults, 0, "faults raised on a fault-free moving recording: {:?}", r.tables.faults.batches);
-    // truth = "auto" does not take the moving recording for a static one
-    assert!(r.report.accuracy.is_none(), "{profile:?}: accuracy figures against a static truth");
+    // against the recorded truth, Table 3 and the verdict are there, every method in them
+    let compared = r.report.compared.as_ref().expect("accuracy against the recorded truth");
+    assert_eq!(compared.truth, "recorded: column 'table_rate' of the recording");
+    let acc = r.report.accuracy.as_ref().unwrap();
+    assert!(r.report.verdict.is_some());
+    for m in &r.report.methods {
+        assert!(
+            m.left_out.is_none() && acc.contains_key(&m.method),
+            "{profile:?}: {} left out: {:?}",
+            m.method,
+            m.left_out
+        );
+    }
+    let (dcc, avg) = (&acc["dcc"], &acc["average"]);
+    eprintln!(
+        "{profile:?}, report against the recorded truth: dcc sigma {:.4} arw {:.3?}; average sigma {:.4} arw {:.3?}",
+        dcc.std, dcc.arw_deg_sqrt_h, avg.std, avg.arw_deg_sqrt_h
+    );
+    assert!(dcc.std < 1.05 * avg.std && dcc.arw_deg_sqrt_h.unwrap() < 1.05 * avg.arw_deg_sqrt_h.unwrap());
+    for g in &names {
+        assert!(dcc.std < acc[g].std, "{g}");
+    }
+    // truth = "auto" does not take the moving recording for a static one, and says so
+    let auto = Pipeline::parse("[fusion]\nmethod = \"dcc\"\n", std::path::Path::new("auto.toml")).unwrap();
+    let mut without = table.clone();
+    without.batches = without.batches.iter().map(|b| b.project(&(0..7).collect::<Vec<_>>()).unwrap()).collect();
+    without.schema = without.batches[0].schema();
+    let r_auto = fuse_table(&without, &auto, None, None).unwrap();
+    assert!(r_auto.report.accuracy.is_none(), "{profile:?}: accuracy figures against a static truth");
+    assert!(r_auto.report.notes.iter().any(|n| n.starts_with("no accuracy figures")), "{:?}", r_auto.report.notes);
     let fused: Vec<f64> = r
         .tables
         .input_rate
@@ -359,4 +392,83 @@ fn the_baselines_read_the_errors_of_a_moving_array() {
         }
         eprintln!("{line}");
     }
+}
+
+/// A second recording holds the true rate (`simulate --reference`, `run --truth FILE`):
+/// every method is measured against it; a calibration-span baseline whose rate model the
+/// later motion breaks is left out of the comparison, with a note, rather than reported
+/// with nonsense; a wrong truth is a clear error that leaves no output.
+#[test]
+fn a_recorded_true_rate_measures_a_moving_recording_and_a_broken_baseline_is_left_out() {
+    use std::process::Command;
+    let dir = std::env::temp_dir().join(format!("gyrofuse-truth-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let gyrofuse =
+        |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_gyrofuse")).args(args).current_dir(&dir).output().unwrap();
+    // at rest for the calibration span, then the rate table steps
+    let sim = gyrofuse(&[
+        "simulate",
+        "-o",
+        "steps.parquet",
+        "--duration",
+        "3600",
+        "--rate",
+        "20",
+        "--output-rates",
+        "--profile",
+        "ratetable:0,50,-30,80@900",
+        "--reference",
+        "steps_truth.parquet",
+    ]);
+    assert!(sim.status.success(), "{}", String::from_utf8_lossy(&sim.stderr));
+    let out = gyrofuse(&["run", "steps.parquet", "--truth", "steps_truth.parquet", "--out", "out", "--quiet"]);
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{err}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/steps/report.json")).unwrap()).unwrap();
+    assert_eq!(report["compared"]["truth"], "recorded: the rate of steps_truth.parquet");
+    let acc = &report["accuracy"];
+    let fig = |s: &str, k: &str| acc[s][k].as_f64().unwrap_or_else(|| panic!("{s} {k}: {acc}"));
+    eprintln!(
+        "rate table against its recorded truth: dcc sigma {:.4} arw {:.3}; average sigma {:.4} arw {:.3}",
+        fig("dcc", "std"),
+        fig("dcc", "arw_deg_sqrt_h"),
+        fig("average", "std"),
+        fig("average", "arw_deg_sqrt_h")
+    );
+    assert!(fig("dcc", "arw_deg_sqrt_h") < 1.05 * fig("average", "arw_deg_sqrt_h"));
+    assert!(fig("dcc", "std") < 1.1 * fig("average", "std"));
+    for g in 1..=6 {
+        assert!(fig("dcc", "std") < fig(&format!("gyro{g}"), "std"));
+    }
+    // the Markov rate model of the static span pulls the fused rate towards zero on the
+    // steps: it is named, left out of Table 3 and of the verdict
+    let markov = report["methods"].as_array().unwrap().iter().find(|m| m["method"] == "kalman_markov").unwrap();
+    assert!(markov["left_out"].as_str().is_some_and(|s| s.contains("strays")), "{markov}");
+    assert!(markov["figures"].is_null() && acc.get("kalman_markov").is_none());
+    assert!(!report["verdict"].to_string().contains("kalman_markov"));
+    assert!(err.contains("kalman_markov (left out of Table 3)"), "{err}");
+    for m in report["methods"].as_array().unwrap().iter().filter(|m| m["method"] != "kalman_markov") {
+        assert!(m["left_out"].is_null(), "{m}");
+    }
+    // chosen as the run's method, it is run but the warning says what it is worth
+    let own = gyrofuse(&["run", "steps.parquet", "--method", "kalman_markov", "--out", "own", "--quiet"]);
+    let own_err = String::from_utf8_lossy(&own.stderr).into_owned();
+    assert!(own_err.contains("kalman_markov (the run's method, whose output this is)"), "{own_err}");
+    // with no truth the report says why there are no figures
+    assert!(own_err.contains("no accuracy figures: the array is not at rest"), "{own_err}");
+    // a truth that is not there fails the input, names the problem and leaves no output
+    for (truth, says) in [
+        ("no_such_column", "missing column 'no_such_column'"),
+        ("steps_truth.parquet#rate", "missing column 'rate' (found: timestamp, true_rate)"),
+        ("steps.parquet", "6 rate columns"),
+        ("absent.parquet", "absent.parquet"),
+    ] {
+        let bad = gyrofuse(&["run", "steps.parquet", "--truth", truth, "--out", "bad", "--quiet"]);
+        let e = String::from_utf8_lossy(&bad.stderr);
+        assert!(!bad.status.success() && e.contains("the true rate") && e.contains(says), "{truth}: {e}");
+        assert!(!dir.join("bad/steps/report.json").exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
 }

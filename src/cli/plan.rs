@@ -41,6 +41,10 @@ pub struct Args {
     /// whether their outputs are up to date.
     #[arg(long, value_name = "METHOD")]
     method: Option<String>,
+    /// What the runs measure accuracy against (`gyrofuse run --truth`), which decides
+    /// whether their outputs are up to date.
+    #[arg(long, value_name = "TRUTH")]
+    truth: Option<String>,
     #[command(flatten)]
     input: InputArgs,
 }
@@ -50,6 +54,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if let Some(m) = &args.method {
         p.fusion.method = super::run::method_arg(m)?;
     }
+    super::run::truth_arg(&mut p, args.truth.as_deref())?;
     let plan = plan(&args.root, &args.out, &p, args.format.into()).map_err(|e| UsageError(e.to_string()))?;
     for (dir, why) in &plan.skipped {
         eprintln!("warning: {}: left out ({why})", dir.display());

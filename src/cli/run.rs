@@ -37,6 +37,11 @@ pub struct Args {
     /// static_olc, kalman_rw, kalman_markov or average.
     #[arg(long, value_name = "METHOD")]
     method: Option<String>,
+    /// What the accuracy figures are measured against (overrides report.truth): auto,
+    /// static, unknown, a column of the recording holding the true rate (deg/s), or a second
+    /// recording holding it, PATH or PATH#COLUMN.
+    #[arg(long, value_name = "TRUTH")]
+    truth: Option<String>,
     #[command(flatten)]
     input: InputArgs,
 }
@@ -50,6 +55,14 @@ pub(super) enum FormatArg {
     Mcap,
     /// both
     Both,
+}
+
+/// Applies `--truth`.
+pub(super) fn truth_arg(p: &mut gyrofuse::pipeline::Pipeline, value: Option<&str>) -> Result<(), UsageError> {
+    match value {
+        Some(v) => p.set_truth(v).map_err(|e| UsageError(e.to_string())),
+        None => Ok(()),
+    }
 }
 
 /// The method named by `--method`.
@@ -72,6 +85,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if let Some(m) = &args.method {
         pipeline.fusion.method = method_arg(m)?;
     }
+    truth_arg(&mut pipeline, args.truth.as_deref())?;
     let inputs = gyrofuse::archive::expand(&args.inputs).map_err(|e| UsageError(e.to_string()))?;
     let format = args.format.into();
     let mut pool = rayon::ThreadPoolBuilder::new();

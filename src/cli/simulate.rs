@@ -75,6 +75,10 @@ pub struct Args {
     /// Write every drawn parameter as JSON here.
     #[arg(long, value_name = "FILE")]
     truth_out: Option<PathBuf>,
+    /// Also write the true rate as a recording of its own (.parquet or .csv, one column
+    /// `true_rate` in deg/s at the output's timestamps), for `gyrofuse run --truth FILE`.
+    #[arg(long, value_name = "FILE")]
+    reference: Option<PathBuf>,
     /// Overwrite existing outputs.
     #[arg(long)]
     force: bool,
@@ -149,6 +153,19 @@ pub fn run(args: Args) -> Result<ExitCode> {
         faults: args.fault.iter().map(|f| parse_fault(f)).collect::<Result<_, _>>().map_err(UsageError)?,
         ..SimConfig::default()
     };
+    let reference_format = match &args.reference {
+        Some(path) => match Format::from_path(path) {
+            Some(f @ (Format::Parquet | Format::Csv)) => Some(f),
+            _ => {
+                return Err(UsageError(format!(
+                    "--reference {}: write the true rate as .parquet or .csv (a table: `run --truth` reads a column)",
+                    path.display()
+                ))
+                .into())
+            }
+        },
+        None => None,
+    };
     let mut sim = Simulation::new(cfg).map_err(UsageError)?;
     let cal_out = if sim.layout().gyros[0].quantity == gyrofuse::series::Quantity::Voltage {
         Some(args.calibration_out.clone().unwrap_or_else(|| {
@@ -158,7 +175,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
     } else {
         None
     };
-    for p in std::iter::once(&args.output).chain(cal_out.as_ref()).chain(args.truth_out.as_ref()) {
+    let outputs = [Some(&args.output), cal_out.as_ref(), args.truth_out.as_ref(), args.reference.as_ref()];
+    for p in outputs.into_iter().flatten() {
         if p.exists() && !args.force {
             return Err(UsageError(format!("{} exists; pass --force to overwrite", p.display())).into());
         }
@@ -172,6 +190,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
         &WriteOptions { mcap: args.mcap_layout.into() },
     )
     .map_err(|e| io::IoError::new(&args.output, e.kind))?;
+    let reference_target = args.reference.as_deref().map(AtomicPath::new);
+    let mut reference = match (&reference_target, reference_format) {
+        (Some(t), Some(f)) => Some(
+            io::create(t.tmp(), f, &Simulation::reference_layout(), &sim.metadata(), &WriteOptions::default())
+                .map_err(|e| io::IoError::new(t.dest(), e.kind))?,
+        ),
+        _ => None,
+    };
     let total = (args.duration * sim.output_rate_hz()).round() as u64;
     let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
     bar.set_style(
@@ -179,14 +205,21 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .expect("valid template"),
     );
     let mut rows = 0u64;
-    while let Some(b) = sim.next_batch(io::source::BATCH_ROWS) {
+    while let Some((b, truth)) = sim.next_batch_with_truth(io::source::BATCH_ROWS) {
         writer.write(&b).map_err(|e| io::IoError::new(&args.output, e.kind))?;
+        if let (Some(w), Some(t)) = (reference.as_mut(), &reference_target) {
+            w.write(&Simulation::reference_batch(&b, truth)).map_err(|e| io::IoError::new(t.dest(), e.kind))?;
+        }
         rows += b.len() as u64;
         bar.set_position(rows);
     }
     bar.finish_and_clear();
     writer.finish().map_err(|e| io::IoError::new(&args.output, e.kind))?;
     target.commit()?;
+    if let (Some(mut w), Some(t)) = (reference, reference_target) {
+        w.finish().map_err(|e| io::IoError::new(t.dest(), e.kind))?;
+        t.commit()?;
+    }
     if let Some(p) = &cal_out {
         write_text(p, &sim.truth().calibration().to_toml())?;
     }

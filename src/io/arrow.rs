@@ -36,11 +36,11 @@ fn is_numeric(t: &DataType) -> bool {
 }
 
 impl WideColumns {
-    /// Maps the columns of `schema` (`columns`, or the naming convention) and checks their
-    /// types; `path` names the table in errors.
-    pub fn resolve(schema: &Schema, columns: Option<&ColumnMap>, path: &Path) -> IoResult<Self> {
+    /// Maps the columns of `schema` (`columns`, or the naming convention less `not_gyros`)
+    /// and checks their types; `path` names the table in errors.
+    pub fn resolve(schema: &Schema, columns: Option<&ColumnMap>, not_gyros: &[String], path: &Path) -> IoResult<Self> {
         let names: Vec<String> = schema.fields().iter().map(|f| f.name().clone()).collect();
-        let map = ColumnMap::resolve(columns, &names, path)?;
+        let map = ColumnMap::resolve(columns, not_gyros, &names, path)?;
         let position = |name: &str| names.iter().position(|n| n == name).expect("resolve checked every column");
         let ts_type = schema.field(position(&map.timestamp)).data_type();
         if !matches!(ts_type, DataType::Timestamp(_, _) | DataType::Int64) {
@@ -189,17 +189,18 @@ pub struct TableReader {
 impl TableReader {
     /// A reader of `batches` (all of `schema`); `name` stands for the table in errors and
     /// the report, `columns` overrides the naming convention (unless the table says its
-    /// columns are already mapped, [`LAYOUT_KEY`]).
+    /// columns are already mapped, [`LAYOUT_KEY`]), which does not take `not_gyros`.
     pub fn new(
         name: &str,
         schema: &SchemaRef,
         batches: Vec<RecordBatch>,
         columns: Option<&ColumnMap>,
+        not_gyros: &[String],
     ) -> IoResult<Self> {
         let path = PathBuf::from(name);
         let metadata = schema.metadata();
         let columns = if metadata.get(LAYOUT_KEY).is_some_and(|v| v == "recording") { None } else { columns };
-        let wide = WideColumns::resolve(schema, columns, &path)?;
+        let wide = WideColumns::resolve(schema, columns, not_gyros, &path)?;
         if let Some(b) = batches.iter().find(|b| b.schema_ref().fields() != schema.fields()) {
             return Err(IoError::new(
                 &path,
@@ -368,7 +369,7 @@ mod tests {
         let rows = 2 * BATCH_ROWS + 10;
         for chunk in [1, 777, BATCH_ROWS + 1, rows] {
             let (schema, batches) = table(rows, chunk, &[]);
-            let mut r = TableReader::new("t", &schema, batches, None).unwrap();
+            let mut r = TableReader::new("t", &schema, batches, None, &[]).unwrap();
             let mut sizes = Vec::new();
             let mut next = 0.0;
             while let Some(b) = r.next_batch().unwrap() {
@@ -393,13 +394,13 @@ mod tests {
                 temperature: None,
             }],
         };
-        let r = TableReader::new("t", &schema, batches.clone(), Some(&map)).unwrap();
+        let r = TableReader::new("t", &schema, batches.clone(), Some(&map), &[]).unwrap();
         assert_eq!(r.info().notes, ["a: 3 late messages"]);
         assert_eq!(r.layout().names(), ["a", "b"]);
         let (plain, batches) = table(10, 4, &[]);
-        let err = TableReader::new("night-7", &plain, batches, Some(&map)).err().expect("no column t");
+        let err = TableReader::new("night-7", &plain, batches, Some(&map), &[]).err().expect("no column t");
         assert!(err.to_string().starts_with("night-7: missing column 't'"), "{err}");
         let (bad, batches) = table(10, 4, &[(NOTES_KEY, "not json")]);
-        assert!(TableReader::new("t", &bad, batches, None).is_err());
+        assert!(TableReader::new("t", &bad, batches, None, &[]).is_err());
     }
 }

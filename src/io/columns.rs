@@ -114,11 +114,20 @@ impl ColumnMap {
     }
 
     /// The map for a table with these column names: `explicit` if given, else the naming
-    /// convention; every mapped column must exist.
-    pub fn resolve(explicit: Option<&ColumnMap>, columns: &[String], path: &std::path::Path) -> IoResult<ColumnMap> {
+    /// convention applied to the columns other than `not_gyros`; every mapped column must
+    /// exist.
+    pub fn resolve(
+        explicit: Option<&ColumnMap>,
+        not_gyros: &[String],
+        columns: &[String],
+        path: &std::path::Path,
+    ) -> IoResult<ColumnMap> {
         let map = match explicit {
             Some(m) => m.clone(),
-            None => ColumnMap::detect(columns).map_err(|e| IoError::new(path, IoErrorKind::NoGyroData(e)))?,
+            None => {
+                let candidates: Vec<String> = columns.iter().filter(|c| !not_gyros.contains(c)).cloned().collect();
+                ColumnMap::detect(&candidates).map_err(|e| IoError::new(path, IoErrorKind::NoGyroData(e)))?
+            }
         };
         if let Some(missing) = map.missing(columns) {
             return Err(IoError::new(

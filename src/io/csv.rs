@@ -30,8 +30,9 @@ pub struct CsvReader {
 }
 
 impl CsvReader {
-    /// Opens a CSV recording; `columns` overrides the naming convention.
-    pub fn open(path: &Path, columns: Option<&ColumnMap>) -> IoResult<Self> {
+    /// Opens a CSV recording; `columns` overrides the naming convention, which does not take
+    /// `not_gyros`.
+    pub fn open(path: &Path, columns: Option<&ColumnMap>, not_gyros: &[String]) -> IoResult<Self> {
         let file = File::open(path).map_err(|e| IoError::new(path, e))?;
         let mut reader =
             csv::ReaderBuilder::new().has_headers(true).trim(csv::Trim::All).from_reader(BufReader::new(file));
@@ -41,7 +42,7 @@ impl CsvReader {
             .iter()
             .map(str::to_string)
             .collect();
-        let map = ColumnMap::resolve(columns, &headers, path)?;
+        let map = ColumnMap::resolve(columns, not_gyros, &headers, path)?;
         let pos = |name: &str| headers.iter().position(|h| h == name).expect("checked above");
         let ts_col = pos(&map.timestamp);
         let gyro_cols = map.gyros.iter().map(|g| pos(&g.column)).collect();

@@ -37,13 +37,14 @@ fn corrupt(path: &Path, e: impl std::fmt::Display) -> IoError {
 }
 
 impl ParquetReader {
-    /// Opens a recording; `columns` overrides the naming convention.
-    pub fn open(path: &Path, columns: Option<&ColumnMap>) -> IoResult<Self> {
+    /// Opens a recording; `columns` overrides the naming convention, which does not take
+    /// `not_gyros`.
+    pub fn open(path: &Path, columns: Option<&ColumnMap>, not_gyros: &[String]) -> IoResult<Self> {
         let file = File::open(path).map_err(|e| IoError::new(path, e))?;
         let builder = std::panic::catch_unwind(|| ParquetRecordBatchReaderBuilder::try_new(file))
             .map_err(|_| corrupt(path, "the Parquet footer could not be decoded (corrupt file)"))?
             .map_err(|e| corrupt(path, e))?;
-        let (wanted, columns) = WideColumns::resolve(builder.schema(), columns, path)?.projected();
+        let (wanted, columns) = WideColumns::resolve(builder.schema(), columns, not_gyros, path)?.projected();
         let metadata = builder
             .metadata()
             .file_metadata()

@@ -69,6 +69,9 @@ impl Default for McapOptions {
 pub struct ReadOptions {
     /// Explicit column map for Parquet and CSV (default: the naming convention).
     pub columns: Option<ColumnMap>,
+    /// Columns the naming convention must not take for gyros (a recorded true rate,
+    /// `report.reference`).
+    pub not_gyros: Vec<String>,
     /// MCAP options.
     pub mcap: McapOptions,
     /// Sort by timestamp and drop duplicates instead of refusing unsorted input. Sorting
@@ -137,8 +140,8 @@ pub fn open(path: &Path, opts: &ReadOptions) -> IoResult<Box<dyn RecordingReader
     }
     let format = Format::from_path(path).ok_or_else(|| IoError::new(path, IoErrorKind::UnknownFormat))?;
     let inner: Box<dyn RecordingReader> = match format {
-        Format::Parquet => Box::new(super::parquet::ParquetReader::open(path, opts.columns.as_ref())?),
-        Format::Csv => Box::new(super::csv::CsvReader::open(path, opts.columns.as_ref())?),
+        Format::Parquet => Box::new(super::parquet::ParquetReader::open(path, opts.columns.as_ref(), &opts.not_gyros)?),
+        Format::Csv => Box::new(super::csv::CsvReader::open(path, opts.columns.as_ref(), &opts.not_gyros)?),
         Format::Mcap => Box::new(super::mcap::McapReader::open(path, &opts.mcap)?),
         Format::Arrow => return Err(IoError::new(path, IoErrorKind::UnknownFormat)),
     };

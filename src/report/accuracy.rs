@@ -52,6 +52,10 @@ pub struct MethodEntry {
     pub improvement: Option<Improvement>,
     /// Samples of the compared rows where the method had no model of its own (fallbacks).
     pub fallback_samples: usize,
+    /// Why it has no figures though others do: it strays from the array (its model
+    /// cannot follow the recording; `null` when it does).
+    #[serde(default)]
+    pub left_out: Option<String>,
 }
 
 /// The samples Table 3 covers: every method has a value and none is in warm-up.
@@ -65,6 +69,10 @@ pub struct ComparedRows {
     pub end_time: String,
     /// Contiguous runs they form (the Allan analysis concatenates them).
     pub runs: usize,
+    /// What the errors are taken against: `static: ...` (the true rate is 0) or
+    /// `recorded: <where>` (`report.reference`).
+    #[serde(default)]
+    pub truth: String,
 }
 
 /// An Allan curve with the readings of Table 3.

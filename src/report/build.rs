@@ -3,10 +3,10 @@
 use nalgebra::DMatrix;
 
 use super::accuracy::{self, AllanEntry, ComparedRows, Figures, Improvement, MethodEntry};
-use super::digest::{FusionDigest, MethodDigest};
+use super::digest::{FusionDigest, MethodDigest, Straying};
 use super::{
     faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry, FirstWindow, GarchEntry,
-    GarchValues, InputInfo, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
+    GarchValues, InputInfo, Reference, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
 };
 use crate::decimate::Decimated;
 use crate::detect::Detection;
@@ -36,6 +36,8 @@ pub struct ReportInput<'a> {
     pub baselines: Option<BaselineParameters>,
     /// What the fault detection found (when it ran).
     pub detection: Option<&'a Detection>,
+    /// The recorded true rate (`truth = "reference"`).
+    pub reference: Option<&'a Reference>,
 }
 
 /// Builds the report from the digest of every computed method's fusion (the run's own
@@ -84,28 +86,43 @@ pub fn build(
         false => (None, None),
     };
     let first = windows.as_ref().and_then(|w| w.first_fitted.clone());
-    let mut table = Table3Builder::new(series, digest, simple, p.report.truth)?;
+    let mut notes = ctx.notes;
+    let mut table = match Table3Builder::new(series, digest, simple, p.report.truth, ctx.reference)? {
+        Ok(t) => Some(t),
+        Err(note) => {
+            notes.extend(note);
+            None
+        }
+    };
     // what the report reads of each gyro, one column of the series in memory at a time
     let (mut arch, mut gyro_traces, mut first_rows) = (Vec::new(), Vec::new(), Vec::new());
     for (g, name) in series.gyros.iter().enumerate() {
         if let Some(t) = table.as_mut() {
-            t.add_gyro(name, recorded.gyro_at(g, &digest.compared_rows)?);
+            let y = recorded.gyro_at(g, &digest.compared_rows)?;
+            t.add_gyro(name, y);
         }
         let y = recorded.gyro(g)?;
         gyro_traces.push(Decimated::of(&y, &traces.buckets));
         first_rows.push(first.as_ref().filter(|w| w.gyros[g].excluded.is_none()).map(|w| y[w.start..w.end].to_vec()));
         arch.extend(arch_lm_entry(name, y, p.report.arch_lm_lags));
     }
-    let mut notes = ctx.notes;
+    // a method that strays from the array is left out of the comparison, loudly if it is
+    // the run's own
+    let straying = digest.straying();
+    let left_out = |m: Method| straying.iter().find(|s| s.method == m).map(left_out_reason);
+    for s in &straying {
+        let what = if s.method == primary { "the run's method, whose output this is" } else { "left out of Table 3" };
+        notes.push(format!("{} ({what}): {}", s.method, left_out_reason(s)));
+    }
     let table = match table {
-        Some(t) => match t.finish(digest)? {
+        Some(t) => match t.finish(digest, &straying)? {
             Finished::Table(t) => Some(t),
             Finished::None => None,
             Finished::Moving { ratio } => {
                 notes.push(format!(
                     "no accuracy figures: the array moves (the simple average varies {ratio:.3e} times as much as \
                      the gyros' differences explain, more than {MOTION_RATIO}); give the true rate to compare the \
-                     methods (report.truth)"
+                     methods (--truth COLUMN or FILE, report.reference)"
                 ));
                 None
             }
@@ -157,6 +174,7 @@ pub fn build(
                 figures: row.map(|r| r.1.clone()),
                 improvement: row.map(|r| r.2.clone()),
                 fallback_samples: if table.is_some() { d.compared_fallbacks } else { 0 },
+                left_out: left_out(d.method),
             }
         })
         .collect();
@@ -331,10 +349,13 @@ struct Table3 {
 }
 
 /// Table 3 over the compared samples (every method has a value, none in warm-up), built
-/// when the truth is known (static): the average and the compared rows first, then each
-/// gyro's figures as its rates are read back, then every method's.
+/// when the truth is known (static, or recorded): the average and the compared rows
+/// first, then each gyro's figures as its rates are read back, then every method's.
 struct Table3Builder {
     compared: ComparedRows,
+    /// Against a recorded truth: where it has a value among the compared samples, and its
+    /// value there (the figures are of the errors, output minus truth).
+    truth: Option<(Vec<bool>, Vec<f64>)>,
     /// The simple average's figures at the compared rows.
     average: Option<Figures>,
     rate_hz: f64,
@@ -346,50 +367,89 @@ struct Table3Builder {
 }
 
 impl Table3Builder {
-    /// `None` unless Table 3 is computed; `simple` is the recording's simple average at
-    /// the compared rows when the `average` method was not computed.
+    /// `Err` unless Table 3 is computed, with a note saying why when the report should;
+    /// `simple` is the recording's simple average at the compared rows when the `average`
+    /// method was not computed.
     fn new(
         series: &ModelSeries,
         digest: &mut FusionDigest,
         simple: Option<Vec<f64>>,
         truth: Truth,
-    ) -> std::io::Result<Option<Self>> {
-        if truth == Truth::Unknown {
-            return Ok(None);
+        reference: Option<&Reference>,
+    ) -> std::io::Result<Result<Self, Option<String>>> {
+        if truth == Truth::Unknown || (truth == Truth::Reference && reference.is_none()) {
+            return Ok(Err(None));
         }
         let rows = &digest.compared_rows;
+        // the recorded truth at the compared rows, and which of them it covers
+        let recorded_truth = reference.map(|r| {
+            let at: Vec<f64> = rows.iter().flat_map(|rg| r.rate[rg.clone()].iter().copied()).collect();
+            (at.iter().map(|v| v.is_finite()).collect::<Vec<bool>>(), at)
+        });
         // the simple average as the run computed it (over the gyros the detection kept)
         let average: Vec<f64> = match (digest.methods.iter_mut().find(|d| d.method == Method::Average), simple) {
             (Some(d), _) => spilled(d)?,
             (None, Some(at_rows)) => at_rows,
             (None, None) => unreachable!("the simple average is given without the average method"),
         };
+        let average = errors(&recorded_truth, average);
         let samples = average.len();
         let figures = accuracy::figures(average, series.rate_hz);
-        let is_static = match truth {
-            Truth::Static => true,
-            Truth::Unknown => false,
-            Truth::Auto => figures.as_ref().is_some_and(|f| f.mean.abs() < 1.0 && f.std < 1.0),
-        };
-        if !is_static || samples < 8 {
-            return Ok(None);
+        if truth == Truth::Auto {
+            if let Some(f) = figures.as_ref().filter(|f| !(f.mean.abs() < 1.0 && f.std < 1.0)) {
+                return Ok(Err(Some(format!(
+                    "no accuracy figures: the array is not at rest (the simple average's mean is {:.3} deg/s and its \
+                     1-sigma {:.3} deg/s), so its errors cannot be told from the motion; give the true rate to compare \
+                     the methods (--truth COLUMN or FILE, report.reference)",
+                    f.mean, f.std
+                ))));
+            }
         }
-        // a run of compared rows that crosses a segment start counts as two
-        let runs = rows
+        if samples < 8 {
+            return Ok(Err(None));
+        }
+        // the compared rows the truth covers: a run of them that crosses a segment start, or
+        // that the truth interrupts, counts as two
+        let mut kept = Vec::new();
+        let mut k = 0;
+        for r in rows {
+            let mut run_start = None;
+            for row in r.clone() {
+                let has = recorded_truth.as_ref().is_none_or(|(mask, _)| mask[k]);
+                k += 1;
+                match (has, run_start) {
+                    (true, None) => run_start = Some(row),
+                    (false, Some(s)) => {
+                        kept.push(s..row);
+                        run_start = None;
+                    }
+                    _ => {}
+                }
+            }
+            if let Some(s) = run_start {
+                kept.push(s..r.end);
+            }
+        }
+        let runs = kept
             .iter()
             .map(|r| 1 + series.segments.iter().filter(|s| r.start < s.start && s.start < r.end).count())
             .sum();
-        let (Some(first), Some(last)) = (rows.first().map(|r| r.start), rows.last().map(|r| r.end - 1)) else {
-            return Ok(None);
+        let (Some(first), Some(last)) = (kept.first().map(|r| r.start), kept.last().map(|r| r.end - 1)) else {
+            return Ok(Err(None));
         };
         let compared = ComparedRows {
             samples,
             start_time: format_timestamp(series.timestamps.at(first)),
             end_time: format_timestamp(series.timestamps.at(last)),
             runs,
+            truth: match reference {
+                Some(r) => format!("recorded: {}", r.describes),
+                None => "static: the true rate is 0".into(),
+            },
         };
-        Ok(Some(Table3Builder {
+        Ok(Ok(Table3Builder {
             compared,
+            truth: recorded_truth,
             average: figures,
             rate_hz: series.rate_hz,
             accuracy: accuracy::Accuracy::new(),
@@ -400,9 +460,10 @@ impl Table3Builder {
     }
 
     /// Adds gyro `name`'s figures from its rates at the compared rows, `y` (in gyro order).
-    fn add_gyro(&mut self, name: &str, mut y: Vec<f64>) {
+    fn add_gyro(&mut self, name: &str, y: Vec<f64>) {
         // Allan figures assume contiguous samples: the compared rows are usually one run per
         // segment; if there are several, they are concatenated (the notes say so)
+        let mut y = errors(&self.truth, y);
         y.retain(|x| x.is_finite());
         if let Some((f, a)) = accuracy::analyse(name, "gyro", y, self.rate_hz) {
             self.gyro_figures.push(f.clone());
@@ -411,10 +472,10 @@ impl Table3Builder {
         }
     }
 
-    /// Adds every method's figures and the improvement factors, unless `truth = "auto"`
-    /// finds the array moving ([`motion_ratio`]).
-    fn finish(self, digest: &mut FusionDigest) -> std::io::Result<Finished> {
-        let Table3Builder { compared, average, rate_hz, mut accuracy, mut allan, gyro_figures, auto } = self;
+    /// Adds every method's figures (but those `straying`) and the improvement factors,
+    /// unless `truth = "auto"` finds the array moving ([`motion_ratio`]).
+    fn finish(self, digest: &mut FusionDigest, straying: &[Straying]) -> std::io::Result<Finished> {
+        let Table3Builder { compared, truth, average, rate_hz, mut accuracy, mut allan, gyro_figures, auto } = self;
         let Some(avg) = average else { return Ok(Finished::None) };
         // (one gyro, or gyros that never differ, cannot tell)
         let mean_var = gyro_figures.iter().map(|f| f.std * f.std).sum::<f64>() / gyro_figures.len().max(1) as f64;
@@ -425,8 +486,8 @@ impl Table3Builder {
         }
         let refs: Vec<&Figures> = gyro_figures.iter().collect();
         let mut methods = Vec::new();
-        for d in &mut digest.methods {
-            let y = spilled(d)?;
+        for d in digest.methods.iter_mut().filter(|d| straying.iter().all(|s| s.method != d.method)) {
+            let y = errors(&truth, spilled(d)?);
             if let Some((fig, a)) = accuracy::analyse(d.method.name(), "method", y, rate_hz) {
                 let imp = accuracy::improvement(&refs, &avg, &fig);
                 accuracy.insert(d.method.name().into(), fig.clone());
@@ -438,6 +499,33 @@ impl Table3Builder {
             accuracy.insert("average".into(), avg);
         }
         Ok(Finished::Table(Table3 { compared, accuracy, methods, allan }))
+    }
+}
+
+/// Why a method is left out ([`Straying`]), for the notes and its `left_out`.
+fn left_out_reason(s: &Straying) -> String {
+    format!(
+        "its output strays from what the gyros agree on (RMS {:.3e} deg/s from their per-sample median, against \
+         {:.3e} for a typical gyro): its model cannot follow this recording{}; no accuracy figures",
+        s.rms,
+        s.gyros_rms,
+        match s.method {
+            Method::KalmanRw | Method::KalmanMarkov => {
+                " (its rate model is the calibration span's, and the motion after the span breaks it)"
+            }
+            Method::StaticOlc => " (its weights are the calibration span's)",
+            _ => "",
+        }
+    )
+}
+
+/// The errors of an output `y` at the compared rows: `y` itself against a static truth,
+/// else `y` minus the recorded truth where it has a value (the other rows left out, the
+/// same for every series).
+fn errors(truth: &Option<(Vec<bool>, Vec<f64>)>, y: Vec<f64>) -> Vec<f64> {
+    match truth {
+        None => y,
+        Some((has, at)) => y.iter().zip(at).zip(has).filter(|(_, &h)| h).map(|((y, t), _)| y - t).collect(),
     }
 }
 

@@ -13,6 +13,7 @@ use std::ops::Range;
 use std::path::Path;
 
 use crate::decimate::{starts_segment, Buckets, Decimated, Decimator};
+use crate::fusion::errors::row_consensus;
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Conditional, Fusion, Mode, Outcome, WindowRecord};
 use crate::report::distribution::EstimateLog;
@@ -23,6 +24,48 @@ use crate::spill::SpilledColumn;
 /// A weight above which one gyro all but decides the fused rate: the weight-stability
 /// figure counts the rows where a gyro holds more.
 pub const DOMINANT_WEIGHT: f64 = 0.9;
+
+/// A running mean square.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct MeanSquare {
+    sum: f64,
+    n: usize,
+}
+
+impl MeanSquare {
+    /// Takes `x` if finite.
+    pub fn push(&mut self, x: f64) {
+        if x.is_finite() {
+            self.sum += x * x;
+            self.n += 1;
+        }
+    }
+
+    /// The mean square (NaN before any value).
+    pub fn value(&self) -> f64 {
+        if self.n == 0 {
+            f64::NAN
+        } else {
+            self.sum / self.n as f64
+        }
+    }
+}
+
+/// A method that strays from the array: over the rows of its own model, its output's mean
+/// square distance to the array's consensus (the per-sample median) exceeds the gyros'
+/// own, averaged over them. A fusion that is worse than a typical gyro against what the
+/// gyros agree on follows a model that this recording breaks (a calibration-span Kalman
+/// rate model that cannot follow the motion that came later), and its figures would be
+/// nonsense.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Straying {
+    /// The method.
+    pub method: Method,
+    /// Its RMS distance to the consensus, deg/s.
+    pub rms: f64,
+    /// The gyros' (the root of their mean square distances' mean), deg/s.
+    pub gyros_rms: f64,
+}
 
 /// One method's part of the digest.
 #[derive(Debug)]
@@ -44,6 +87,8 @@ pub struct MethodDigest {
     pub windows: usize,
     /// The figures' conditional covariances, when it keeps them.
     pub conditional: Option<Conditional>,
+    /// Its distance to the array's consensus over the rows of its own model ([`Straying`]).
+    pub from_consensus: MeanSquare,
 }
 
 /// The decimated traces of the run's own method (Figs. 3 and 7) and of the simple average.
@@ -79,6 +124,10 @@ pub struct FusionDigest {
     n: usize,
     /// Rows digested so far.
     done: usize,
+    /// Per gyro, its distance to the array's consensus over every row ([`Straying`]).
+    gyros_from_consensus: Vec<MeanSquare>,
+    /// Reused by the consensus of each row.
+    scratch: Vec<f64>,
 }
 
 impl FusionDigest {
@@ -103,11 +152,22 @@ impl FusionDigest {
                     dominated: 0,
                     windows: 0,
                     conditional: None,
+                    from_consensus: MeanSquare::default(),
                 })
             })
             .collect::<std::io::Result<_>>()?;
         let traces = Decimator::new(1 + n + average as usize);
-        Ok(FusionDigest { methods, primary, compared_rows: Vec::new(), windows, traces, n, done: 0 })
+        Ok(FusionDigest {
+            methods,
+            primary,
+            compared_rows: Vec::new(),
+            windows,
+            traces,
+            n,
+            done: 0,
+            gyros_from_consensus: vec![MeanSquare::default(); n],
+            scratch: Vec::with_capacity(n),
+        })
     }
 
     /// Digests the next block of rows of every method (in the order of [`FusionDigest::new`],
@@ -136,6 +196,15 @@ impl FusionDigest {
         }
         for t in rows.clone() {
             let i = t - rows.start;
+            let m = row_consensus(series, t, &mut self.scratch);
+            for (d, y) in self.gyros_from_consensus.iter_mut().zip(&series.rates) {
+                d.push(y[t] - m);
+            }
+            for (d, b) in self.methods.iter_mut().zip(blocks.iter()) {
+                if b.mode[i] == Mode::Model {
+                    d.from_consensus.push(b.rate[i] - m);
+                }
+            }
             if !blocks.iter().all(|b| b.mode[i] != Mode::Warmup && b.rate[i].is_finite()) {
                 continue;
             }
@@ -185,6 +254,21 @@ impl FusionDigest {
         if let Some(d) = self.methods.iter_mut().find(|d| d.method == method) {
             d.conditional = conditional;
         }
+    }
+
+    /// The methods that stray from the array ([`Straying`]), in the order computed.
+    pub fn straying(&self) -> Vec<Straying> {
+        let gyros: Vec<f64> =
+            self.gyros_from_consensus.iter().map(MeanSquare::value).filter(|v| v.is_finite()).collect();
+        if gyros.len() < 2 {
+            return Vec::new(); // (no consensus to speak of)
+        }
+        let typical = gyros.iter().sum::<f64>() / gyros.len() as f64;
+        self.methods
+            .iter()
+            .filter(|d| d.from_consensus.value() > typical)
+            .map(|d| Straying { method: d.method, rms: d.from_consensus.value().sqrt(), gyros_rms: typical.sqrt() })
+            .collect()
     }
 
     /// The part of `method`, if computed.

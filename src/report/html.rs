@@ -109,13 +109,20 @@ pub fn render(r: &Report) -> String {
 fn table3(o: &mut String, r: &Report) {
     o.push_str("<h2>Table 3: accuracy of the gyros and the fusion methods</h2>");
     let (Some(acc), Some(c)) = (&r.accuracy, &r.compared) else {
-        o.push_str("<p class=\"note\">No accuracy figures: the true rate is unknown (pipeline key report.truth).</p>");
+        let why = r.notes.iter().find(|n| n.starts_with("no accuracy figures"));
+        let _ = write!(
+            o,
+            "<p class=\"note\">{}</p>",
+            esc(why
+                .map_or("No accuracy figures: the true rate is unknown (pipeline key report.truth).", |n| n.as_str()))
+        );
         return;
     };
     let _ = write!(
         o,
-        "<p class=\"note\">Errors against a static truth (rate 0) over the {} samples from {} to {} where every method \
+        "<p class=\"note\">Errors against {} over the {} samples from {} to {} where every method \
          has its own model.</p>",
+        esc(&super::summary::truth_words(c)),
         c.samples,
         esc(&c.start_time),
         esc(&c.end_time)
@@ -334,7 +341,7 @@ fn figures(o: &mut String, r: &Report) {
         "Fig. 9: overlapping Allan deviation over the compared samples; dots: ARW readings at tau = 1 s, \
          triangles: minima (bias instability = minimum / 0.664); dashed: reference slopes -1/2, 0, +1/2.",
         if r.allan.is_empty() {
-            Err("no Allan curves (the true rate is unknown)".into())
+            Err("no Allan curves (no accuracy figures: see Table 3)".into())
         } else {
             plot::allan(&r.allan)
         },

@@ -160,6 +160,15 @@ impl Default for Conventions {
     }
 }
 
+/// A recorded true rate, at every model sample of the run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reference {
+    /// Where it comes from, as the report says it.
+    pub describes: String,
+    /// deg/s per model sample; NaN where the reference has none.
+    pub rate: Vec<f64>,
+}
+
 /// The input recording.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct InputInfo {

@@ -47,7 +47,14 @@ pub fn summary(r: &Report) -> String {
     }
     match (&r.accuracy, &r.compared) {
         (Some(acc), Some(c)) => {
-            let _ = writeln!(out, "Table 3 over {} samples ({} .. {}):", c.samples, c.start_time, c.end_time);
+            let _ = writeln!(
+                out,
+                "Table 3 over {} samples ({} .. {}), errors against {}:",
+                c.samples,
+                c.start_time,
+                c.end_time,
+                truth_words(c)
+            );
             let _ = writeln!(
                 out,
                 "  {:<16} {:>12} {:>12} {:>12} {:>12}",
@@ -78,7 +85,12 @@ pub fn summary(r: &Report) -> String {
             }
         }
         _ => {
-            let _ = writeln!(out, "no accuracy figures (the true rate is unknown; see report.truth)");
+            let why = r.notes.iter().find(|n| n.starts_with("no accuracy figures"));
+            let _ = writeln!(
+                out,
+                "{}",
+                why.map_or("no accuracy figures (the true rate is unknown; see report.truth)", |n| n.as_str())
+            );
         }
     }
     if let Some(v) = &r.verdict {
@@ -97,4 +109,12 @@ pub fn summary(r: &Report) -> String {
         }
     }
     out
+}
+
+/// What the errors of Table 3 are taken against, in words.
+pub(super) fn truth_words(c: &super::accuracy::ComparedRows) -> String {
+    match c.truth.strip_prefix("recorded: ") {
+        Some(r) => format!("the recorded true rate ({r})"),
+        None => "a static truth (rate 0)".into(),
+    }
 }

@@ -86,6 +86,10 @@ pub(super) fn compute(
     on_window: &(dyn Fn() + Sync),
 ) -> Result<Computed, RunError> {
     let Outputs { tables: table_dest, mcap: mcap_path, scratch, mut meta } = out;
+    let truth = match (p.report.truth, &p.report.reference) {
+        (crate::pipeline::Truth::Reference, Some(r)) => Some(super::reference::read(input, p, r)?),
+        _ => None,
+    };
     let methods = p.methods();
     let primary = p.fusion.method;
     let ropts = RollingOptions {
@@ -245,11 +249,19 @@ pub(super) fn compute(
             ropts.window
         ));
     }
+    let reference = truth.map(|t| t.at(&series)).transpose()?;
     let rep = report::build(
         &series,
         &mut recorded,
         &mut digest,
-        ReportInput { input: input.info(&identity), pipeline: p, notes, baselines, detection: detection.as_ref() },
+        ReportInput {
+            input: input.info(&identity),
+            pipeline: p,
+            notes,
+            baselines,
+            detection: detection.as_ref(),
+            reference: reference.as_ref(),
+        },
     )
     .map_err(|e| IoError::new(scratch, e))?;
     let report_json = report::json::to_json(&rep).expect("report serialises");

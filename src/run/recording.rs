@@ -41,7 +41,8 @@ impl Recording<'_> {
         match self {
             Recording::File { path, .. } => io::open(path, &read),
             Recording::Memory(m) => {
-                let reader = TableReader::new(&m.name, &m.schema, m.batches.clone(), read.columns.as_ref())?;
+                let reader =
+                    TableReader::new(&m.name, &m.schema, m.batches.clone(), read.columns.as_ref(), &read.not_gyros)?;
                 io::ordered(Box::new(reader), &read)
             }
         }
