@@ -17,6 +17,7 @@ use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::calibrate::{CalibrationError, CalibrationFile};
+use crate::ingest::axes::ImuArray;
 use crate::ingest::IngestError;
 use crate::io::IoError;
 use crate::output::tables::Destination;
@@ -26,6 +27,7 @@ use crate::report::{self, Report};
 pub mod batch;
 mod compute;
 pub mod plan;
+mod axes;
 mod recording;
 mod reference;
 mod stream;
@@ -312,45 +314,34 @@ pub fn run_job(
     let tmp = opts.out_dir.join(format!(".{name}.partial-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
     let guard = TmpDir(tmp.clone());
-    let parquet = matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both);
-    let mcap = opts.format != OutputFormat::Parquet;
-    let mcap_name = format!("{name}.mcap");
-    let outputs = compute::Outputs {
-        tables: parquet.then(|| Destination::Dir(tmp.clone())),
-        mcap: mcap.then(|| tmp.join(&mcap_name)),
-        scratch: &tmp,
-        meta,
-    };
-    let recording = Recording::File { path: input, size };
-    let c = compute::compute(recording, p, calibration.as_ref(), outputs, opts.cancel, on_plan, on_window)?;
-    // the files the options say, in the manifest's order
-    let mut files: Vec<String> = Vec::new();
-    if parquet {
-        files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
-        if p.fusion.input_rate_output {
-            files.push("fused_input_rate.parquet".into());
+    let array = imu_array(input, p)?;
+    let job = match &array {
+        None => {
+            let c = compute_into(Recording::File { path: input, size, axis: None }, &tmp, name, p, calibration.as_ref(), opts, meta, on_plan, on_window)?;
+            JobFiles {
+                files: c.1,
+                hash: c.0.identity.hash.clone(),
+                rows: c.0.rows,
+                samples: c.0.samples,
+                windows: c.0.windows,
+                faults: c.0.report.faults.len(),
+                summary: report::summary::summary(&c.0.report),
+                warnings: c.0.report.notes.clone(),
+            }
         }
-    }
-    if mcap {
-        files.push(mcap_name);
-    }
-    write_synced(&tmp.join("report.json"), c.report_json.as_bytes())?;
-    files.push("report.json".into());
-    if p.report.html {
-        write_synced(&tmp.join("report.html"), report::html::render(&c.report).as_bytes())?;
-        files.push("report.html".into());
-    }
+        Some(a) => axes::compute_axes(input, size, a, &tmp, name, p, calibration.as_ref(), opts, meta, on_plan, on_window)?,
+    };
     let manifest = Manifest {
         gyrofuse_version: crate::VERSION.into(),
         input: InputFingerprint {
             path: input.display().to_string(),
             size_bytes: size,
             modified_ns: modified,
-            content_hash: c.identity.hash,
+            content_hash: job.hash,
         },
         config_hash: config_hash(p, calibration.as_ref(), opts.format),
         format: opts.format,
-        files,
+        files: job.files,
         pipeline: p.to_toml(),
     };
     let mpath = tmp.join("manifest.json");
@@ -369,14 +360,84 @@ pub fn run_job(
     Ok(JobSummary {
         out,
         status: JobStatus::Done,
-        rows: c.rows,
-        samples: c.samples,
-        windows: c.windows,
-        faults: c.report.faults.len(),
+        rows: job.rows,
+        samples: job.samples,
+        windows: job.windows,
+        faults: job.faults,
         seconds: t0.elapsed().as_secs_f64(),
-        summary: Some(report::summary::summary(&c.report)),
-        warnings: c.report.notes.clone(),
+        summary: Some(job.summary),
+        warnings: job.warnings,
     })
+}
+
+/// What a job wrote into its temporary folder, for the manifest and the summary.
+struct JobFiles {
+    /// The files, relative to the output folder, in the manifest's order.
+    files: Vec<String>,
+    /// The input's content hash.
+    hash: String,
+    rows: u64,
+    samples: usize,
+    windows: usize,
+    faults: usize,
+    summary: String,
+    warnings: Vec<String>,
+}
+
+/// The IMUs of `input` when it is a three-axis recording (a table whose channels are
+/// `<imu>_x`, `<imu>_y`, `<imu>_z`, [`ImuArray::of`]).
+fn imu_array(input: &Path, p: &Pipeline) -> Result<Option<ImuArray>, RunError> {
+    if !matches!(crate::io::Format::from_path(input), Some(crate::io::Format::Parquet | crate::io::Format::Csv)) {
+        return Ok(None);
+    }
+    let reader = crate::io::open(input, &p.read_options())?;
+    ImuArray::of(reader.layout())
+        .map_err(|e| RunError::Io(IoError::new(input, crate::io::IoErrorKind::NoGyroData(e))))
+}
+
+/// Computes `recording` into `dir` (a job's temporary folder, or one axis' folder in it):
+/// the tables and the MCAP the options ask for, `report.json` and `report.html`. Returns
+/// the computation and the files written, relative to `dir`.
+#[allow(clippy::too_many_arguments)]
+fn compute_into(
+    recording: Recording,
+    dir: &Path,
+    name: &str,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+    opts: &JobOptions,
+    meta: Vec<(String, String)>,
+    on_plan: &(dyn Fn(u64) + Sync),
+    on_window: &(dyn Fn() + Sync),
+) -> Result<(compute::Computed, Vec<String>), RunError> {
+    std::fs::create_dir_all(dir).map_err(|e| IoError::new(dir, e))?;
+    let parquet = matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both);
+    let mcap = opts.format != OutputFormat::Parquet;
+    let mcap_name = format!("{name}.mcap");
+    let outputs = compute::Outputs {
+        tables: parquet.then(|| Destination::Dir(dir.to_path_buf())),
+        mcap: mcap.then(|| dir.join(&mcap_name)),
+        scratch: dir,
+        meta,
+    };
+    let c = compute::compute(recording, p, calibration, outputs, opts.cancel, on_plan, on_window)?;
+    let mut files: Vec<String> = Vec::new();
+    if parquet {
+        files.extend(["fused.parquet", "weights.parquet", "windows.parquet", "faults.parquet"].map(String::from));
+        if p.fusion.input_rate_output {
+            files.push("fused_input_rate.parquet".into());
+        }
+    }
+    if mcap {
+        files.push(mcap_name);
+    }
+    write_synced(&dir.join("report.json"), c.report_json.as_bytes())?;
+    files.push("report.json".into());
+    if p.report.html {
+        write_synced(&dir.join("report.html"), report::html::render(&c.report).as_bytes())?;
+        files.push("report.html".into());
+    }
+    Ok((c, files))
 }
 
 /// What [`fuse_table`] returns: the tables a run writes, in memory, and the report.

@@ -270,6 +270,7 @@ impl Truth {
                     )
                 })
                 .collect(),
+            imus: Default::default(),
         }
     }
 }

@@ -13,8 +13,12 @@
 //! temp_coeff_dps_per_c = 0.002   # optional
 //! temp_ref_c = 25.0              # optional, default 25
 //! ```
+//!
+//! A three-axis array's IMUs also have their mounting there (`[imus.<imu>]`, see
+//! [`mounting`]), and each axis its own channel table (`[gyros.<imu>_x]`, ...).
 
 pub mod fit;
+pub mod mounting;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -48,7 +52,11 @@ pub struct GyroCalibration {
 #[serde(deny_unknown_fields)]
 pub struct CalibrationFile {
     /// Per-gyro tables.
+    #[serde(default)]
     pub gyros: BTreeMap<String, GyroCalibration>,
+    /// Per IMU of a three-axis array: its mounting (absent: aligned with the body).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub imus: BTreeMap<String, mounting::ImuMounting>,
 }
 
 /// A calibration that cannot be read or used.
@@ -69,6 +77,14 @@ pub enum CalibrationError {
          (or fit one from a rate-table recording with `gyrofuse calibrate`)"
     )]
     Missing(String),
+    /// An IMU's mounting is not a rotation.
+    #[error("[imus.{imu}]: {detail}")]
+    Mounting {
+        /// The IMU.
+        imu: String,
+        /// What is wrong.
+        detail: String,
+    },
     /// A value that makes no sense.
     #[error("gyro '{gyro}': {detail}")]
     Invalid {
@@ -84,7 +100,11 @@ impl CalibrationFile {
     pub fn load(path: &Path) -> Result<Self, CalibrationError> {
         let err = |detail: String| CalibrationError::File { path: path.to_path_buf(), detail };
         let text = std::fs::read_to_string(path).map_err(|e| err(e.to_string()))?;
-        toml::from_str::<CalibrationFile>(&text).map_err(|e| err(e.to_string()))?.checked()
+        // (the checks' errors name the gyro or IMU; the path says which file)
+        toml::from_str::<CalibrationFile>(&text).map_err(|e| err(e.to_string()))?.checked().map_err(|e| match e {
+            CalibrationError::File { .. } => e,
+            other => err(other.to_string()),
+        })
     }
 
     /// Parses and checks a calibration given as JSON with the TOML file's keys (the Python
@@ -96,6 +116,9 @@ impl CalibrationFile {
     }
 
     fn checked(self) -> Result<Self, CalibrationError> {
+        for (name, m) in &self.imus {
+            m.rotation(name)?;
+        }
         for (name, c) in &self.gyros {
             c.check(name)?;
         }

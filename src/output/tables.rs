@@ -415,6 +415,36 @@ impl InputRateWriter {
     }
 }
 
+/// `imu.parquet`, the virtual IMU of a three-axis recording: per model sample, the body
+/// frame's fused rates and their variances (`schemas/tables/imu.json`), written batch by
+/// batch.
+pub struct ImuWriter(TableWriter);
+
+impl ImuWriter {
+    /// Creates the table at `dest`.
+    pub fn create(dest: &Destination, meta: &[(String, String)]) -> IoResult<Self> {
+        let mut fields = vec![Field::new("timestamp", ts_type(), false)];
+        for what in ["rate", "variance"] {
+            fields.extend(["x", "y", "z"].map(|a| Field::new(format!("{what}_{a}"), DataType::Float64, true)));
+        }
+        TableWriter::create(dest, "imu.parquet", fields, meta).map(ImuWriter)
+    }
+
+    /// Appends rows: `timestamps` as the fused tables hold them, then the three rates and
+    /// the three variances (nulls stay nulls).
+    pub fn write(&mut self, timestamps: ArrayRef, rates: [ArrayRef; 3], variances: [ArrayRef; 3]) -> IoResult<()> {
+        let mut columns = vec![timestamps];
+        columns.extend(rates);
+        columns.extend(variances);
+        self.0.write(columns)
+    }
+
+    /// Closes the table; the table itself when kept in memory.
+    pub fn finish(self) -> IoResult<Option<Table>> {
+        self.0.finish(&[])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -61,6 +61,58 @@ pub fn allan_svg(entries: &[super::accuracy::AllanEntry]) -> Result<String, Stri
     plot::allan(entries)
 }
 
+/// The stem page of a three-axis recording: each body axis' summary (Table 3, the
+/// verdict) and faults side by side, linking to the axis' own page (`axis=<a>/report.html`).
+pub fn render_axes(name: &str, axes: &[(&str, &Report)]) -> String {
+    let mut o = String::new();
+    let _ = write!(
+        o,
+        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>gyrofuse report: {0}</title>\
+         <style>{STYLE} body{{max-width:none}} .axes{{display:flex;gap:1em}} .axes>div{{flex:1;min-width:0}} \
+         pre{{font-size:0.8em;overflow-x:auto}}</style></head><body><h1>gyrofuse report: {0}</h1>",
+        esc(name)
+    );
+    if let Some((_, r)) = axes.first() {
+        let _ = write!(
+            o,
+            "<p>A three-axis array of {} IMUs ({}), fused per body axis; method <b>{}</b>. The virtual IMU is \
+             <code>imu.parquet</code>; each axis' outputs are in its folder.</p>",
+            r.gyros.len(),
+            esc(&r.gyros.join(", ")),
+            esc(&r.method)
+        );
+    }
+    o.push_str("<div class=\"axes\">");
+    for (axis, r) in axes {
+        let _ = write!(
+            o,
+            "<div><h2>axis {0}</h2><p><a href=\"axis={0}/report.html\">the full report of axis {0}</a></p><pre>{1}</pre>",
+            esc(axis),
+            esc(&super::summary::summary(r))
+        );
+        if r.faults.is_empty() {
+            o.push_str("<p>No faults.</p>");
+        } else {
+            o.push_str("<table><tr><th>IMU</th><th>kind</th><th>from</th><th>to</th><th>detail</th></tr>");
+            for f in &r.faults {
+                let _ = write!(
+                    o,
+                    "<tr><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+                    esc(&f.gyro),
+                    esc(&f.kind),
+                    esc(&f.start),
+                    esc(&f.end),
+                    esc(&f.detail)
+                );
+            }
+            o.push_str("</table>");
+        }
+        o.push_str("</div>");
+    }
+    o.push_str("</div></body></html>\n");
+    o
+}
+
 /// The page.
 pub fn render(r: &Report) -> String {
     let mut o = String::new();

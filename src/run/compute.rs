@@ -133,7 +133,7 @@ pub(super) fn compute(
     let mut reader = Reader::new(stream_opts, p.detect.enabled.then_some(&p.detect));
     let queued = std::sync::atomic::AtomicUsize::new(0);
     rayon::scope_fifo(|sc| {
-        if let Recording::File { path, size } = input {
+        if let Recording::File { path, size, .. } = input {
             let file_hash = &mut file_hash;
             sc.spawn_fifo(move |_| *file_hash = Some(super::content_hash(path).map(|hash| Identity { hash, size })));
         }

@@ -7,6 +7,8 @@ use std::sync::{Arc, Mutex};
 use arrow_array::RecordBatch;
 use arrow_schema::SchemaRef;
 
+use crate::calibrate::CalibrationFile;
+use crate::ingest::axes::{Axis, AxisReader, ImuArray};
 use crate::io::arrow::TableReader;
 use crate::io::{self, Header, IoError, IoResult, RecordingReader};
 use crate::pipeline::Pipeline;
@@ -25,11 +27,23 @@ pub struct MemoryRecording {
     pub batches: Vec<RecordBatch>,
 }
 
+/// One body axis of a three-axis recording, with what turns its channels into the body
+/// frame.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct BodyAxis<'a> {
+    /// The recording's IMUs.
+    pub array: &'a ImuArray,
+    /// The axis.
+    pub axis: Axis,
+    /// The channels' calibration and the IMUs' mountings.
+    pub calibration: Option<&'a CalibrationFile>,
+}
+
 /// A job's recording.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum Recording<'a> {
-    /// A file (Parquet, MCAP or CSV) of `size` bytes.
-    File { path: &'a Path, size: u64 },
+    /// A file (Parquet, MCAP or CSV) of `size` bytes, or one body axis of it.
+    File { path: &'a Path, size: u64, axis: Option<BodyAxis<'a>> },
     /// A table in memory.
     Memory(&'a MemoryRecording),
 }
@@ -39,7 +53,13 @@ impl Recording<'_> {
     pub fn open(&self, p: &Pipeline) -> Result<Box<dyn RecordingReader>, IoError> {
         let read = p.read_options();
         match self {
-            Recording::File { path, .. } => io::open(path, &read),
+            Recording::File { path, axis: None, .. } => io::open(path, &read),
+            Recording::File { path, axis: Some(a), .. } => {
+                let reader = io::open(path, &read)?;
+                let axis = AxisReader::new(reader, a.array, a.axis, a.calibration)
+                    .map_err(|e| IoError::new(path, io::IoErrorKind::Invalid(e.to_string())))?;
+                Ok(Box::new(axis))
+            }
             Recording::Memory(m) => {
                 let reader =
                     TableReader::new(&m.name, &m.schema, m.batches.clone(), read.columns.as_ref(), &read.not_gyros)?;

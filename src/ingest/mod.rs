@@ -1,7 +1,10 @@
 //! The first three stages in one streaming pass: source -> calibrate -> resample.
 //!
 //! Memory stays at one input batch plus the model-rate series (86,400 samples a day at
-//! 1 Hz), whatever the recording's length.
+//! 1 Hz), whatever the recording's length. A three-axis recording is read one body axis
+//! at a time ([`axes`]), each a co-axial array from here on.
+
+pub mod axes;
 
 use std::ops::ControlFlow;
 use std::path::Path;

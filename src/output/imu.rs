@@ -1,0 +1,58 @@
+//! The virtual IMU of a three-axis recording (`imu.parquet`): the three body axes' fused
+//! tables, each written by its own run, read back in step and laid side by side.
+
+use std::fs::File;
+use std::path::Path;
+
+use arrow_array::RecordBatch;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+
+use super::tables::{Destination, ImuWriter, BATCH_ROWS};
+use crate::io::{IoError, IoErrorKind, IoResult};
+
+/// Writes `imu.parquet` into `dest` from the `fused.parquet` of each axis (x, y, z in
+/// order), which hold the same model samples.
+pub fn write_imu(axes: [&Path; 3], dest: &Destination, meta: &[(String, String)]) -> IoResult<()> {
+    let mut readers = Vec::with_capacity(3);
+    for path in axes {
+        let bad = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
+        let file = File::open(path).map_err(|e| IoError::new(path, e))?;
+        let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+            .and_then(|b| b.with_batch_size(BATCH_ROWS).build())
+            .map_err(|e| bad(e.to_string()))?;
+        readers.push((path, reader));
+    }
+    let mut out = ImuWriter::create(dest, meta)?;
+    loop {
+        let mut batches: Vec<RecordBatch> = Vec::with_capacity(3);
+        for (path, r) in readers.iter_mut() {
+            match r.next() {
+                Some(b) => batches.push(b.map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?),
+                None => {}
+            }
+        }
+        match batches.len() {
+            0 => break,
+            3 => {}
+            _ => return Err(mismatch(axes[0], "one axis has more rows than another")),
+        }
+        let column = |b: &RecordBatch, name: &str| b.column_by_name(name).cloned().ok_or_else(|| mismatch(axes[0], name));
+        let ts = column(&batches[0], "timestamp")?;
+        for b in &batches[1..] {
+            if column(b, "timestamp")?.as_ref() != ts.as_ref() {
+                return Err(mismatch(axes[0], "the axes' timestamps differ"));
+            }
+        }
+        let rates = [column(&batches[0], "rate")?, column(&batches[1], "rate")?, column(&batches[2], "rate")?];
+        let variances =
+            [column(&batches[0], "variance")?, column(&batches[1], "variance")?, column(&batches[2], "variance")?];
+        out.write(ts, rates, variances)?;
+    }
+    out.finish()?;
+    Ok(())
+}
+
+/// The axes' tables do not line up: a bug, said as such.
+fn mismatch(path: &Path, what: &str) -> IoError {
+    IoError::new(path, IoErrorKind::Invalid(format!("the virtual IMU cannot be assembled: {what} (please report)")))
+}

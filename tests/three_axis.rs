@@ -1,0 +1,207 @@
+//! Three-axis IMU arrays: a recording made from three co-axial arrays (the body axes),
+//! each IMU's sample turned into its own sensor frame by a known mounting. Fused as a
+//! three-axis recording, each body axis must be the co-axial run of that axis' array;
+//! the virtual IMU lays the three side by side; a wrong mounting or a missing axis is a
+//! clear error that leaves no output.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::Arc;
+
+use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, TimestampNanosecondArray};
+use arrow_schema::{DataType, Field, Schema, TimeUnit};
+use gyrofuse::simulate::{Profile, SimConfig, Simulation};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ArrowWriter;
+use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
+
+const IMUS: usize = 5;
+
+fn gyrofuse(dir: &Path, args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_gyrofuse")).args(args).current_dir(dir).output().unwrap()
+}
+
+/// Writes a Parquet table of `columns` (name, values) beside `timestamp`.
+fn write_parquet(path: &Path, ts: &[i64], columns: &[(String, Vec<f64>)]) {
+    let mut fields =
+        vec![Field::new("timestamp", DataType::Timestamp(TimeUnit::Nanosecond, Some("UTC".into())), false)];
+    fields.extend(columns.iter().map(|(n, _)| Field::new(n, DataType::Float64, true)));
+    let schema = Arc::new(Schema::new(fields));
+    let mut cols: Vec<ArrayRef> = vec![Arc::new(TimestampNanosecondArray::from(ts.to_vec()).with_timezone("UTC"))];
+    cols.extend(columns.iter().map(|(_, v)| Arc::new(Float64Array::from(v.clone())) as ArrayRef));
+    let batch = RecordBatch::try_new(schema.clone(), cols).unwrap();
+    let mut w = ArrowWriter::try_new(std::fs::File::create(path).unwrap(), schema, None).unwrap();
+    w.write(&batch).unwrap();
+    w.close().unwrap();
+}
+
+/// A column of a Parquet file, nulls as NaN.
+fn read_column(path: &Path, name: &str) -> Vec<f64> {
+    let r = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(path).unwrap()).unwrap().build().unwrap();
+    let mut out = Vec::new();
+    for b in r {
+        let b = b.unwrap();
+        let c = b.column_by_name(name).unwrap_or_else(|| panic!("{}: no {name}", path.display()));
+        let c = c.as_any().downcast_ref::<Float64Array>().unwrap();
+        out.extend((0..c.len()).map(|i| if c.is_null(i) { f64::NAN } else { c.value(i) }));
+    }
+    out
+}
+
+/// The body-frame arrays (one per axis, gyros `imu1..`), the mountings, and the
+/// three-axis recording they make; returns the folder. The body-frame arrays written are
+/// the ones the mountings give back (within 1e-9 of those simulated): the fits are
+/// sensitive enough that a round-off of 1e-16 in the input moves an optimum.
+fn make_recordings(tag: &str) -> (PathBuf, Vec<Matrix3<f64>>) {
+    let dir = std::env::temp_dir().join(format!("gyrofuse-3axis-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    // the body moves about z; x and y hold still
+    let profiles = [Profile::Static, Profile::Static, Profile::Sine { amplitude_dps: 30.0, frequency_hz: 0.01 }];
+    let mut body: Vec<Vec<Vec<f64>>> = Vec::new(); // [axis][imu][row]
+    let mut ts = Vec::new();
+    for (a, profile) in profiles.into_iter().enumerate() {
+        let cfg = SimConfig {
+            seed: 40 + a as u64,
+            n_gyros: IMUS,
+            rate_hz: 20.0,
+            duration_s: 2400.0,
+            voltage: false,
+            temperature: false,
+            profile,
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(cfg).unwrap();
+        let mut axis = vec![Vec::new(); IMUS];
+        ts.clear();
+        while let Some(b) = sim.next_batch(65_536) {
+            ts.extend_from_slice(&b.timestamps);
+            for (g, v) in b.values.iter().enumerate() {
+                axis[g].extend_from_slice(v);
+            }
+        }
+        body.push(axis);
+    }
+    // each IMU mounted at its own random orientation: sensor = R' body
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    let mut rotations = Vec::new();
+    let mut columns = Vec::new();
+    let mut calibration = String::new();
+    for g in 0..IMUS {
+        let v = Vector3::new(StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+        let angle: f64 = 0.5 + 2.5 * (g as f64 / IMUS as f64);
+        let r = *UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(v), angle).to_rotation_matrix().matrix();
+        let mut sensor = [Vec::new(), Vec::new(), Vec::new()];
+        for t in 0..ts.len() {
+            let s = r.transpose() * Vector3::new(body[0][g][t], body[1][g][t], body[2][g][t]);
+            for k in 0..3 {
+                sensor[k].push(s[k]);
+            }
+        }
+        // the body frame as the mounting gives it back (the reader's arithmetic: each body
+        // axis is a row of R times the sample), which must be the array we started from
+        for (a, axis) in body.iter_mut().enumerate() {
+            for t in 0..ts.len() {
+                let back = r[(a, 0)] * sensor[0][t] + r[(a, 1)] * sensor[1][t] + r[(a, 2)] * sensor[2][t];
+                assert!((back - axis[g][t]).abs() < 1e-9 * (1.0 + axis[g][t].abs()), "the mounting is R");
+                axis[g][t] = back;
+            }
+        }
+        for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+            columns.push((format!("imu{}_{axis}_rate", g + 1), std::mem::take(&mut sensor[k])));
+        }
+        let rows: Vec<String> = (0..3)
+            .map(|i| format!("[{:e}, {:e}, {:e}]", r[(i, 0)], r[(i, 1)], r[(i, 2)]))
+            .collect();
+        calibration.push_str(&format!("[imus.imu{}]\nrotation = [{}]\n\n", g + 1, rows.join(", ")));
+        rotations.push(r);
+    }
+    write_parquet(&dir.join("board.parquet"), &ts, &columns);
+    for (a, axis) in body.iter().enumerate() {
+        let columns: Vec<(String, Vec<f64>)> =
+            axis.iter().enumerate().map(|(g, v)| (format!("imu{}_rate", g + 1), v.clone())).collect();
+        write_parquet(&dir.join(format!("body_{}.parquet", ["x", "y", "z"][a])), &ts, &columns);
+    }
+    std::fs::write(dir.join("board.calibration.toml"), calibration).unwrap();
+    (dir, rotations)
+}
+
+#[test]
+fn each_body_axis_of_a_three_axis_recording_is_fused_as_its_co_axial_array() {
+    let (dir, _) = make_recordings("axes");
+    for input in ["board.parquet", "body_x.parquet", "body_y.parquet", "body_z.parquet"] {
+        let o = gyrofuse(&dir, &["run", input, "--out", "out", "--quiet"]);
+        assert!(o.status.success(), "{input}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    let out = dir.join("out/board");
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let files: Vec<&str> = manifest["files"].as_array().unwrap().iter().map(|f| f.as_str().unwrap()).collect();
+    for f in ["axis=x/fused.parquet", "axis=y/weights.parquet", "axis=z/report.json", "imu.parquet", "report.html"] {
+        assert!(files.contains(&f) && out.join(f).is_file(), "{f} in {files:?}");
+    }
+    for (a, axis) in ["x", "y", "z"].iter().enumerate() {
+        let three = read_column(&out.join(format!("axis={axis}/fused.parquet")), "rate");
+        let single = read_column(&dir.join(format!("out/body_{axis}/fused.parquet")), "rate");
+        assert_eq!(three.len(), single.len(), "axis {axis}");
+        let mut diff: Vec<f64> = three.iter().zip(&single).map(|(a, b)| (a - b).abs()).collect();
+        assert!(diff.iter().all(|d| d.is_finite()), "axis {axis}: a missing sample on one side only");
+        diff.sort_by(f64::total_cmp);
+        let p99 = diff[diff.len() * 99 / 100];
+        eprintln!("axis {axis}: p99 {p99:.3e}, max {:.3e} deg/s", diff[diff.len() - 1]);
+        assert!(p99 <= 1e-6, "axis {axis}: p99 {p99:e}");
+        // the virtual IMU holds the axis' fused rate
+        let imu = read_column(&out.join("imu.parquet"), &format!("rate_{axis}"));
+        assert!(imu.iter().zip(&three).all(|(a, b)| a == b || (a.is_nan() && b.is_nan())), "imu.parquet rate_{axis}");
+        // the weights have a column per IMU
+        let w = read_column(&out.join(format!("axis={axis}/weights.parquet")), "imu1");
+        assert_eq!(w.len(), three.len());
+        let report: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join(format!("axis={axis}/report.json"))).unwrap())
+                .unwrap();
+        assert_eq!(report["gyros"][0], "imu1", "axis {a}");
+    }
+    // the same bits on one thread
+    let o = gyrofuse(&dir, &["run", "board.parquet", "--out", "one", "--threads", "1", "--quiet"]);
+    assert!(o.status.success());
+    for f in ["imu.parquet", "axis=x/fused.parquet", "axis=y/weights.parquet", "axis=z/windows.parquet"] {
+        assert!(std::fs::read(out.join(f)).unwrap() == std::fs::read(dir.join("one/board").join(f)).unwrap(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_wrong_mounting_or_a_missing_axis_is_a_clear_error() {
+    let (dir, _) = make_recordings("bad");
+    // a matrix that is not a rotation
+    let bad = "[imus.imu2]\nrotation = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.01]]\n";
+    std::fs::write(dir.join("bad.toml"), bad).unwrap();
+    let o = gyrofuse(&dir, &["run", "board.parquet", "--calibration", "bad.toml", "--out", "out", "--quiet"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("bad.toml") && e.contains("[imus.imu2]") && e.contains("orthonormal"), "{e}");
+    assert!(!dir.join("out/board").exists());
+    // a mounting for an IMU the recording lacks
+    std::fs::write(dir.join("typo.toml"), "[imus.imu9]\nquaternion = [1.0, 0.0, 0.0, 0.0]\n").unwrap();
+    let o = gyrofuse(&dir, &["run", "board.parquet", "--calibration", "typo.toml", "--out", "out", "--quiet"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("[imus.imu9]") && e.contains("no such IMU"), "{e}");
+    // an IMU missing an axis
+    let mut columns = Vec::new();
+    let ts: Vec<i64> = (0..4000).map(|i| 1_500_000_000_000_000_000 + i * 50_000_000).collect();
+    for g in 1..=3 {
+        for axis in ["x", "y", "z"] {
+            if !(g == 3 && axis == "y") {
+                columns.push((format!("imu{g}_{axis}_rate"), vec![0.01; ts.len()]));
+            }
+        }
+    }
+    write_parquet(&dir.join("missing.parquet"), &ts, &columns);
+    let o = gyrofuse(&dir, &["run", "missing.parquet", "--out", "out", "--quiet"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("missing.parquet") && e.contains("IMU 'imu3' has no y axis"), "{e}");
+    assert!(!dir.join("out/missing").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
