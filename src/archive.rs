@@ -11,6 +11,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
+use crate::io::rosbag2::is_bag;
 use crate::io::Format;
 
 /// Why an archive cannot be listed.
@@ -55,12 +56,13 @@ pub enum ArchiveError {
     },
 }
 
-/// The recordings directly in `dir` (sorted; hidden files and other files skipped).
+/// The recordings directly in `dir` (sorted; hidden files and other files skipped): its
+/// files of a known format and its rosbag2 folders (one recording each).
 pub fn recordings_in(dir: &Path) -> Result<Vec<PathBuf>, ArchiveError> {
     let read = std::fs::read_dir(dir).map_err(|source| ArchiveError::Read { path: dir.to_path_buf(), source })?;
     let mut found: Vec<PathBuf> = read
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|f| f.is_file() && Format::from_path(f).is_some() && !is_hidden(f))
+        .filter(|f| (f.is_file() || is_bag(f)) && Format::from_path(f).is_some() && !is_hidden(f))
         .collect();
     found.sort();
     Ok(found)
@@ -71,11 +73,12 @@ fn is_hidden(p: &Path) -> bool {
 }
 
 /// The recordings named on a command line, folders expanded ([`recordings_in`]; a folder
-/// without recordings is an error).
+/// without recordings is an error). A rosbag2 folder is one recording, never a folder of
+/// them.
 pub fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, ArchiveError> {
     let mut out = Vec::new();
     for p in inputs {
-        if p.is_dir() {
+        if p.is_dir() && !is_bag(p) {
             let found = recordings_in(p)?;
             if found.is_empty() {
                 return Err(ArchiveError::Empty(p.clone()));
@@ -195,12 +198,13 @@ pub fn units(root: &Path, out: &Path) -> Result<Plan, ArchiveError> {
     Ok(Plan { units, skipped })
 }
 
-/// The folders directly in `dir`, hidden ones and symbolic links left out.
+/// The folders directly in `dir`, hidden ones, symbolic links and rosbag2 folders (which
+/// are recordings) left out.
 fn subfolders(dir: &Path) -> Result<Vec<PathBuf>, ArchiveError> {
     let read = std::fs::read_dir(dir).map_err(|source| ArchiveError::Read { path: dir.to_path_buf(), source })?;
     Ok(read
         .filter_map(Result::ok)
-        .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()) && !is_hidden(&e.path()))
+        .filter(|e| e.file_type().is_ok_and(|t| t.is_dir()) && !is_hidden(&e.path()) && !is_bag(&e.path()))
         .map(|e| e.path())
         .collect())
 }

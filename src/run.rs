@@ -24,10 +24,10 @@ use crate::output::tables::Destination;
 use crate::pipeline::Pipeline;
 use crate::report::{self, Report};
 
+mod axes;
 pub mod batch;
 mod compute;
 pub mod plan;
-mod axes;
 mod recording;
 mod reference;
 mod stream;
@@ -190,27 +190,36 @@ fn config_hash(p: &Pipeline, calibration: Option<&CalibrationFile>, format: Outp
     format!("xxh3-128:{:032x}", xxhash_rust::xxh3::xxh3_128(text.as_bytes()))
 }
 
+/// The size of a recording (a bag folder's: of its files) and its latest modification.
 fn stat(path: &Path) -> Result<(u64, i128), IoError> {
-    let m = std::fs::metadata(path).map_err(|e| IoError::new(path, e))?;
-    let modified = m
-        .modified()
-        .ok()
-        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
-        .map_or(0, |d| d.as_nanos() as i128);
-    Ok((m.len(), modified))
+    let (mut size, mut latest) = (0, 0);
+    for file in crate::io::rosbag2::recording_files(path)? {
+        let m = std::fs::metadata(&file).map_err(|e| IoError::new(&file, e))?;
+        let modified = m
+            .modified()
+            .ok()
+            .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+            .map_or(0, |d| d.as_nanos() as i128);
+        size += m.len();
+        latest = latest.max(modified);
+    }
+    Ok((size, latest))
 }
 
-/// `xxh3-128` of a file's content, streamed.
+/// `xxh3-128` of a recording's content, streamed: a file's bytes, or a bag folder's files'
+/// one after the other (`metadata.yaml` first).
 pub fn content_hash(path: &Path) -> Result<String, IoError> {
-    let mut f = File::open(path).map_err(|e| IoError::new(path, e))?;
     let mut h = xxhash_rust::xxh3::Xxh3::new();
     let mut buf = vec![0u8; 1 << 20];
-    loop {
-        let n = f.read(&mut buf).map_err(|e| IoError::new(path, e))?;
-        if n == 0 {
-            break;
+    for file in crate::io::rosbag2::recording_files(path)? {
+        let mut f = File::open(&file).map_err(|e| IoError::new(&file, e))?;
+        loop {
+            let n = f.read(&mut buf).map_err(|e| IoError::new(&file, e))?;
+            if n == 0 {
+                break;
+            }
+            h.update(&buf[..n]);
         }
-        h.update(&buf[..n]);
     }
     Ok(format!("xxh3-128:{:032x}", h.digest128()))
 }
@@ -317,7 +326,17 @@ pub fn run_job(
     let array = imu_array(input, p)?;
     let job = match &array {
         None => {
-            let c = compute_into(Recording::File { path: input, size, axis: None }, &tmp, name, p, calibration.as_ref(), opts, meta, on_plan, on_window)?;
+            let c = compute_into(
+                Recording::File { path: input, size, axis: None },
+                &tmp,
+                name,
+                p,
+                calibration.as_ref(),
+                opts,
+                meta,
+                on_plan,
+                on_window,
+            )?;
             JobFiles {
                 files: c.1,
                 hash: c.0.identity.hash.clone(),
@@ -329,7 +348,9 @@ pub fn run_job(
                 warnings: c.0.report.notes.clone(),
             }
         }
-        Some(a) => axes::compute_axes(input, size, a, &tmp, name, p, calibration.as_ref(), opts, meta, on_plan, on_window)?,
+        Some(a) => {
+            axes::compute_axes(input, size, a, &tmp, name, p, calibration.as_ref(), opts, meta, on_plan, on_window)?
+        }
     };
     let manifest = Manifest {
         gyrofuse_version: crate::VERSION.into(),
@@ -384,15 +405,12 @@ struct JobFiles {
     warnings: Vec<String>,
 }
 
-/// The IMUs of `input` when it is a three-axis recording (a table whose channels are
-/// `<imu>_x`, `<imu>_y`, `<imu>_z`, [`ImuArray::of`]).
+/// The IMUs of `input` when it is a three-axis recording (channels `<imu>_x`, `<imu>_y`,
+/// `<imu>_z`, [`ImuArray::of`]: a table's columns, or an MCAP file's Imu topics read on
+/// all axes).
 fn imu_array(input: &Path, p: &Pipeline) -> Result<Option<ImuArray>, RunError> {
-    if !matches!(crate::io::Format::from_path(input), Some(crate::io::Format::Parquet | crate::io::Format::Csv)) {
-        return Ok(None);
-    }
     let reader = crate::io::open(input, &p.read_options())?;
-    ImuArray::of(reader.layout())
-        .map_err(|e| RunError::Io(IoError::new(input, crate::io::IoErrorKind::NoGyroData(e))))
+    ImuArray::of(reader.layout()).map_err(|e| RunError::Io(IoError::new(input, crate::io::IoErrorKind::NoGyroData(e))))
 }
 
 /// Computes `recording` into `dir` (a job's temporary folder, or one axis' folder in it):

@@ -11,6 +11,7 @@
 
 use crate::decimate::Decimator;
 
+pub mod imus;
 mod timestamps;
 pub use timestamps::Timestamps;
 

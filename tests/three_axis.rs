@@ -4,6 +4,8 @@
 //! the virtual IMU lays the three side by side; a wrong mounting or a missing axis is a
 //! clear error that leaves no output.
 
+#![allow(clippy::needless_range_loop)]
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
@@ -90,9 +92,14 @@ fn make_recordings(tag: &str) -> (PathBuf, Vec<Matrix3<f64>>) {
     let mut columns = Vec::new();
     let mut calibration = String::new();
     for g in 0..IMUS {
-        let v = Vector3::new(StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng), StandardNormal.sample(&mut rng));
+        let v = Vector3::new(
+            StandardNormal.sample(&mut rng),
+            StandardNormal.sample(&mut rng),
+            StandardNormal.sample(&mut rng),
+        );
         let angle: f64 = 0.5 + 2.5 * (g as f64 / IMUS as f64);
-        let r = *UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(v), angle).to_rotation_matrix().matrix();
+        let r =
+            *UnitQuaternion::from_axis_angle(&nalgebra::Unit::new_normalize(v), angle).to_rotation_matrix().matrix();
         let mut sensor = [Vec::new(), Vec::new(), Vec::new()];
         for t in 0..ts.len() {
             let s = r.transpose() * Vector3::new(body[0][g][t], body[1][g][t], body[2][g][t]);
@@ -112,9 +119,8 @@ fn make_recordings(tag: &str) -> (PathBuf, Vec<Matrix3<f64>>) {
         for (k, axis) in ["x", "y", "z"].iter().enumerate() {
             columns.push((format!("imu{}_{axis}_rate", g + 1), std::mem::take(&mut sensor[k])));
         }
-        let rows: Vec<String> = (0..3)
-            .map(|i| format!("[{:e}, {:e}, {:e}]", r[(i, 0)], r[(i, 1)], r[(i, 2)]))
-            .collect();
+        let rows: Vec<String> =
+            (0..3).map(|i| format!("[{:e}, {:e}, {:e}]", r[(i, 0)], r[(i, 1)], r[(i, 2)])).collect();
         calibration.push_str(&format!("[imus.imu{}]\nrotation = [{}]\n\n", g + 1, rows.join(", ")));
         rotations.push(r);
     }
@@ -203,5 +209,106 @@ fn a_wrong_mounting_or_a_missing_axis_is_a_clear_error() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("missing.parquet") && e.contains("IMU 'imu3' has no y axis"), "{e}");
     assert!(!dir.join("out/missing").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Writes `messages` (all Imu) into an MCAP file of their own, channel ids numbered anew.
+fn write_mcap(path: &Path, messages: &[gyrofuse::io::mcap::RawMessage], first_channel: u16) {
+    use gyrofuse::io::ros2;
+    let mut w =
+        mcap::WriteOptions::new().create(std::io::BufWriter::new(std::fs::File::create(path).unwrap())).unwrap();
+    let sid = w.add_schema(ros2::IMU, "ros2msg", ros2::IMU_SCHEMA.as_bytes()).unwrap();
+    let mut ids: Vec<(String, u16)> = Vec::new();
+    // a few unused channels first, so that this file's ids differ from the other's
+    for k in 0..first_channel {
+        w.add_channel(sid, &format!("/unused{k}"), "cdr", &Default::default()).unwrap();
+    }
+    for (seq, m) in messages.iter().enumerate() {
+        let id = match ids.iter().find(|(t, _)| *t == m.topic) {
+            Some((_, id)) => *id,
+            None => {
+                let id = w.add_channel(sid, &m.topic, "cdr", &Default::default()).unwrap();
+                ids.push((m.topic.clone(), id));
+                id
+            }
+        };
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: seq as u32,
+            log_time: m.log_time,
+            publish_time: m.log_time,
+        };
+        w.write_to_known_channel(&header, &m.data).unwrap();
+    }
+    w.finish().unwrap();
+}
+
+/// The same three-axis recording as one MCAP file of Imu topics, as a rosbag2 folder split
+/// in two files (numbered differently), and as Parquet and CSV converted from it: the same
+/// fused bits from each. A bag whose metadata lists a missing file, or whose second file is
+/// cut short, is a clear error naming the file.
+#[test]
+fn a_bag_folder_an_mcap_file_and_their_tables_give_the_same_bits() {
+    let (dir, _) = make_recordings("bag");
+    let ok = |o: std::process::Output| {
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        o
+    };
+    ok(gyrofuse(&dir, &["convert", "board.parquet", "board.mcap", "--mcap-layout", "imu"]));
+    let messages = gyrofuse::io::mcap::raw_messages(&dir.join("board.mcap")).unwrap();
+    assert_eq!(messages.len(), IMUS * 48_000, "one Imu message per IMU and sample");
+    let bag = dir.join("bag");
+    std::fs::create_dir_all(&bag).unwrap();
+    let half = messages.len() / 2 + 7; // not on a sample boundary
+    write_mcap(&bag.join("bag_0.mcap"), &messages[..half], 0);
+    write_mcap(&bag.join("bag_1.mcap"), &messages[half..], 3);
+    let metadata = "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  relative_file_paths:\n    - bag_0.mcap\n    - bag_1.mcap\n  compression_format: \"\"\n  compression_mode: \"\"\n";
+    std::fs::write(bag.join("metadata.yaml"), metadata).unwrap();
+    for (from, to) in [("board.mcap", "from_mcap.parquet"), ("board.mcap", "from_mcap.csv")] {
+        ok(gyrofuse(&dir, &["convert", from, to]));
+    }
+    let cal = dir.join("board.calibration.toml");
+    let cal = cal.to_str().unwrap();
+    // (run together: the two tables' outputs are named stem.ext)
+    ok(gyrofuse(
+        &dir,
+        &[
+            "run",
+            "bag",
+            "board.mcap",
+            "from_mcap.parquet",
+            "from_mcap.csv",
+            "--calibration",
+            cal,
+            "--out",
+            "out",
+            "--quiet",
+        ],
+    ));
+    let imu = |name: &str, column: &str| read_column(&dir.join(format!("out/{name}/imu.parquet")), column);
+    for column in ["rate_x", "rate_y", "rate_z", "variance_z"] {
+        let bits = |v: Vec<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let reference = bits(imu("bag", column));
+        assert!(!reference.is_empty());
+        for other in ["board", "from_mcap.parquet", "from_mcap.csv"] {
+            assert!(bits(imu(other, column)) == reference, "{other} {column} differs from the bag's");
+        }
+    }
+    // the bag's report names it as one recording
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("out/bag/axis=z/report.json")).unwrap()).unwrap();
+    assert_eq!(report["input"]["format"], "mcap");
+    // a missing file, then a second file cut short
+    std::fs::write(bag.join("metadata.yaml"), metadata.replace("bag_1.mcap", "bag_2.mcap")).unwrap();
+    let o = gyrofuse(&dir, &["run", "bag", "--calibration", cal, "--out", "bad", "--quiet"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && e.contains("metadata.yaml") && e.contains("bag_2.mcap"), "{e}");
+    std::fs::write(bag.join("metadata.yaml"), metadata).unwrap();
+    let second = std::fs::read(bag.join("bag_1.mcap")).unwrap();
+    std::fs::write(bag.join("bag_1.mcap"), &second[..second.len() * 2 / 3]).unwrap();
+    let o = gyrofuse(&dir, &["run", "bag", "--calibration", cal, "--out", "bad", "--quiet"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && e.contains("bag_1.mcap"), "{e}");
+    assert!(!dir.join("bad/bag").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -105,7 +105,7 @@ pub fn to_file(fits: &[GyroFit]) -> CalibrationFile {
                 )
             })
             .collect(),
-            imus: Default::default(),
+        imus: Default::default(),
     }
 }
 

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use gyrofuse::calibrate::CalibrationFile;
-use gyrofuse::io::ros2::Axis;
+use gyrofuse::io::ros2::AxisChoice;
 use gyrofuse::pipeline::Pipeline;
 
 /// How to read the input.
@@ -24,7 +24,8 @@ pub struct InputArgs {
     /// MCAP: Imu topics to use, in order (comma-separated; default every Imu topic).
     #[arg(long, value_delimiter = ',', value_name = "TOPICS")]
     pub topics: Vec<String>,
-    /// MCAP: angular-velocity axis of the gyros.
+    /// MCAP: which angular-velocity components the gyros are (all: each Imu topic is a
+    /// three-axis IMU; default all).
     #[arg(long, value_enum)]
     pub axis: Option<AxisArg>,
     /// MCAP: largest header-stamp difference within one aligned sample, ms.
@@ -35,6 +36,8 @@ pub struct InputArgs {
 /// Axis choices on the command line.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
 pub enum AxisArg {
+    /// all three (each topic a three-axis IMU)
+    All,
     /// x
     X,
     /// y
@@ -59,9 +62,10 @@ impl InputArgs {
         }
         if let Some(a) = self.axis {
             p.input.mcap.axis = match a {
-                AxisArg::X => Axis::X,
-                AxisArg::Y => Axis::Y,
-                AxisArg::Z => Axis::Z,
+                AxisArg::All => AxisChoice::All,
+                AxisArg::X => AxisChoice::X,
+                AxisArg::Y => AxisChoice::Y,
+                AxisArg::Z => AxisChoice::Z,
             };
         }
         if let Some(ms) = self.align_tolerance_ms {

@@ -22,10 +22,11 @@ pub struct AlignStats {
     pub late: Vec<u64>,
 }
 
-/// Streaming aligner of `n` topics.
+/// Streaming aligner of `n` topics of `width` values each (one gyro, or a three-axis IMU).
 #[derive(Debug)]
 pub struct Aligner {
-    queues: Vec<VecDeque<(i64, f64)>>,
+    queues: Vec<VecDeque<(i64, [f64; 3])>>,
+    width: usize,
     tolerance: i64,
     horizon: i64,
     newest: i64,
@@ -35,11 +36,14 @@ pub struct Aligner {
 }
 
 impl Aligner {
-    /// `tolerance`: largest stamp difference within a row; `horizon`: how long to wait for a
-    /// silent topic (both ns).
-    pub fn new(n: usize, tolerance: i64, horizon: i64) -> Self {
+    /// `width` (1 to 3): values per message, which go to the output's columns
+    /// `k * width..(k + 1) * width` for topic `k`; `tolerance`: largest stamp difference
+    /// within a row; `horizon`: how long to wait for a silent topic (both ns).
+    pub fn new(n: usize, width: usize, tolerance: i64, horizon: i64) -> Self {
+        assert!((1..=3).contains(&width), "one to three values per message");
         Aligner {
             queues: vec![VecDeque::new(); n],
+            width,
             tolerance,
             horizon,
             newest: i64::MIN,
@@ -48,8 +52,9 @@ impl Aligner {
         }
     }
 
-    /// Takes one message of topic `k`; completed rows are appended to `out`.
-    pub fn push(&mut self, k: usize, stamp: i64, value: f64, out: &mut Batch) {
+    /// Takes one message of topic `k` (its first `width` values); completed rows are
+    /// appended to `out`.
+    pub fn push(&mut self, k: usize, stamp: i64, value: [f64; 3], out: &mut Batch) {
         if self.last_row.is_some_and(|t| stamp <= t) {
             self.stats.late[k] += 1;
             return;
@@ -78,14 +83,15 @@ impl Aligner {
                 return;
             }
             out.timestamps.push(t0);
+            let w = self.width;
             for (k, q) in self.queues.iter_mut().enumerate() {
                 match q.front() {
                     Some(&(t, v)) if t - t0 <= self.tolerance => {
-                        out.values[k].push(v);
+                        (0..w).for_each(|j| out.values[k * w + j].push(v[j]));
                         q.pop_front();
                     }
                     _ => {
-                        out.values[k].push(f64::NAN);
+                        (0..w).for_each(|j| out.values[k * w + j].push(f64::NAN));
                         self.stats.missing[k] += 1;
                     }
                 }
@@ -102,13 +108,13 @@ mod tests {
 
     #[test]
     fn aligns_jittered_topics_and_marks_gaps() {
-        let mut a = Aligner::new(2, 100, 10_000);
+        let mut a = Aligner::new(2, 1, 100, 10_000);
         let mut out = Batch::with_gyros(2);
         // topic 1 is 50 ns late on every stamp and misses t = 2000
         for i in 0..5i64 {
-            a.push(0, i * 1000, i as f64, &mut out);
+            a.push(0, i * 1000, [i as f64; 3], &mut out);
             if i != 2 {
-                a.push(1, i * 1000 + 50, 10.0 + i as f64, &mut out);
+                a.push(1, i * 1000 + 50, [10.0 + i as f64; 3], &mut out);
             }
         }
         a.finish(&mut out);
@@ -118,7 +124,7 @@ mod tests {
         assert_eq!(out.values[1][3], 13.0);
         assert_eq!(a.stats.missing, vec![0, 1]);
         // a late message is counted and dropped
-        a.push(0, 10, 0.0, &mut out);
+        a.push(0, 10, [0.0; 3], &mut out);
         assert_eq!(a.stats.late[0], 1);
     }
 }

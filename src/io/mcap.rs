@@ -7,7 +7,7 @@
 //! is reported and ignored unless listed in [`McapOptions::topics`].
 
 use std::borrow::Cow;
-use std::collections::{BTreeMap, HashMap};
+use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufReader, BufWriter};
 use std::path::{Path, PathBuf};
@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use super::align::Aligner;
 use super::error::{IoError, IoErrorKind, IoResult};
-use super::ros2::{self, Axis, GyroArray, GyroArrayJson, Imu, Time};
+use super::ros2::{self, Axis, AxisChoice, GyroArray, GyroArrayJson, Imu, Time};
 use super::source::{Format, Header, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
 use super::writer::RecordingWriter;
 use crate::series::{Batch, GyroInfo, Layout, Quantity};
@@ -42,9 +42,15 @@ fn corrupt(path: &Path, e: impl std::fmt::Display) -> IoError {
 /// Largest record or decompressed chunk we accept (writers use chunks of a few MB).
 pub const RECORD_LIMIT: usize = 256 << 20;
 
-/// Streams the messages of an MCAP file in file order.
+/// Streams the messages of an MCAP file in file order, or of the files of a split
+/// recording (a rosbag2 folder's) one after the other.
 pub struct McapMessages {
+    /// The file being read.
     path: PathBuf,
+    /// The files after it.
+    next_files: std::collections::VecDeque<PathBuf>,
+    /// How many files were finished before this one.
+    file_no: usize,
     source: BufReader<File>,
     reader: mcap::sans_io::LinearReader,
     channels: mcap::read::ChannelAccumulator<'static>,
@@ -61,18 +67,54 @@ impl McapMessages {
     /// allocation, and a corrupted chunk an error instead of garbage. The file is read to
     /// its end magic (a file cut in its summary is refused too).
     pub fn open(path: &Path) -> IoResult<Self> {
-        let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-        let options = mcap::sans_io::LinearReaderOptions::default()
-            .with_record_length_limit(RECORD_LIMIT)
-            .with_prevalidate_chunk_crcs(true);
+        Self::open_files(&[path.to_path_buf()])
+    }
+
+    /// Opens the files of one recording (at least one), to be read in this order; each is
+    /// checked as [`McapMessages::open`] checks one, and its channel ids are its own.
+    pub fn open_files(files: &[PathBuf]) -> IoResult<Self> {
+        let mut files: std::collections::VecDeque<PathBuf> = files.iter().cloned().collect();
+        let first = files.pop_front().expect("at least one file");
+        let (source, reader) = Self::start(&first)?;
         Ok(McapMessages {
-            path: path.to_path_buf(),
-            source: BufReader::with_capacity(1 << 20, file),
-            reader: mcap::sans_io::LinearReader::new_with_options(options),
+            path: first,
+            next_files: files,
+            file_no: 0,
+            source,
+            reader,
             channels: Default::default(),
             past_data_end: false,
             done: false,
         })
+    }
+
+    fn start(path: &Path) -> IoResult<(BufReader<File>, mcap::sans_io::LinearReader)> {
+        let file = File::open(path).map_err(|e| IoError::new(path, e))?;
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_record_length_limit(RECORD_LIMIT)
+            .with_prevalidate_chunk_crcs(true);
+        Ok((BufReader::with_capacity(1 << 20, file), mcap::sans_io::LinearReader::new_with_options(options)))
+    }
+
+    /// Goes on to the next file, if any.
+    fn next_file(&mut self) -> Option<IoResult<()>> {
+        let path = self.next_files.pop_front()?;
+        match Self::start(&path) {
+            Ok((source, reader)) => {
+                (self.source, self.reader) = (source, reader);
+                self.channels = Default::default();
+                self.past_data_end = false;
+                self.path = path;
+                self.file_no += 1;
+                Some(Ok(()))
+            }
+            Err(e) => Some(Err(e)),
+        }
+    }
+
+    /// The file being read, and how many were finished before it.
+    pub fn position(&self) -> (&Path, usize) {
+        (&self.path, self.file_no)
     }
 
     fn next_message(&mut self) -> Option<IoResult<Message<'static>>> {
@@ -80,9 +122,13 @@ impl McapMessages {
         use mcap::sans_io::LinearReadEvent;
         use std::io::Read;
         loop {
-            let event = match self.reader.next_event()? {
-                Ok(e) => e,
-                Err(e) => return Some(Err(corrupt(&self.path, e))),
+            let event = match self.reader.next_event() {
+                Some(Ok(e)) => e,
+                Some(Err(e)) => return Some(Err(corrupt(&self.path, e))),
+                None => match self.next_file()? {
+                    Ok(()) => continue,
+                    Err(e) => return Some(Err(e)),
+                },
             };
             let (opcode, data) = match event {
                 LinearReadEvent::ReadRequest(need) => {
@@ -171,17 +217,17 @@ pub fn raw_messages(path: &Path) -> IoResult<Vec<RawMessage>> {
 #[derive(Debug)]
 enum Kind {
     /// GyroArray messages on these channel ids.
-    Array { channels: Vec<u16>, json: bool, names: Vec<String>, quantity: Quantity, temps: bool },
-    /// One Imu topic per gyro.
-    Imu { index: HashMap<u16, usize>, axis: Axis, aligner: Box<Aligner> },
+    Array { json: bool, names: Vec<String>, quantity: Quantity, temps: bool },
+    /// One Imu topic per gyro, or per three-axis IMU (`axes`).
+    Imu { axes: &'static [Axis], aligner: Box<Aligner> },
 }
 
 /// What to do with one message.
 enum Step {
     /// Decode a GyroArray (JSON or not).
     Array(bool),
-    /// Feed gyro `k`'s Imu rate about `axis` to the aligner.
-    Imu(usize, Axis),
+    /// Feed topic `k`'s Imu rates about the chosen axes to the aligner.
+    Imu(usize),
 }
 
 /// Streaming reader of a gyro MCAP recording.
@@ -194,6 +240,9 @@ pub struct McapReader {
     seen: u64,
     done: bool,
     topics: Vec<String>,
+    /// The topic index of every channel met ([`McapReader::route`]); the channels are
+    /// held, so that no two are ever taken for one.
+    routes: Vec<(Arc<Channel<'static>>, Option<usize>)>,
 }
 
 fn schema_name<'a>(c: &'a Channel<'_>) -> &'a str {
@@ -223,7 +272,13 @@ fn gyro_name(topic: &str) -> String {
 impl McapReader {
     /// Opens `path`, discovering its gyro channels.
     pub fn open(path: &Path, opts: &McapOptions) -> IoResult<Self> {
-        let mut stream = McapMessages::open(path)?;
+        Self::open_files(path, &[path.to_path_buf()], opts)
+    }
+
+    /// Opens the MCAP `files` of one recording called `path` (a rosbag2 folder's, in the
+    /// order its metadata lists them).
+    pub fn open_files(path: &Path, files: &[PathBuf], opts: &McapOptions) -> IoResult<Self> {
+        let mut stream = McapMessages::open_files(files)?;
         let mut buffered = std::collections::VecDeque::new();
         let mut channels: BTreeMap<u16, Arc<Channel<'static>>> = BTreeMap::new();
         let mut first_time: Option<u64> = None;
@@ -281,11 +336,7 @@ impl McapReader {
                 gyros: names.iter().map(|n| GyroInfo { name: n.clone(), quantity, has_temperature: temps }).collect(),
             };
             let topics = array.iter().map(|c| c.topic.clone()).collect();
-            (
-                layout,
-                Kind::Array { channels: array.iter().map(|c| c.id).collect(), json, names, quantity, temps },
-                topics,
-            )
+            (layout, Kind::Array { json, names, quantity, temps }, topics)
         } else if !imu.is_empty() {
             let mut sel: Vec<&Arc<Channel>> = imu.clone();
             if opts.topics.is_empty() {
@@ -302,11 +353,37 @@ impl McapReader {
                 }
                 sel.sort_by_key(|c| opts.topics.iter().position(|t| t == &c.topic));
             }
-            let index: HashMap<u16, usize> = sel.iter().enumerate().map(|(k, c)| (c.id, k)).collect();
+            let mut axes = opts.axis.axes();
+            // gyro-only drivers (and our own Imu layout) fill z and leave x and y exactly 0:
+            // such topics are co-axial gyros, not three-axis IMUs
+            if opts.axis == AxisChoice::All {
+                let measured_xy = buffered
+                    .iter()
+                    .filter(|m| sel.iter().any(|c| c.topic == m.channel.topic))
+                    .filter_map(|m| ros2::from_cdr::<Imu>(&m.data).ok())
+                    .any(|imu| imu.angular_velocity.x != 0.0 || imu.angular_velocity.y != 0.0);
+                if !measured_xy {
+                    axes = AxisChoice::Z.axes();
+                    info.notes.push(
+                        "every Imu message read first has x and y rates of exactly 0: the topics are read as \
+                         single-axis gyros about z (input.mcap.axis chooses)"
+                            .into(),
+                    );
+                }
+            }
+            let channel = |topic: &str, a: &Axis| match axes.len() {
+                1 => gyro_name(topic),
+                _ => format!("{}_{}", gyro_name(topic), a.name()),
+            };
             let layout = Layout {
                 gyros: sel
                     .iter()
-                    .map(|c| GyroInfo { name: gyro_name(&c.topic), quantity: Quantity::Rate, has_temperature: false })
+                    .flat_map(|c| axes.iter().map(move |a| (c, a)))
+                    .map(|(c, a)| GyroInfo {
+                        name: channel(&c.topic, a),
+                        quantity: Quantity::Rate,
+                        has_temperature: false,
+                    })
                     .collect(),
             };
             let mut names: Vec<&str> = layout.gyros.iter().map(|g| g.name.as_str()).collect();
@@ -320,9 +397,9 @@ impl McapReader {
                     ),
                 ));
             }
-            let aligner = Aligner::new(sel.len(), opts.align_tolerance_ns.max(0), 1_000_000_000);
+            let aligner = Aligner::new(sel.len(), axes.len(), opts.align_tolerance_ns.max(0), 1_000_000_000);
             let topics = sel.iter().map(|c| c.topic.clone()).collect();
-            (layout, Kind::Imu { index, axis: opts.axis, aligner: Box::new(aligner) }, topics)
+            (layout, Kind::Imu { axes, aligner: Box::new(aligner) }, topics)
         } else {
             return Err(IoError::new(path, IoErrorKind::NoGyroData(describe_channels(&channels))));
         };
@@ -339,12 +416,42 @@ impl McapReader {
             seen: 0,
             done: false,
             topics,
+            routes: Vec::new(),
         })
     }
 
     /// Topics the gyros come from.
     pub fn topics(&self) -> &[String] {
         &self.topics
+    }
+
+    /// Which of [`Self::topics`] a message is on, if any. Channel ids are a file's own (the
+    /// files of a split bag may number them differently): the topic decides, once per
+    /// channel, and a topic whose type changes between files is an error.
+    fn route(&mut self, m: &Message<'static>) -> IoResult<Option<usize>> {
+        if let Some((_, k)) = self.routes.iter().find(|(c, _)| Arc::ptr_eq(c, &m.channel)) {
+            return Ok(*k);
+        }
+        let k = self.topics.iter().position(|t| *t == m.channel.topic);
+        if k.is_some() {
+            let want = match self.kind {
+                Kind::Array { .. } => ros2::GYRO_ARRAY,
+                Kind::Imu { .. } => ros2::IMU,
+            };
+            let found = schema_name(&m.channel);
+            if found != want {
+                let (file, _) = self.stream.position();
+                return Err(IoError::new(
+                    file,
+                    IoErrorKind::Invalid(format!(
+                        "topic {} is {found} here but {want} where the recording starts; one topic, one type",
+                        m.channel.topic
+                    )),
+                ));
+            }
+        }
+        self.routes.push((m.channel.clone(), k));
+        Ok(k)
     }
 
     fn next_message(&mut self) -> IoResult<Option<Message<'static>>> {
@@ -364,11 +471,14 @@ impl McapReader {
     fn summarise_alignment(&mut self) {
         if let Kind::Imu { aligner, .. } = &self.kind {
             let s = &aligner.stats;
-            for (k, g) in self.header.layout.gyros.iter().enumerate() {
+            for (k, topic) in self.topics.iter().enumerate() {
                 if s.missing[k] > 0 || s.late[k] > 0 {
                     self.header.info.notes.push(format!(
                         "{}: {} of {} rows had no message within the alignment tolerance, {} late messages dropped",
-                        g.name, s.missing[k], s.rows, s.late[k]
+                        gyro_name(topic),
+                        s.missing[k],
+                        s.rows,
+                        s.late[k]
                     ));
                 }
             }
@@ -406,10 +516,11 @@ impl RecordingReader for McapReader {
                 break;
             };
             self.seen += 1;
-            let id = m.channel.id;
-            let step = match &self.kind {
-                Kind::Array { channels, json, .. } => channels.contains(&id).then_some(Step::Array(*json)),
-                Kind::Imu { index, axis, .. } => index.get(&id).map(|&k| Step::Imu(k, *axis)),
+            let route = self.route(&m)?;
+            let step = match (&self.kind, route) {
+                (_, None) => None,
+                (Kind::Array { json, .. }, Some(_)) => Some(Step::Array(*json)),
+                (Kind::Imu { .. }, Some(k)) => Some(Step::Imu(k)),
             };
             match step {
                 None => continue,
@@ -440,11 +551,14 @@ impl RecordingReader for McapReader {
                         }
                     }
                 }
-                Some(Step::Imu(k, axis)) => {
+                Some(Step::Imu(k)) => {
                     let imu: Imu = ros2::from_cdr(&m.data).map_err(|e| self.bad(&m, e))?;
-                    let rate = axis.of(&imu.angular_velocity).to_degrees();
-                    if let Kind::Imu { aligner, .. } = &mut self.kind {
-                        aligner.push(k, imu.header.stamp.to_ns(), rate, &mut out);
+                    if let Kind::Imu { aligner, axes, .. } = &mut self.kind {
+                        let mut rates = [f64::NAN; 3];
+                        for (r, a) in rates.iter_mut().zip(axes.iter()) {
+                            *r = a.of(&imu.angular_velocity).to_degrees();
+                        }
+                        aligner.push(k, imu.header.stamp.to_ns(), rates, &mut out);
                     }
                 }
             }
@@ -473,6 +587,9 @@ pub struct McapRecordingWriter {
     layout: Layout,
     mode: McapLayout,
     channels: Vec<u16>,
+    /// With [`McapLayout::Imu`]: per topic, the layout positions of its x, y and z rates
+    /// (a co-axial gyro has only z).
+    imu_rates: Vec<[Option<usize>; 3]>,
     sequence: u32,
 }
 
@@ -513,6 +630,7 @@ impl McapRecordingWriter {
         let mut w = create_writer(path, "ros2")?;
         let no_meta = BTreeMap::new();
         let mut channels = Vec::new();
+        let mut imu_rates = Vec::new();
         match mode {
             McapLayout::ArrayCdr | McapLayout::ArrayJson => {
                 let (enc, schema_enc, schema) = if mode == McapLayout::ArrayCdr {
@@ -527,9 +645,17 @@ impl McapRecordingWriter {
             McapLayout::Imu => {
                 let sid =
                     w.add_schema(ros2::IMU, "ros2msg", ros2::IMU_SCHEMA.as_bytes()).map_err(|e| corrupt(path, e))?;
-                for g in &layout.gyros {
-                    let topic = format!("/{}/imu", g.name);
+                // a three-axis array: one topic per IMU; otherwise one per gyro, about z
+                let topics: Vec<(String, [Option<usize>; 3])> = match crate::series::imus::ImuArray::of(layout) {
+                    Ok(Some(a)) => a.imus.iter().cloned().zip(a.channels().iter().map(|c| c.map(Some))).collect(),
+                    _ => {
+                        layout.gyros.iter().enumerate().map(|(k, g)| (g.name.clone(), [None, None, Some(k)])).collect()
+                    }
+                };
+                for (name, rates) in topics {
+                    let topic = format!("/{name}/imu");
                     channels.push(w.add_channel(sid, &topic, "cdr", &no_meta).map_err(|e| corrupt(path, e))?);
+                    imu_rates.push(rates);
                 }
             }
         }
@@ -546,6 +672,7 @@ impl McapRecordingWriter {
             layout: layout.clone(),
             mode,
             channels,
+            imu_rates,
             sequence: 0,
         })
     }
@@ -590,8 +717,10 @@ impl RecordingWriter for McapRecordingWriter {
                     self.sequence = self.sequence.wrapping_add(1);
                 }
                 McapLayout::Imu => {
-                    for (k, g) in self.layout.gyros.iter().enumerate() {
-                        let imu = Imu::rate_only(stamp, &g.name, Axis::Z, batch.values[k][i].to_radians());
+                    for (k, rates) in self.imu_rates.iter().enumerate() {
+                        let rad_s = rates.map(|c| c.map_or(0.0, |c| batch.values[c][i].to_radians()));
+                        let frame = self.layout.gyros[rates[2].expect("every topic has z")].name.as_str();
+                        let imu = Imu::rates(stamp, frame.strip_suffix("_z").unwrap_or(frame), rad_s);
                         let header = MessageHeader {
                             channel_id: self.channels[k],
                             sequence: self.sequence,

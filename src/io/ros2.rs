@@ -90,6 +90,22 @@ pub struct Imu {
 }
 
 impl Imu {
+    /// An Imu message carrying only the angular velocity `rad_s` (x, y, z), with the
+    /// orientation marked unknown (`orientation_covariance[0] = -1`, as REP 145 says).
+    pub fn rates(stamp: Time, frame_id: &str, rad_s: [f64; 3]) -> Imu {
+        let mut orientation_covariance = [0.0; 9];
+        orientation_covariance[0] = -1.0;
+        Imu {
+            header: Header { stamp, frame_id: frame_id.to_string() },
+            orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
+            orientation_covariance,
+            angular_velocity: Vector3 { x: rad_s[0], y: rad_s[1], z: rad_s[2] },
+            angular_velocity_covariance: [0.0; 9],
+            linear_acceleration: Vector3::default(),
+            linear_acceleration_covariance: [0.0; 9],
+        }
+    }
+
     /// An IMU message carrying only an angular rate about `axis` ("unknown" covariances,
     /// identity orientation), as a gyro-only sensor would publish it.
     pub fn rate_only(stamp: Time, frame_id: &str, axis: Axis, rad_s: f64) -> Imu {
@@ -125,12 +141,61 @@ pub enum Axis {
 }
 
 impl Axis {
+    /// The three body axes, in order.
+    pub const ALL: [Axis; 3] = [Axis::X, Axis::Y, Axis::Z];
+
+    /// `x`, `y` or `z`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Axis::X => "x",
+            Axis::Y => "y",
+            Axis::Z => "z",
+        }
+    }
+
+    /// 0, 1 or 2.
+    pub fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
+
     /// The component of `v` along this axis.
     pub fn of(self, v: &Vector3) -> f64 {
         match self {
             Axis::X => v.x,
             Axis::Y => v.y,
             Axis::Z => v.z,
+        }
+    }
+}
+
+/// Which components of an Imu's angular velocity a recording's gyros are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum AxisChoice {
+    /// All three: each Imu topic is a three-axis IMU (channels `<imu>_x`, `<imu>_y`,
+    /// `<imu>_z`), fused per body axis.
+    #[default]
+    All,
+    /// Only x: each topic is one co-axial gyro.
+    X,
+    /// Only y.
+    Y,
+    /// Only z (a single-axis gyro mounted flat).
+    Z,
+}
+
+impl AxisChoice {
+    /// The components read, in order.
+    pub fn axes(self) -> &'static [Axis] {
+        match self {
+            AxisChoice::All => &[Axis::X, Axis::Y, Axis::Z],
+            AxisChoice::X => &[Axis::X],
+            AxisChoice::Y => &[Axis::Y],
+            AxisChoice::Z => &[Axis::Z],
         }
     }
 }

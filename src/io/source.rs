@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 
 use super::columns::ColumnMap;
 use super::error::{IoError, IoErrorKind, IoResult};
-use super::ros2::Axis;
+use super::ros2::AxisChoice;
 use crate::series::{Batch, Layout};
 
 /// Recording formats.
@@ -24,8 +24,11 @@ pub enum Format {
 }
 
 impl Format {
-    /// Format from a file name's extension.
+    /// Format from a file name's extension (a rosbag2 folder: MCAP).
     pub fn from_path(path: &Path) -> Option<Format> {
+        if super::rosbag2::is_bag(path) {
+            return Some(Format::Mcap);
+        }
         match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
             "parquet" | "pq" => Some(Format::Parquet),
             "mcap" => Some(Format::Mcap),
@@ -52,15 +55,16 @@ pub struct McapOptions {
     /// Imu topics to use as gyros, in order (default: every `sensor_msgs/msg/Imu` topic,
     /// sorted by name; the gyro is named after the topic's first path component).
     pub topics: Vec<String>,
-    /// Which angular-velocity component is the gyro's rate.
-    pub axis: Axis,
+    /// Which angular-velocity components are read: all three (each topic a three-axis
+    /// IMU), or one (each topic a co-axial gyro).
+    pub axis: AxisChoice,
     /// Largest difference between header stamps still taken as the same sample, ns.
     pub align_tolerance_ns: i64,
 }
 
 impl Default for McapOptions {
     fn default() -> Self {
-        McapOptions { topics: Vec::new(), axis: Axis::Z, align_tolerance_ns: 1_000_000 }
+        McapOptions { topics: Vec::new(), axis: AxisChoice::All, align_tolerance_ns: 1_000_000 }
     }
 }
 
@@ -133,7 +137,17 @@ pub const BATCH_ROWS: usize = 65_536;
 pub fn open(path: &Path, opts: &ReadOptions) -> IoResult<Box<dyn RecordingReader>> {
     let meta = std::fs::metadata(path).map_err(|e| IoError::new(path, e))?;
     if meta.is_dir() {
-        return Err(IoError::new(path, IoErrorKind::Invalid("is a directory, not a recording".into())));
+        if super::rosbag2::is_bag(path) {
+            let files = super::rosbag2::storage_files(path)?;
+            return ordered(Box::new(super::mcap::McapReader::open_files(path, &files, &opts.mcap)?), opts);
+        }
+        return Err(IoError::new(
+            path,
+            IoErrorKind::Invalid(format!(
+                "is a directory, not a recording (a rosbag2 folder holds {})",
+                super::rosbag2::METADATA
+            )),
+        ));
     }
     if meta.len() == 0 {
         return Err(IoError::new(path, IoErrorKind::Empty));

@@ -26,9 +26,8 @@ pub fn write_imu(axes: [&Path; 3], dest: &Destination, meta: &[(String, String)]
     loop {
         let mut batches: Vec<RecordBatch> = Vec::with_capacity(3);
         for (path, r) in readers.iter_mut() {
-            match r.next() {
-                Some(b) => batches.push(b.map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?),
-                None => {}
+            if let Some(b) = r.next() {
+                batches.push(b.map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?);
             }
         }
         match batches.len() {
@@ -36,7 +35,8 @@ pub fn write_imu(axes: [&Path; 3], dest: &Destination, meta: &[(String, String)]
             3 => {}
             _ => return Err(mismatch(axes[0], "one axis has more rows than another")),
         }
-        let column = |b: &RecordBatch, name: &str| b.column_by_name(name).cloned().ok_or_else(|| mismatch(axes[0], name));
+        let column =
+            |b: &RecordBatch, name: &str| b.column_by_name(name).cloned().ok_or_else(|| mismatch(axes[0], name));
         let ts = column(&batches[0], "timestamp")?;
         for b in &batches[1..] {
             if column(b, "timestamp")?.as_ref() != ts.as_ref() {

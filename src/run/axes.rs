@@ -33,7 +33,7 @@ pub(super) fn compute_axes(
     on_window: &(dyn Fn() + Sync),
 ) -> Result<JobFiles, RunError> {
     // a wrong mounting fails before anything is read
-    array.rotations(calibration)?;
+    crate::ingest::axes::rotations(array, calibration)?;
     if p.report.truth == Truth::Reference {
         return Err(RunError::Io(IoError::new(
             input,
@@ -52,8 +52,7 @@ pub(super) fn compute_axes(
         let dir = tmp.join(&folder);
         let mut axis_meta = meta.clone();
         axis_meta.push(("axis".into(), axis.name().into()));
-        let recording =
-            Recording::File { path: input, size, axis: Some(BodyAxis { array, axis, calibration }) };
+        let recording = Recording::File { path: input, size, axis: Some(BodyAxis { array, axis, calibration }) };
         // (the reader applies the channels' calibration before rotating them)
         let (c, written) = compute_into(recording, &dir, name, p, None, opts, axis_meta, on_plan, on_window)?;
         files.extend(written.into_iter().map(|f| format!("{folder}/{f}")));
