@@ -312,3 +312,27 @@ fn a_bag_folder_an_mcap_file_and_their_tables_give_the_same_bits() {
     assert!(!dir.join("bad/bag").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Six real ADIS16405 IMUs (`../shared/realdata/`, static, aligned): every body axis' DCC
+/// fusion improves the mean IMU's ARW by at least 2.3 (sqrt(6) = 2.45 is the ideal for
+/// independent gyros).
+#[test]
+fn six_real_three_axis_imus_are_fused_on_every_axis() {
+    let input = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/realdata/adis16405_imu6.parquet");
+    let dir = std::env::temp_dir().join(format!("gyrofuse-3axis-real-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let o = gyrofuse(&dir, &["run", input.to_str().unwrap(), "--out", "out", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for axis in ["x", "y", "z"] {
+        let path = dir.join(format!("out/adis16405_imu6/axis={axis}/report.json"));
+        let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        let arw = |s: &str| r["accuracy"][s]["arw_deg_sqrt_h"].as_f64().unwrap();
+        let mean_imu = (1..=6).map(|k| arw(&format!("imu{k}"))).sum::<f64>() / 6.0;
+        let gain = mean_imu / arw("dcc");
+        eprintln!("axis {axis}: ARW of the mean IMU {mean_imu:.3}, fused {:.3}: {gain:.2}x", arw("dcc"));
+        assert!(gain >= 2.3, "axis {axis}: {gain}");
+        assert!(r["methods"].as_array().unwrap().iter().all(|m| m["left_out"].is_null()), "at rest nothing strays");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

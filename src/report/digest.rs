@@ -13,7 +13,7 @@ use std::ops::Range;
 use std::path::Path;
 
 use crate::decimate::{starts_segment, Buckets, Decimated, Decimator};
-use crate::fusion::errors::row_consensus;
+use crate::fusion::errors::{motion_ratio, row_consensus, MOTION_RATIO};
 use crate::fusion::method::Method;
 use crate::fusion::rolling::{Conditional, Fusion, Mode, Outcome, WindowRecord};
 use crate::report::distribution::EstimateLog;
@@ -51,12 +51,43 @@ impl MeanSquare {
     }
 }
 
-/// A method that strays from the array: over the rows of its own model, its output's mean
-/// square distance to the array's consensus (the per-sample median) exceeds the gyros'
-/// own, averaged over them. A fusion that is worse than a typical gyro against what the
-/// gyros agree on follows a model that this recording breaks (a calibration-span Kalman
-/// rate model that cannot follow the motion that came later), and its figures would be
-/// nonsense.
+/// A running mean and variance (Welford).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Moments {
+    n: usize,
+    mean: f64,
+    m2: f64,
+}
+
+impl Moments {
+    /// Takes `x` if finite.
+    pub fn push(&mut self, x: f64) {
+        if x.is_finite() {
+            self.n += 1;
+            let d = x - self.mean;
+            self.mean += d / self.n as f64;
+            self.m2 += d * (x - self.mean);
+        }
+    }
+
+    /// The variance (NaN below two values).
+    pub fn variance(&self) -> f64 {
+        if self.n < 2 {
+            f64::NAN
+        } else {
+            self.m2 / (self.n - 1) as f64
+        }
+    }
+}
+
+/// A method that strays from a moving array: over the rows of its own model, its output's
+/// mean square distance to the array's consensus (the per-sample median) exceeds the
+/// gyros' own, averaged over them, on a recording whose simple average varies more than
+/// [`MOTION_RATIO`] times what the gyros' differences explain. A fusion that is worse than
+/// a typical gyro against what the gyros agree on follows a model that this recording's
+/// motion breaks (a calibration-span Kalman rate model that cannot follow the motion that
+/// came later), and its figures would be nonsense. At rest a method may well stand off
+/// the median: a filter that estimates the gyros' common turn-on bias does.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Straying {
     /// The method.
@@ -126,6 +157,9 @@ pub struct FusionDigest {
     done: usize,
     /// Per gyro, its distance to the array's consensus over every row ([`Straying`]).
     gyros_from_consensus: Vec<MeanSquare>,
+    /// Per gyro, and of the simple average of each row: whether the array moves.
+    gyro_moments: Vec<Moments>,
+    average_moments: Moments,
     /// Reused by the consensus of each row.
     scratch: Vec<f64>,
 }
@@ -166,6 +200,8 @@ impl FusionDigest {
             n,
             done: 0,
             gyros_from_consensus: vec![MeanSquare::default(); n],
+            gyro_moments: vec![Moments::default(); n],
+            average_moments: Moments::default(),
             scratch: Vec::with_capacity(n),
         })
     }
@@ -197,8 +233,17 @@ impl FusionDigest {
         for t in rows.clone() {
             let i = t - rows.start;
             let m = row_consensus(series, t, &mut self.scratch);
-            for (d, y) in self.gyros_from_consensus.iter_mut().zip(&series.rates) {
+            let (mut sum, mut count) = (0.0, 0);
+            for ((d, v), y) in self.gyros_from_consensus.iter_mut().zip(&mut self.gyro_moments).zip(&series.rates) {
                 d.push(y[t] - m);
+                v.push(y[t]);
+                if y[t].is_finite() {
+                    sum += y[t];
+                    count += 1;
+                }
+            }
+            if count > 0 {
+                self.average_moments.push(sum / count as f64);
             }
             for (d, b) in self.methods.iter_mut().zip(blocks.iter()) {
                 if b.mode[i] == Mode::Model {
@@ -264,6 +309,12 @@ impl FusionDigest {
             return Vec::new(); // (no consensus to speak of)
         }
         let typical = gyros.iter().sum::<f64>() / gyros.len() as f64;
+        let variances: Vec<f64> = self.gyro_moments.iter().map(Moments::variance).filter(|v| v.is_finite()).collect();
+        let mean_var = variances.iter().sum::<f64>() / variances.len().max(1) as f64;
+        let moving = motion_ratio(self.average_moments.variance(), mean_var).is_some_and(|r| r > MOTION_RATIO);
+        if !moving {
+            return Vec::new();
+        }
         self.methods
             .iter()
             .filter(|d| d.from_consensus.value() > typical)
