@@ -334,5 +334,15 @@ fn six_real_three_axis_imus_are_fused_on_every_axis() {
         assert!(gain >= 2.3, "axis {axis}: {gain}");
         assert!(r["methods"].as_array().unwrap().iter().all(|m| m["left_out"].is_null()), "at rest nothing strays");
     }
+    // the virtual IMU's accelerometers read gravity (z down: -1 g)
+    let imu = dir.join("out/adis16405_imu6/imu.parquet");
+    let mean = |c: &str| {
+        let v = read_column(&imu, c);
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let (x, y, z) = (mean("acc_x"), mean("acc_y"), mean("acc_z"));
+    eprintln!("fused specific force ({x:.3}, {y:.3}, {z:.3}) m/s^2");
+    assert!(x.abs() < 0.2 && y.abs() < 0.2 && (z + 9.81).abs() < 0.3, "({x}, {y}, {z})");
+    assert!(read_column(&imu, "acc_variance_z").iter().all(|v| *v >= 0.0));
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -66,12 +66,6 @@ impl AxisReader {
         let rows = rotations.iter().zip(array.channels()).map(|(r, c)| (r.rows()[axis.index()], *c)).collect();
         let mut header = inner.header().clone();
         header.layout = array.axis_layout();
-        header.info.notes.push(format!(
-            "body axis {} of {} three-axis IMUs ({})",
-            axis.name(),
-            array.imus.len(),
-            array.imus.join(", ")
-        ));
         if !aligned.is_empty() {
             header.info.notes.push(format!(
                 "{}: no mounting in the calibration ([imus.<imu>] rotation or quaternion): taken as aligned with the body",

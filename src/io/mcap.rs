@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::align::Aligner;
 use super::error::{IoError, IoErrorKind, IoResult};
 use super::ros2::{self, Axis, AxisChoice, GyroArray, GyroArrayJson, Imu, Time};
-use super::source::{Format, Header, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
+use super::source::{ImuField, Format, Header, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
 use super::writer::RecordingWriter;
 use crate::series::{Batch, GyroInfo, Layout, Quantity};
 
@@ -243,6 +243,8 @@ pub struct McapReader {
     /// The topic index of every channel met ([`McapReader::route`]); the channels are
     /// held, so that no two are ever taken for one.
     routes: Vec<(Arc<Channel<'static>>, Option<usize>)>,
+    /// The Imu vector read.
+    field: ImuField,
 }
 
 fn schema_name<'a>(c: &'a Channel<'_>) -> &'a str {
@@ -361,7 +363,13 @@ impl McapReader {
                     .iter()
                     .filter(|m| sel.iter().any(|c| c.topic == m.channel.topic))
                     .filter_map(|m| ros2::from_cdr::<Imu>(&m.data).ok())
-                    .any(|imu| imu.angular_velocity.x != 0.0 || imu.angular_velocity.y != 0.0);
+                    .any(|imu| {
+                        let v = match opts.field {
+                            ImuField::AngularVelocity => &imu.angular_velocity,
+                            ImuField::LinearAcceleration => &imu.linear_acceleration,
+                        };
+                        v.x != 0.0 || v.y != 0.0
+                    });
                 if !measured_xy {
                     axes = AxisChoice::Z.axes();
                     info.notes.push(
@@ -417,6 +425,7 @@ impl McapReader {
             done: false,
             topics,
             routes: Vec::new(),
+            field: opts.field,
         })
     }
 
@@ -556,7 +565,10 @@ impl RecordingReader for McapReader {
                     if let Kind::Imu { aligner, axes, .. } = &mut self.kind {
                         let mut rates = [f64::NAN; 3];
                         for (r, a) in rates.iter_mut().zip(axes.iter()) {
-                            *r = a.of(&imu.angular_velocity).to_degrees();
+                            *r = match self.field {
+                                ImuField::AngularVelocity => a.of(&imu.angular_velocity).to_degrees(),
+                                ImuField::LinearAcceleration => a.of(&imu.linear_acceleration),
+                            };
                         }
                         aligner.push(k, imu.header.stamp.to_ns(), rates, &mut out);
                     }

@@ -24,5 +24,7 @@ pub mod source;
 pub mod writer;
 
 pub use error::{IoError, IoErrorKind, IoResult};
-pub use source::{open, ordered, read_all, Format, Header, McapOptions, ReadOptions, RecordingReader, SourceInfo};
+pub use source::{
+    column_names, open, ordered, read_all, Format, Header, ImuField, McapOptions, ReadOptions, RecordingReader, SourceInfo,
+};
 pub use writer::{create, AtomicPath, RecordingWriter, WriteOptions};

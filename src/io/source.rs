@@ -60,11 +60,30 @@ pub struct McapOptions {
     pub axis: AxisChoice,
     /// Largest difference between header stamps still taken as the same sample, ns.
     pub align_tolerance_ns: i64,
+    /// Which of an Imu's vectors is read (the accelerometers are read in a pass of their
+    /// own; not a pipeline key).
+    #[serde(skip)]
+    pub field: ImuField,
+}
+
+/// One of the vectors of a `sensor_msgs/msg/Imu`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ImuField {
+    /// `angular_velocity` (rad/s, read as deg/s).
+    #[default]
+    AngularVelocity,
+    /// `linear_acceleration` (m/s^2, read as it is).
+    LinearAcceleration,
 }
 
 impl Default for McapOptions {
     fn default() -> Self {
-        McapOptions { topics: Vec::new(), axis: AxisChoice::All, align_tolerance_ns: 1_000_000 }
+        McapOptions {
+            topics: Vec::new(),
+            axis: AxisChoice::All,
+            align_tolerance_ns: 1_000_000,
+            field: ImuField::AngularVelocity,
+        }
     }
 }
 
@@ -160,6 +179,27 @@ pub fn open(path: &Path, opts: &ReadOptions) -> IoResult<Box<dyn RecordingReader
         Format::Arrow => return Err(IoError::new(path, IoErrorKind::UnknownFormat)),
     };
     ordered(inner, opts)
+}
+
+/// The column names of a table recording (Parquet or CSV); `None` for other formats.
+pub fn column_names(path: &Path) -> IoResult<Option<Vec<String>>> {
+    match Format::from_path(path) {
+        Some(Format::Parquet) => {
+            let file = std::fs::File::open(path).map_err(|e| IoError::new(path, e))?;
+            let builder = parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+                .map_err(|e| IoError::new(path, IoErrorKind::Corrupt { format: "Parquet", detail: e.to_string() }))?;
+            Ok(Some(builder.schema().fields().iter().map(|f| f.name().clone()).collect()))
+        }
+        Some(Format::Csv) => {
+            let file = std::fs::File::open(path).map_err(|e| IoError::new(path, e))?;
+            let mut reader = ::csv::ReaderBuilder::new().has_headers(true).trim(::csv::Trim::All).from_reader(file);
+            let headers = reader
+                .headers()
+                .map_err(|e| IoError::new(path, IoErrorKind::Corrupt { format: "CSV", detail: e.to_string() }))?;
+            Ok(Some(headers.iter().map(str::to_string).collect()))
+        }
+        _ => Ok(None),
+    }
 }
 
 /// `inner` with its timestamp order checked, or sorted when `opts` asks for it.

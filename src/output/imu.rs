@@ -4,15 +4,22 @@
 use std::fs::File;
 use std::path::Path;
 
-use arrow_array::RecordBatch;
+use arrow_array::{Array, RecordBatch, TimestampMicrosecondArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::tables::{Destination, ImuWriter, BATCH_ROWS};
+use crate::fusion::accelerometers::FusedAcceleration;
 use crate::io::{IoError, IoErrorKind, IoResult};
 
 /// Writes `imu.parquet` into `dest` from the `fused.parquet` of each axis (x, y, z in
-/// order), which hold the same model samples.
-pub fn write_imu(axes: [&Path; 3], dest: &Destination, meta: &[(String, String)]) -> IoResult<()> {
+/// order), which hold the same model samples, and the fused accelerometers if any (matched
+/// to them by time).
+pub fn write_imu(
+    axes: [&Path; 3],
+    acc: Option<&[FusedAcceleration; 3]>,
+    dest: &Destination,
+    meta: &[(String, String)],
+) -> IoResult<()> {
     let mut readers = Vec::with_capacity(3);
     for path in axes {
         let bad = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
@@ -22,7 +29,8 @@ pub fn write_imu(axes: [&Path; 3], dest: &Destination, meta: &[(String, String)]
             .map_err(|e| bad(e.to_string()))?;
         readers.push((path, reader));
     }
-    let mut out = ImuWriter::create(dest, meta)?;
+    let mut out = ImuWriter::create(dest, acc.is_some(), meta)?;
+    let mut cursors = [0usize; 3];
     loop {
         let mut batches: Vec<RecordBatch> = Vec::with_capacity(3);
         for (path, r) in readers.iter_mut() {
@@ -46,7 +54,11 @@ pub fn write_imu(axes: [&Path; 3], dest: &Destination, meta: &[(String, String)]
         let rates = [column(&batches[0], "rate")?, column(&batches[1], "rate")?, column(&batches[2], "rate")?];
         let variances =
             [column(&batches[0], "variance")?, column(&batches[1], "variance")?, column(&batches[2], "variance")?];
-        out.write(ts, rates, variances)?;
+        let acc = acc.map(|acc| {
+            let micros = ts.as_any().downcast_ref::<TimestampMicrosecondArray>().expect("fused.parquet's timestamps");
+            std::array::from_fn(|a| at_times(&acc[a], micros.values(), &mut cursors[a]))
+        });
+        out.write(ts, rates, variances, acc)?;
     }
     out.finish()?;
     Ok(())
@@ -55,4 +67,26 @@ pub fn write_imu(axes: [&Path; 3], dest: &Destination, meta: &[(String, String)]
 /// The axes' tables do not line up: a bug, said as such.
 fn mismatch(path: &Path, what: &str) -> IoError {
     IoError::new(path, IoErrorKind::Invalid(format!("the virtual IMU cannot be assembled: {what} (please report)")))
+}
+
+/// `acc`'s mean and variance at the times `micros` (increasing, each at or after the last
+/// call's), NaN where it has no sample; `cursor` keeps the place between calls.
+fn at_times(acc: &FusedAcceleration, micros: &[i64], cursor: &mut usize) -> (Vec<f64>, Vec<f64>) {
+    let (mut mean, mut var) = (Vec::with_capacity(micros.len()), Vec::with_capacity(micros.len()));
+    for &t in micros {
+        while *cursor < acc.timestamps_ns.len() && acc.timestamps_ns[*cursor].div_euclid(1000) < t {
+            *cursor += 1;
+        }
+        match acc.timestamps_ns.get(*cursor) {
+            Some(&ns) if ns.div_euclid(1000) == t => {
+                mean.push(acc.mean[*cursor]);
+                var.push(acc.variance[*cursor]);
+            }
+            _ => {
+                mean.push(f64::NAN);
+                var.push(f64::NAN);
+            }
+        }
+    }
+    (mean, var)
 }

@@ -421,21 +421,34 @@ impl InputRateWriter {
 pub struct ImuWriter(TableWriter);
 
 impl ImuWriter {
-    /// Creates the table at `dest`.
-    pub fn create(dest: &Destination, meta: &[(String, String)]) -> IoResult<Self> {
+    /// Creates the table at `dest`, with the accelerometer columns when `acc`.
+    pub fn create(dest: &Destination, acc: bool, meta: &[(String, String)]) -> IoResult<Self> {
         let mut fields = vec![Field::new("timestamp", ts_type(), false)];
-        for what in ["rate", "variance"] {
+        let groups: &[&str] = if acc { &["rate", "variance", "acc", "acc_variance"] } else { &["rate", "variance"] };
+        for what in groups {
             fields.extend(["x", "y", "z"].map(|a| Field::new(format!("{what}_{a}"), DataType::Float64, true)));
         }
         TableWriter::create(dest, "imu.parquet", fields, meta).map(ImuWriter)
     }
 
     /// Appends rows: `timestamps` as the fused tables hold them, then the three rates and
-    /// the three variances (nulls stay nulls).
-    pub fn write(&mut self, timestamps: ArrayRef, rates: [ArrayRef; 3], variances: [ArrayRef; 3]) -> IoResult<()> {
+    /// the three variances (nulls stay nulls), then, if the table has them, the three
+    /// accelerations and their variances (NaN written as null).
+    pub fn write(
+        &mut self,
+        timestamps: ArrayRef,
+        rates: [ArrayRef; 3],
+        variances: [ArrayRef; 3],
+        acc: Option<[(Vec<f64>, Vec<f64>); 3]>,
+    ) -> IoResult<()> {
         let mut columns = vec![timestamps];
         columns.extend(rates);
         columns.extend(variances);
+        if let Some(acc) = acc {
+            let (means, vars): (Vec<_>, Vec<_>) = acc.into_iter().unzip();
+            columns.extend(means.into_iter().map(|m| floats(m.into_iter())));
+            columns.extend(vars.into_iter().map(|v| floats(v.into_iter())));
+        }
         self.0.write(columns)
     }
 

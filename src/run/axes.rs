@@ -6,13 +6,17 @@
 //!
 //! [`AxisReader`]: crate::ingest::axes::AxisReader
 
+use std::ops::ControlFlow;
 use std::path::Path;
 
 use super::recording::{BodyAxis, Recording};
 use super::{compute_into, write_synced, JobFiles, JobOptions, OutputFormat, RunError};
 use crate::calibrate::CalibrationFile;
-use crate::ingest::axes::{Axis, ImuArray};
-use crate::io::{IoError, IoErrorKind};
+use crate::fusion::accelerometers::{self, FusedAcceleration};
+use crate::ingest::axes::{Axis, AxisReader, ImuArray};
+use crate::ingest::ingest_from;
+use crate::io::columns::{ChannelUnit, ColumnMap, GyroColumns};
+use crate::io::{self, ImuField, IoError, IoErrorKind};
 use crate::output::tables::Destination;
 use crate::pipeline::{Pipeline, Truth};
 use crate::report;
@@ -47,6 +51,7 @@ pub(super) fn compute_axes(
     let mut files = Vec::new();
     let mut job: Option<JobFiles> = None;
     let mut reports = Vec::with_capacity(3);
+    let mut notes: Vec<(Axis, String)> = Vec::new();
     for axis in Axis::ALL {
         let folder = format!("axis={}", axis.name());
         let dir = tmp.join(&folder);
@@ -57,7 +62,7 @@ pub(super) fn compute_axes(
         let (c, written) = compute_into(recording, &dir, name, p, None, opts, axis_meta, on_plan, on_window)?;
         files.extend(written.into_iter().map(|f| format!("{folder}/{f}")));
         let summary = format!("axis {}:\n{}", axis.name(), report::summary::summary(&c.report));
-        let warnings = c.report.notes.iter().map(|n| format!("axis {}: {n}", axis.name()));
+        let warnings = c.report.notes.iter().map(|n| (axis, n.clone()));
         match job.as_mut() {
             None => {
                 job = Some(JobFiles {
@@ -68,23 +73,37 @@ pub(super) fn compute_axes(
                     windows: c.windows,
                     faults: c.report.faults.len(),
                     summary,
-                    warnings: warnings.collect(),
+                    warnings: Vec::new(),
                 })
             }
             Some(j) => {
                 j.windows += c.windows;
                 j.faults += c.report.faults.len();
                 j.summary.push_str(&summary);
-                j.warnings.extend(warnings);
             }
         }
+        notes.extend(warnings);
         reports.push((axis.name(), c.report));
     }
     let mut job = job.expect("three axes");
+    // what every axis says is said once
+    for (axis, note) in &notes {
+        let everywhere = Axis::ALL.iter().all(|a| notes.iter().any(|(b, n)| b == a && n == note));
+        match everywhere {
+            true if *axis == Axis::X => job.warnings.push(note.clone()),
+            true => {}
+            false => job.warnings.push(format!("axis {}: {note}", axis.name())),
+        }
+    }
     if opts.format != OutputFormat::Mcap {
+        let acc = accelerometers(input, array, p, calibration)?;
+        if acc.is_none() {
+            job.warnings.push("no accelerometers: imu.parquet holds the rates only".into());
+        }
         let fused: Vec<_> = Axis::ALL.iter().map(|a| tmp.join(format!("axis={}/fused.parquet", a.name()))).collect();
         crate::output::imu::write_imu(
             [&fused[0], &fused[1], &fused[2]],
+            acc.as_ref(),
             &Destination::Dir(tmp.to_path_buf()),
             &[meta, vec![("input_hash".to_string(), job.hash.clone())]].concat(),
         )?;
@@ -97,4 +116,71 @@ pub(super) fn compute_axes(
     }
     job.files = files;
     Ok(job)
+}
+
+/// The array's accelerometers fused per body axis, when it has them: a table's
+/// `<imu>_x_acc`, `<imu>_y_acc`, `<imu>_z_acc` (m/s^2) or the Imu topics'
+/// `linear_acceleration`, rotated by the same mountings as the gyros, averaged to the
+/// model rate like them, then over the IMUs ([`accelerometers::average`]).
+fn accelerometers(
+    input: &Path,
+    gyros: &ImuArray,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+) -> Result<Option<[FusedAcceleration; 3]>, RunError> {
+    let mut read = p.read_options();
+    read.not_gyros.clear();
+    match io::column_names(input)? {
+        Some(names) => {
+            let column = |imu: &str, a: Axis| format!("{imu}_{}_acc", a.name());
+            let present: Vec<(String, Axis)> = gyros
+                .imus
+                .iter()
+                .flat_map(|imu| Axis::ALL.map(|a| (imu.clone(), a)))
+                .filter(|(imu, a)| names.contains(&column(imu, *a)))
+                .collect();
+            if present.is_empty() {
+                return Ok(None);
+            }
+            if let Some((imu, a)) =
+                gyros.imus.iter().flat_map(|imu| Axis::ALL.map(|a| (imu, a))).find(|(imu, a)| !names.contains(&column(imu, *a)))
+            {
+                return Err(RunError::Io(IoError::new(
+                    input,
+                    IoErrorKind::Invalid(format!(
+                        "IMU '{imu}' has no {} accelerometer ('{}'), which the other IMUs have: give every IMU's three \
+                         or none",
+                        a.name(),
+                        column(imu, a)
+                    )),
+                )));
+            }
+            let timestamp = p.input.columns.as_ref().map_or("timestamp", |m| m.timestamp.as_str()).to_string();
+            let gyros = present
+                .iter()
+                .map(|(imu, a)| GyroColumns {
+                    name: format!("{imu}_{}", a.name()),
+                    column: column(imu, *a),
+                    unit: ChannelUnit::DegPerSec, // (read as it is: m/s^2)
+                    temperature: None,
+                })
+                .collect();
+            read.columns = Some(ColumnMap { timestamp, gyros });
+        }
+        None => read.mcap.field = ImuField::LinearAcceleration,
+    }
+    let layout = io::open(input, &read)?.layout().clone();
+    let Some(array) = ImuArray::of(&layout).map_err(|e| RunError::Io(IoError::new(input, IoErrorKind::Invalid(e))))?
+    else {
+        return Ok(None); // (Imu topics whose linear acceleration is never measured)
+    };
+    // the mountings of the gyros' IMUs (the volts calibration is the gyros' alone)
+    let mountings = CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
+    let mut fused = Vec::with_capacity(3);
+    for axis in Axis::ALL {
+        let reader = AxisReader::new(io::open(input, &read)?, &array, axis, Some(&mountings))?;
+        let got = ingest_from(Box::new(reader), None, p.resample_options(), &mut |_| ControlFlow::Continue(()))?;
+        fused.push(accelerometers::average(&got.series));
+    }
+    Ok(Some(fused.try_into().expect("three axes")))
 }
