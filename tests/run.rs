@@ -61,20 +61,6 @@ fn read_parquet(path: &Path) -> (Vec<RecordBatch>, std::collections::HashMap<Str
     (b, m)
 }
 
-fn read_parquet_schema(
-    path: &Path,
-) -> (Vec<RecordBatch>, std::collections::HashMap<String, String>, arrow_schema::SchemaRef) {
-    let b = ParquetRecordBatchReaderBuilder::try_new(File::open(path).unwrap()).unwrap();
-    let schema = b.schema().clone();
-    let meta = b
-        .metadata()
-        .file_metadata()
-        .key_value_metadata()
-        .map(|kv| kv.iter().map(|k| (k.key.clone(), k.value.clone().unwrap_or_default())).collect())
-        .unwrap_or_default();
-    (b.build().unwrap().map(|r| r.unwrap()).collect(), meta, schema)
-}
-
 fn column(batches: &[RecordBatch], name: &str) -> Vec<f64> {
     batches
         .iter()
@@ -83,32 +69,6 @@ fn column(batches: &[RecordBatch], name: &str) -> Vec<f64> {
             (0..c.len()).map(move |i| if c.is_null(i) { f64::NAN } else { c.value(i) }).collect::<Vec<_>>()
         })
         .collect()
-}
-
-/// Checks a written table against its schema file in schemas/tables/.
-fn check_schema(path: &Path, schema_file: &str, gyros: &[&str]) {
-    let spec: serde_json::Value = serde_json::from_str(
-        &std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("schemas/tables").join(schema_file))
-            .unwrap(),
-    )
-    .unwrap();
-    let (_, meta, schema) = read_parquet_schema(path);
-    let mut want: Vec<(String, String, bool)> = Vec::new();
-    for c in spec["columns"].as_array().unwrap() {
-        let (name, ty, nullable) =
-            (c["name"].as_str().unwrap(), c["type"].as_str().unwrap(), c["nullable"].as_bool().unwrap());
-        if name == "<gyro>" {
-            want.extend(gyros.iter().map(|g| (g.to_string(), ty.to_string(), nullable)));
-        } else {
-            want.push((name.into(), ty.into(), nullable));
-        }
-    }
-    let got: Vec<(String, String, bool)> =
-        schema.fields().iter().map(|f| (f.name().clone(), f.data_type().to_string(), f.is_nullable())).collect();
-    assert_eq!(got, want, "{}", path.display());
-    for key in ["gyrofuse_version", "pipeline", "input_file", "input_size", "input_hash"] {
-        assert!(meta.contains_key(key), "{}: footer metadata lacks {key}", path.display());
-    }
 }
 
 fn check_report_schema(report: &serde_json::Value) {

@@ -6,6 +6,8 @@
 
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::Arc;
@@ -344,5 +346,12 @@ fn six_real_three_axis_imus_are_fused_on_every_axis() {
     eprintln!("fused specific force ({x:.3}, {y:.3}, {z:.3}) m/s^2");
     assert!(x.abs() < 0.2 && y.abs() < 0.2 && (z + 9.81).abs() < 0.3, "({x}, {y}, {z})");
     assert!(read_column(&imu, "acc_variance_z").iter().all(|v| *v >= 0.0));
+    common::check_schema(&imu, "imu.json", &[]);
+    for axis in ["x", "y", "z"] {
+        let folder = dir.join(format!("out/adis16405_imu6/axis={axis}"));
+        common::check_schema(&folder.join("fused.parquet"), "fused.json", &[]);
+        let imus = ["imu1", "imu2", "imu3", "imu4", "imu5", "imu6"];
+        common::check_schema(&folder.join("weights.parquet"), "weights.json", &imus);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::align::Aligner;
 use super::error::{IoError, IoErrorKind, IoResult};
 use super::ros2::{self, Axis, AxisChoice, GyroArray, GyroArrayJson, Imu, Time};
-use super::source::{ImuField, Format, Header, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
+use super::source::{Format, Header, ImuField, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
 use super::writer::RecordingWriter;
 use crate::series::{Batch, GyroInfo, Layout, Quantity};
 

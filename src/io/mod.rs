@@ -25,6 +25,7 @@ pub mod writer;
 
 pub use error::{IoError, IoErrorKind, IoResult};
 pub use source::{
-    column_names, open, ordered, read_all, Format, Header, ImuField, McapOptions, ReadOptions, RecordingReader, SourceInfo,
+    column_names, open, ordered, read_all, Format, Header, ImuField, McapOptions, ReadOptions, RecordingReader,
+    SourceInfo,
 };
 pub use writer::{create, AtomicPath, RecordingWriter, WriteOptions};

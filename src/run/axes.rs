@@ -142,8 +142,11 @@ fn accelerometers(
             if present.is_empty() {
                 return Ok(None);
             }
-            if let Some((imu, a)) =
-                gyros.imus.iter().flat_map(|imu| Axis::ALL.map(|a| (imu, a))).find(|(imu, a)| !names.contains(&column(imu, *a)))
+            if let Some((imu, a)) = gyros
+                .imus
+                .iter()
+                .flat_map(|imu| Axis::ALL.map(|a| (imu, a)))
+                .find(|(imu, a)| !names.contains(&column(imu, *a)))
             {
                 return Err(RunError::Io(IoError::new(
                     input,
@@ -175,7 +178,8 @@ fn accelerometers(
         return Ok(None); // (Imu topics whose linear acceleration is never measured)
     };
     // the mountings of the gyros' IMUs (the volts calibration is the gyros' alone)
-    let mountings = CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
+    let mountings =
+        CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
     let mut fused = Vec::with_capacity(3);
     for axis in Axis::ALL {
         let reader = AxisReader::new(io::open(input, &read)?, &array, axis, Some(&mountings))?;
