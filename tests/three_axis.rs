@@ -127,6 +127,13 @@ fn make_recordings(tag: &str) -> (PathBuf, Vec<Matrix3<f64>>) {
         rotations.push(r);
     }
     write_parquet(&dir.join("board.parquet"), &ts, &columns);
+    // the same board with imu3 silent for 200 s (its topic dropped out: every axis missing)
+    let mut silent = columns.clone();
+    for (name, v) in silent.iter_mut().filter(|(n, _)| n.starts_with("imu3_")) {
+        assert!(name.ends_with("_rate"));
+        v[20 * 1200..20 * 1400].iter_mut().for_each(|x| *x = f64::NAN);
+    }
+    write_parquet(&dir.join("silent.parquet"), &ts, &silent);
     for (a, axis) in body.iter().enumerate() {
         let columns: Vec<(String, Vec<f64>)> =
             axis.iter().enumerate().map(|(g, v)| (format!("imu{}_rate", g + 1), v.clone())).collect();
@@ -170,6 +177,23 @@ fn each_body_axis_of_a_three_axis_recording_is_fused_as_its_co_axial_array() {
             serde_json::from_str(&std::fs::read_to_string(out.join(format!("axis={axis}/report.json"))).unwrap())
                 .unwrap();
         assert_eq!(report["gyros"][0], "imu1", "axis {a}");
+    }
+    // an IMU that drops out is excluded on every axis for that span
+    let o = gyrofuse(&dir, &["run", "silent.parquet", "--calibration", "board.calibration.toml", "--out", "out", "--quiet"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for axis in ["x", "y", "z"] {
+        let r: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("out/silent/axis={axis}/report.json"))).unwrap(),
+        )
+        .unwrap();
+        let faults = r["faults"].as_array().unwrap();
+        assert!(
+            faults.iter().any(|f| f["gyro"] == "imu3" && f["kind"] == "dropout"),
+            "axis {axis}: {faults:?}"
+        );
+        assert!(faults.iter().all(|f| f["gyro"] == "imu3"), "axis {axis}: only imu3 is faulty: {faults:?}");
+        let w = read_column(&dir.join(format!("out/silent/axis={axis}/weights.parquet")), "imu3");
+        assert!(w[1250..1350].iter().all(|v| *v == 0.0 || v.is_nan()), "axis {axis}: imu3 weighed while silent");
     }
     // the same bits on one thread
     let o = gyrofuse(&dir, &["run", "board.parquet", "--out", "one", "--threads", "1", "--quiet"]);
