@@ -487,6 +487,20 @@ pub fn fuse_table(
             configured.as_ref()
         }
     };
+    // a three-axis table fused as one co-axial array would mix x with y and z
+    let reader = Recording::Memory(input).open(p)?;
+    if let Ok(Some(a)) = ImuArray::of(reader.layout()) {
+        return Err(RunError::Io(IoError::new(
+            Path::new(&input.name),
+            crate::io::IoErrorKind::Invalid(format!(
+                "a three-axis array ({} IMUs: {}): fuse the recording's file with run() (axis=x/, axis=y/, axis=z/ \
+                 and imu.parquet), or one axis' columns at a time",
+                a.imus.len(),
+                a.imus.join(", ")
+            )),
+        )));
+    }
+    drop(reader);
     let scratch = std::env::temp_dir();
     let meta = table_metadata(p, &input.name, None);
     let outputs = compute::Outputs { tables: Some(Destination::Memory), mcap: None, scratch: &scratch, meta };

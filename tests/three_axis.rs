@@ -179,7 +179,10 @@ fn each_body_axis_of_a_three_axis_recording_is_fused_as_its_co_axial_array() {
         assert_eq!(report["gyros"][0], "imu1", "axis {a}");
     }
     // an IMU that drops out is excluded on every axis for that span
-    let o = gyrofuse(&dir, &["run", "silent.parquet", "--calibration", "board.calibration.toml", "--out", "out", "--quiet"]);
+    let o = gyrofuse(
+        &dir,
+        &["run", "silent.parquet", "--calibration", "board.calibration.toml", "--out", "out", "--quiet"],
+    );
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     for axis in ["x", "y", "z"] {
         let r: serde_json::Value = serde_json::from_str(
@@ -187,10 +190,7 @@ fn each_body_axis_of_a_three_axis_recording_is_fused_as_its_co_axial_array() {
         )
         .unwrap();
         let faults = r["faults"].as_array().unwrap();
-        assert!(
-            faults.iter().any(|f| f["gyro"] == "imu3" && f["kind"] == "dropout"),
-            "axis {axis}: {faults:?}"
-        );
+        assert!(faults.iter().any(|f| f["gyro"] == "imu3" && f["kind"] == "dropout"), "axis {axis}: {faults:?}");
         assert!(faults.iter().all(|f| f["gyro"] == "imu3"), "axis {axis}: only imu3 is faulty: {faults:?}");
         let w = read_column(&dir.join(format!("out/silent/axis={axis}/weights.parquet")), "imu3");
         assert!(w[1250..1350].iter().all(|v| *v == 0.0 || v.is_nan()), "axis {axis}: imu3 weighed while silent");
