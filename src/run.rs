@@ -324,19 +324,10 @@ pub fn run_job(
     std::fs::create_dir_all(&tmp).map_err(|e| IoError::new(&tmp, e))?;
     let guard = TmpDir(tmp.clone());
     let array = imu_array(input, p)?;
+    let job = Job { name, p, opts, meta, on_plan, on_window };
     let job = match &array {
         None => {
-            let c = compute_into(
-                Recording::File { path: input, size, axis: None },
-                &tmp,
-                name,
-                p,
-                calibration.as_ref(),
-                opts,
-                meta,
-                on_plan,
-                on_window,
-            )?;
+            let c = compute_into(Recording::File { path: input, size, axis: None }, &tmp, calibration.as_ref(), &job)?;
             JobFiles {
                 files: c.1,
                 hash: c.0.identity.hash.clone(),
@@ -348,9 +339,7 @@ pub fn run_job(
                 warnings: c.0.report.notes.clone(),
             }
         }
-        Some(a) => {
-            axes::compute_axes(input, size, a, &tmp, name, p, calibration.as_ref(), opts, meta, on_plan, on_window)?
-        }
+        Some(a) => axes::compute_axes(input, size, a, &tmp, calibration.as_ref(), &job)?,
     };
     let manifest = Manifest {
         gyrofuse_version: crate::VERSION.into(),
@@ -409,25 +398,35 @@ struct JobFiles {
 /// `<imu>_z`, [`ImuArray::of`]: a table's columns, or an MCAP file's Imu topics read on
 /// all axes).
 fn imu_array(input: &Path, p: &Pipeline) -> Result<Option<ImuArray>, RunError> {
-    let reader = crate::io::open(input, &p.read_options())?;
+    // (the layout is all it needs: no sorting of the whole recording for it)
+    let read = crate::io::ReadOptions { sort: false, ..p.read_options() };
+    let reader = crate::io::open(input, &read)?;
     ImuArray::of(reader.layout()).map_err(|e| RunError::Io(IoError::new(input, crate::io::IoErrorKind::NoGyroData(e))))
+}
+
+/// What every computation of one job shares.
+struct Job<'a> {
+    /// The output's name (the input's stem).
+    name: &'a str,
+    p: &'a Pipeline,
+    opts: &'a JobOptions<'a>,
+    /// The tables' footer metadata.
+    meta: Vec<(String, String)>,
+    on_plan: &'a (dyn Fn(u64) + Sync),
+    on_window: &'a (dyn Fn() + Sync),
 }
 
 /// Computes `recording` into `dir` (a job's temporary folder, or one axis' folder in it):
 /// the tables and the MCAP the options ask for, `report.json` and `report.html`. Returns
 /// the computation and the files written, relative to `dir`.
-#[allow(clippy::too_many_arguments)]
 fn compute_into(
     recording: Recording,
     dir: &Path,
-    name: &str,
-    p: &Pipeline,
     calibration: Option<&CalibrationFile>,
-    opts: &JobOptions,
-    meta: Vec<(String, String)>,
-    on_plan: &(dyn Fn(u64) + Sync),
-    on_window: &(dyn Fn() + Sync),
+    job: &Job,
 ) -> Result<(compute::Computed, Vec<String>), RunError> {
+    let Job { name, p, opts, on_plan, on_window, .. } = *job;
+    let meta = job.meta.clone();
     std::fs::create_dir_all(dir).map_err(|e| IoError::new(dir, e))?;
     let parquet = matches!(opts.format, OutputFormat::Parquet | OutputFormat::Both);
     let mcap = opts.format != OutputFormat::Parquet;
@@ -489,7 +488,9 @@ pub fn fuse_table(
     };
     // a three-axis table fused as one co-axial array would mix x with y and z
     let reader = Recording::Memory(input).open(p)?;
-    if let Ok(Some(a)) = ImuArray::of(reader.layout()) {
+    let array = ImuArray::of(reader.layout())
+        .map_err(|e| RunError::Io(IoError::new(Path::new(&input.name), crate::io::IoErrorKind::NoGyroData(e))))?;
+    if let Some(a) = array {
         return Err(RunError::Io(IoError::new(
             Path::new(&input.name),
             crate::io::IoErrorKind::Invalid(format!(

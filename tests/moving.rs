@@ -448,7 +448,7 @@ fn a_recorded_true_rate_measures_a_moving_recording_and_a_broken_baseline_is_lef
     assert!(markov["left_out"].as_str().is_some_and(|s| s.contains("strays")), "{markov}");
     assert!(markov["figures"].is_null() && acc.get("kalman_markov").is_none());
     assert!(!report["verdict"].to_string().contains("kalman_markov"));
-    assert!(err.contains("kalman_markov (left out of Table 3)"), "{err}");
+    assert!(err.contains("kalman_markov (left out of the comparison)"), "{err}");
     for m in report["methods"].as_array().unwrap().iter().filter(|m| m["method"] != "kalman_markov") {
         assert!(m["left_out"].is_null(), "{m}");
     }

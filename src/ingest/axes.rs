@@ -89,7 +89,10 @@ impl RecordingReader for AxisReader {
         let mut temperatures = Vec::with_capacity(self.rows.len());
         for (r, c) in &self.rows {
             let [x, y, z] = c.map(|k| &b.values[k]);
-            values.push((0..n).map(|i| r[0] * x[i] + r[1] * y[i] + r[2] * z[i]).collect());
+            // (a channel with no part in this axis leaves it alone: a missing y sample does
+            // not blank x under an identity mounting)
+            let term = |c: f64, v: f64| if c == 0.0 { 0.0 } else { c * v };
+            values.push((0..n).map(|i| term(r[0], x[i]) + term(r[1], y[i]) + term(r[2], z[i])).collect());
             temperatures.push(std::mem::take(&mut b.temperatures[c[0]]));
         }
         Ok(Some(Batch { timestamps: b.timestamps, values, temperatures }))

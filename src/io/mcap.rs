@@ -251,7 +251,7 @@ fn schema_name<'a>(c: &'a Channel<'_>) -> &'a str {
     c.schema.as_ref().map_or("", |s| s.name.as_str())
 }
 
-fn describe_channels(channels: &BTreeMap<u16, Arc<Channel<'static>>>) -> String {
+fn describe_channels(channels: &BTreeMap<String, Arc<Channel<'static>>>) -> String {
     if channels.is_empty() {
         return "the file has no messages".into();
     }
@@ -282,12 +282,15 @@ impl McapReader {
     pub fn open_files(path: &Path, files: &[PathBuf], opts: &McapOptions) -> IoResult<Self> {
         let mut stream = McapMessages::open_files(files)?;
         let mut buffered = std::collections::VecDeque::new();
-        let mut channels: BTreeMap<u16, Arc<Channel<'static>>> = BTreeMap::new();
+        // (by topic: the files of a split bag number their channels each their own way)
+        let mut channels: BTreeMap<String, Arc<Channel<'static>>> = BTreeMap::new();
         let mut first_time: Option<u64> = None;
         while buffered.len() < 20_000 {
             let Some(m) = stream.next() else { break };
             let m = m?;
-            channels.entry(m.channel.id).or_insert_with(|| m.channel.clone());
+            if !channels.contains_key(&m.channel.topic) {
+                channels.insert(m.channel.topic.clone(), m.channel.clone());
+            }
             let is_gyro = matches!(schema_name(&m.channel), ros2::IMU | ros2::GYRO_ARRAY);
             if is_gyro {
                 let t0 = *first_time.get_or_insert(m.log_time);
@@ -359,18 +362,33 @@ impl McapReader {
             // gyro-only drivers (and our own Imu layout) fill z and leave x and y exactly 0:
             // such topics are co-axial gyros, not three-axis IMUs
             if opts.axis == AxisChoice::All {
-                let measured_xy = buffered
-                    .iter()
-                    .filter(|m| sel.iter().any(|c| c.topic == m.channel.topic))
-                    .filter_map(|m| ros2::from_cdr::<Imu>(&m.data).ok())
-                    .any(|imu| {
-                        let v = match opts.field {
-                            ImuField::AngularVelocity => &imu.angular_velocity,
-                            ImuField::LinearAcceleration => &imu.linear_acceleration,
-                        };
-                        v.x != 0.0 || v.y != 0.0
-                    });
-                if !measured_xy {
+                let measures_xy = |c: &Arc<Channel>| {
+                    buffered
+                        .iter()
+                        .filter(|m| m.channel.topic == c.topic)
+                        .filter_map(|m| ros2::from_cdr::<Imu>(&m.data).ok())
+                        .any(|imu| {
+                            let v = match opts.field {
+                                ImuField::AngularVelocity => &imu.angular_velocity,
+                                ImuField::LinearAcceleration => &imu.linear_acceleration,
+                            };
+                            v.x != 0.0 || v.y != 0.0
+                        })
+                };
+                let (three, one): (Vec<&Arc<Channel>>, Vec<&Arc<Channel>>) = sel.iter().partition(|c| measures_xy(c));
+                if !three.is_empty() && !one.is_empty() && opts.field == ImuField::AngularVelocity {
+                    let names = |v: &[&Arc<Channel>]| v.iter().map(|c| c.topic.as_str()).collect::<Vec<_>>().join(", ");
+                    return Err(IoError::new(
+                        path,
+                        IoErrorKind::Invalid(format!(
+                            "Imu topics of both kinds: {} measure three axes, {} only z (x and y exactly 0); list one \
+                             kind in input.mcap.topics (--topics), or choose one axis (input.mcap.axis, --axis)",
+                            names(&three),
+                            names(&one)
+                        )),
+                    ));
+                }
+                if three.is_empty() {
                     axes = AxisChoice::Z.axes();
                     info.notes.push(
                         "every Imu message read first has x and y rates of exactly 0: the topics are read as \
@@ -472,7 +490,7 @@ impl McapReader {
 
     fn bad(&self, m: &Message, detail: String) -> IoError {
         IoError::new(
-            &self.header.path,
+            self.stream.position().0,
             IoErrorKind::BadValue { location: format!("message {} on {}", self.seen, m.channel.topic), detail },
         )
     }

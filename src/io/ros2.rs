@@ -91,18 +91,19 @@ pub struct Imu {
 
 impl Imu {
     /// An Imu message carrying only the angular velocity `rad_s` (x, y, z), with the
-    /// orientation marked unknown (`orientation_covariance[0] = -1`, as REP 145 says).
+    /// orientation and the acceleration marked unknown (`covariance[0] = -1`, as REP 145
+    /// says).
     pub fn rates(stamp: Time, frame_id: &str, rad_s: [f64; 3]) -> Imu {
-        let mut orientation_covariance = [0.0; 9];
-        orientation_covariance[0] = -1.0;
+        let mut unknown = [0.0; 9];
+        unknown[0] = -1.0;
         Imu {
             header: Header { stamp, frame_id: frame_id.to_string() },
             orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
-            orientation_covariance,
+            orientation_covariance: unknown,
             angular_velocity: Vector3 { x: rad_s[0], y: rad_s[1], z: rad_s[2] },
             angular_velocity_covariance: [0.0; 9],
             linear_acceleration: Vector3::default(),
-            linear_acceleration_covariance: [0.0; 9],
+            linear_acceleration_covariance: unknown,
         }
     }
 

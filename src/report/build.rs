@@ -111,7 +111,8 @@ pub fn build(
     let straying = digest.straying();
     let left_out = |m: Method| straying.iter().find(|s| s.method == m).map(left_out_reason);
     for s in &straying {
-        let what = if s.method == primary { "the run's method, whose output this is" } else { "left out of Table 3" };
+        let what =
+            if s.method == primary { "the run's method, whose output this is" } else { "left out of the comparison" };
         notes.push(format!("{} ({what}): {}", s.method, left_out_reason(s)));
     }
     let table = match table {

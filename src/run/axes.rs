@@ -10,7 +10,7 @@ use std::ops::ControlFlow;
 use std::path::Path;
 
 use super::recording::{BodyAxis, Recording};
-use super::{compute_into, write_synced, JobFiles, JobOptions, OutputFormat, RunError};
+use super::{compute_into, write_synced, Job, JobFiles, OutputFormat, RunError};
 use crate::calibrate::CalibrationFile;
 use crate::fusion::accelerometers::{self, FusedAcceleration};
 use crate::ingest::axes::{Axis, AxisReader, ImuArray};
@@ -22,20 +22,15 @@ use crate::pipeline::{Pipeline, Truth};
 use crate::report;
 
 /// Computes every body axis of `input` (`size` bytes, the IMUs of `array`) into `tmp`.
-#[allow(clippy::too_many_arguments)]
 pub(super) fn compute_axes(
     input: &Path,
     size: u64,
     array: &ImuArray,
     tmp: &Path,
-    name: &str,
-    p: &Pipeline,
     calibration: Option<&CalibrationFile>,
-    opts: &JobOptions,
-    meta: Vec<(String, String)>,
-    on_plan: &(dyn Fn(u64) + Sync),
-    on_window: &(dyn Fn() + Sync),
+    job: &Job,
 ) -> Result<JobFiles, RunError> {
+    let Job { name, p, opts, .. } = *job;
     // a wrong mounting fails before anything is read
     crate::ingest::axes::rotations(array, calibration)?;
     if p.report.truth == Truth::Reference {
@@ -49,23 +44,23 @@ pub(super) fn compute_axes(
         )));
     }
     let mut files = Vec::new();
-    let mut job: Option<JobFiles> = None;
+    let mut done: Option<JobFiles> = None;
     let mut reports = Vec::with_capacity(3);
     let mut notes: Vec<(Axis, String)> = Vec::new();
     for axis in Axis::ALL {
         let folder = format!("axis={}", axis.name());
         let dir = tmp.join(&folder);
-        let mut axis_meta = meta.clone();
-        axis_meta.push(("axis".into(), axis.name().into()));
+        let mut axis_job = Job { meta: job.meta.clone(), ..*job };
+        axis_job.meta.push(("axis".into(), axis.name().into()));
         let recording = Recording::File { path: input, size, axis: Some(BodyAxis { array, axis, calibration }) };
         // (the reader applies the channels' calibration before rotating them)
-        let (c, written) = compute_into(recording, &dir, name, p, None, opts, axis_meta, on_plan, on_window)?;
+        let (c, written) = compute_into(recording, &dir, None, &axis_job)?;
         files.extend(written.into_iter().map(|f| format!("{folder}/{f}")));
         let summary = format!("axis {}:\n{}", axis.name(), report::summary::summary(&c.report));
         let warnings = c.report.notes.iter().map(|n| (axis, n.clone()));
-        match job.as_mut() {
+        match done.as_mut() {
             None => {
-                job = Some(JobFiles {
+                done = Some(JobFiles {
                     files: Vec::new(),
                     hash: c.identity.hash.clone(),
                     rows: c.rows,
@@ -85,27 +80,27 @@ pub(super) fn compute_axes(
         notes.extend(warnings);
         reports.push((axis.name(), c.report));
     }
-    let mut job = job.expect("three axes");
+    let mut done = done.expect("three axes");
     // what every axis says is said once
     for (axis, note) in &notes {
         let everywhere = Axis::ALL.iter().all(|a| notes.iter().any(|(b, n)| b == a && n == note));
         match everywhere {
-            true if *axis == Axis::X => job.warnings.push(note.clone()),
+            true if *axis == Axis::X => done.warnings.push(note.clone()),
             true => {}
-            false => job.warnings.push(format!("axis {}: {note}", axis.name())),
+            false => done.warnings.push(format!("axis {}: {note}", axis.name())),
         }
     }
     if opts.format != OutputFormat::Mcap {
         let acc = accelerometers(input, array, p, calibration)?;
         if acc.is_none() {
-            job.warnings.push("no accelerometers: imu.parquet holds the rates only".into());
+            done.warnings.push("no accelerometers: imu.parquet holds the rates only".into());
         }
         let fused: Vec<_> = Axis::ALL.iter().map(|a| tmp.join(format!("axis={}/fused.parquet", a.name()))).collect();
         crate::output::imu::write_imu(
             [&fused[0], &fused[1], &fused[2]],
             acc.as_ref(),
             &Destination::Dir(tmp.to_path_buf()),
-            &[meta, vec![("input_hash".to_string(), job.hash.clone())]].concat(),
+            &[job.meta.clone(), vec![("input_hash".to_string(), done.hash.clone())]].concat(),
         )?;
         files.push("imu.parquet".into());
     }
@@ -114,8 +109,8 @@ pub(super) fn compute_axes(
         write_synced(&tmp.join("report.html"), report::html::render_axes(name, &axes).as_bytes())?;
         files.push("report.html".into());
     }
-    job.files = files;
-    Ok(job)
+    done.files = files;
+    Ok(done)
 }
 
 /// The array's accelerometers fused per body axis, when it has them: a table's
@@ -172,7 +167,7 @@ fn accelerometers(
         }
         None => read.mcap.field = ImuField::LinearAcceleration,
     }
-    let layout = io::open(input, &read)?.layout().clone();
+    let layout = io::open(input, &io::ReadOptions { sort: false, ..read.clone() })?.layout().clone();
     let Some(array) = ImuArray::of(&layout).map_err(|e| RunError::Io(IoError::new(input, IoErrorKind::Invalid(e))))?
     else {
         return Ok(None); // (Imu topics whose linear acceleration is never measured)
