@@ -263,6 +263,27 @@ impl Default for ReportConfig {
     }
 }
 
+/// What the outputs say about where they come from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// `header.frame_id` of the ROS 2 messages written (the body frame the mountings
+    /// rotate into).
+    pub frame_id: String,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig { frame_id: "base_link".into() }
+    }
+}
+
+impl OutputConfig {
+    fn is_default(&self) -> bool {
+        *self == OutputConfig::default()
+    }
+}
+
 /// The whole pipeline.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
@@ -283,6 +304,10 @@ pub struct Pipeline {
     pub baselines: BaselineOptions,
     /// Report.
     pub report: ReportConfig,
+    /// The outputs (left out of the pipeline's text when default, so that adding it kept
+    /// the existing outputs' configuration hashes).
+    #[serde(skip_serializing_if = "OutputConfig::is_default")]
+    pub output: OutputConfig,
 }
 
 /// The paper's pipeline, the default when none is given.
@@ -387,6 +412,9 @@ impl Pipeline {
                 ))
             }
             _ => {}
+        }
+        if self.output.frame_id.is_empty() || self.output.frame_id.chars().any(char::is_whitespace) {
+            return Err(format!("output.frame_id must be a ROS frame name, got {:?}", self.output.frame_id));
         }
         if self.report.arch_lm_lags == 0 || self.report.engle_sheppard_lags == 0 {
             return Err("report.arch_lm_lags and report.engle_sheppard_lags must be at least 1".into());

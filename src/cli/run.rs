@@ -51,7 +51,7 @@ pub struct Args {
 pub(super) enum FormatArg {
     /// Parquet tables and report.json
     Parquet,
-    /// one MCAP file (and report.json)
+    /// one MCAP file (and report.json); a three-axis recording also the ROS 2 bag bag/
     Mcap,
     /// both
     Both,

@@ -128,6 +128,52 @@ impl Imu {
     }
 }
 
+/// Schema name of the diagnostics message.
+pub const DIAGNOSTIC_ARRAY: &str = "diagnostic_msgs/msg/DiagnosticArray";
+
+/// `diagnostic_msgs/msg/DiagnosticArray`: how ROS tools (`rqt_robot_monitor`, the
+/// diagnostic aggregator) learn that a sensor is failing.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    /// Header (stamp).
+    pub header: Header,
+    /// One status per component.
+    pub status: Vec<DiagnosticStatus>,
+}
+
+/// `diagnostic_msgs/msg/DiagnosticStatus`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    /// [`DiagnosticStatus::OK`], `WARN`, `ERROR` or `STALE`.
+    pub level: u8,
+    /// The component (`gyrofuse: imu3`).
+    pub name: String,
+    /// What is wrong, or `OK`.
+    pub message: String,
+    /// The hardware's own name.
+    pub hardware_id: String,
+    /// Details.
+    pub values: Vec<KeyValue>,
+}
+
+impl DiagnosticStatus {
+    /// Working.
+    pub const OK: u8 = 0;
+    /// Degraded.
+    pub const WARN: u8 = 1;
+    /// Failed.
+    pub const ERROR: u8 = 2;
+}
+
+/// `diagnostic_msgs/msg/KeyValue`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct KeyValue {
+    /// Label.
+    pub key: String,
+    /// Value.
+    pub value: String,
+}
+
 /// Axis of an IMU's angular velocity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
@@ -286,6 +332,9 @@ pub fn to_cdr<T: Serialize>(value: &T) -> Vec<u8> {
 /// ros2msg schema text of [`Imu`] with its dependencies, as `ros2 bag` and
 /// `mcap-ros2-support` write it.
 pub const IMU_SCHEMA: &str = include_str!("../../schemas/sensor_msgs_Imu.msg");
+
+/// ros2msg schema text of [`DiagnosticArray`] with its dependencies.
+pub const DIAGNOSTIC_ARRAY_SCHEMA: &str = include_str!("../../schemas/diagnostic_msgs_DiagnosticArray.msg");
 
 /// ros2msg schema text of [`GyroArray`] with its dependency, in the concatenated form that
 /// ROS 2 tools write into MCAP files.

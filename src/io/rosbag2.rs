@@ -1,13 +1,19 @@
 //! rosbag2 folders: a `metadata.yaml` and the storage files it lists
 //! (`relative_file_paths`), read in that order as one recording. Only MCAP storage is read
 //! (`ros2 bag convert` turns a sqlite3 bag into one); compressed bags are refused with the
-//! command that decompresses them.
+//! command that decompresses them. [`BagWriter`] writes such a folder: one MCAP file of
+//! CDR topics with `ros2msg` schemas and the metadata `ros2 bag play` and `rosbags` read.
 
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::BufWriter;
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use mcap::records::MessageHeader;
+use serde::{Deserialize, Serialize};
 
 use super::error::{IoError, IoErrorKind, IoResult};
+use super::mcap::{close_writer, create_writer};
 
 /// The metadata file of a bag folder.
 pub const METADATA: &str = "metadata.yaml";
@@ -86,6 +92,173 @@ pub fn recording_files(path: &Path) -> IoResult<Vec<PathBuf>> {
         Ok(files)
     } else {
         Ok(vec![path.to_path_buf()])
+    }
+}
+
+/// The metadata version written: Humble's (5), which every later rosbag2 and `rosbags`
+/// read; its QoS profiles are a YAML string, empty for the defaults.
+const WRITTEN_VERSION: u32 = 5;
+
+/// `metadata.yaml` as [`BagWriter`] writes it.
+#[derive(Serialize)]
+struct WrittenMetadata {
+    rosbag2_bagfile_information: WrittenInformation,
+}
+
+#[derive(Serialize)]
+struct WrittenInformation {
+    version: u32,
+    storage_identifier: &'static str,
+    duration: Nanoseconds,
+    starting_time: SinceEpoch,
+    message_count: u64,
+    topics_with_message_count: Vec<TopicCount>,
+    compression_format: &'static str,
+    compression_mode: &'static str,
+    relative_file_paths: Vec<String>,
+    files: Vec<FileInformation>,
+}
+
+#[derive(Serialize)]
+struct Nanoseconds {
+    nanoseconds: u64,
+}
+
+#[derive(Serialize)]
+struct SinceEpoch {
+    nanoseconds_since_epoch: u64,
+}
+
+#[derive(Serialize)]
+struct TopicCount {
+    topic_metadata: TopicMetadata,
+    message_count: u64,
+}
+
+#[derive(Serialize)]
+struct TopicMetadata {
+    name: String,
+    #[serde(rename = "type")]
+    type_name: String,
+    serialization_format: &'static str,
+    offered_qos_profiles: &'static str,
+}
+
+#[derive(Serialize)]
+struct FileInformation {
+    path: String,
+    starting_time: SinceEpoch,
+    duration: Nanoseconds,
+    message_count: u64,
+}
+
+/// A topic of a [`BagWriter`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BagTopic(usize);
+
+/// Writes a rosbag2 folder: `<dir>/<name>_0.mcap` (profile `ros2`, every channel `cdr`
+/// with its `ros2msg` schema) and, when finished, `<dir>/metadata.yaml`. Messages are
+/// given in time order (CDR with the encapsulation header: [`super::ros2::to_cdr`]).
+pub struct BagWriter {
+    dir: PathBuf,
+    file_name: String,
+    path: PathBuf,
+    writer: mcap::Writer<BufWriter<File>>,
+    /// Per topic: name, type, channel id, messages written.
+    topics: Vec<(String, String, u16, u64)>,
+    first_ns: Option<u64>,
+    last_ns: u64,
+}
+
+impl BagWriter {
+    /// Creates the folder `dir` (its last component names the storage file).
+    pub fn create(dir: &Path) -> IoResult<BagWriter> {
+        std::fs::create_dir_all(dir).map_err(|e| IoError::new(dir, e))?;
+        let stem = dir.file_name().map_or("bag".into(), |s| s.to_string_lossy().into_owned());
+        let file_name = format!("{stem}_0.mcap");
+        let path = dir.join(&file_name);
+        let writer = create_writer(&path, "ros2")?;
+        Ok(BagWriter {
+            dir: dir.to_path_buf(),
+            file_name,
+            path,
+            writer,
+            topics: Vec::new(),
+            first_ns: None,
+            last_ns: 0,
+        })
+    }
+
+    fn invalid(&self, detail: String) -> IoError {
+        IoError::new(&self.path, IoErrorKind::Invalid(detail))
+    }
+
+    /// Adds topic `name` of message type `type_name` (`sensor_msgs/msg/Imu`), whose
+    /// definition in the concatenated `ros2msg` form is `schema`.
+    pub fn add_topic(&mut self, name: &str, type_name: &str, schema: &str) -> IoResult<BagTopic> {
+        let schema_id = self.writer.add_schema(type_name, "ros2msg", schema.as_bytes());
+        let schema_id = schema_id.map_err(|e| self.invalid(e.to_string()))?;
+        // (rosbag2 reads the QoS from the channel's metadata: empty for the defaults)
+        let meta = BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
+        let channel = self.writer.add_channel(schema_id, name, "cdr", &meta);
+        let channel = channel.map_err(|e| self.invalid(e.to_string()))?;
+        self.topics.push((name.to_string(), type_name.to_string(), channel, 0));
+        Ok(BagTopic(self.topics.len() - 1))
+    }
+
+    /// Appends message `cdr` on `topic`, received (log time and publish time) at `ns`.
+    pub fn write(&mut self, topic: BagTopic, ns: i64, cdr: &[u8]) -> IoResult<()> {
+        let t = u64::try_from(ns).map_err(|_| self.invalid(format!("timestamp {ns} ns is before 1970")))?;
+        let entry = &mut self.topics[topic.0];
+        let header = MessageHeader { channel_id: entry.2, sequence: entry.3 as u32, log_time: t, publish_time: t };
+        entry.3 += 1;
+        self.first_ns.get_or_insert(t);
+        self.last_ns = self.last_ns.max(t);
+        let r = self.writer.write_to_known_channel(&header, cdr);
+        r.map_err(|e| self.invalid(e.to_string()))
+    }
+
+    /// Closes the storage file and writes `metadata.yaml`.
+    pub fn finish(self) -> IoResult<()> {
+        let BagWriter { dir, file_name, path, writer, topics, first_ns, last_ns } = self;
+        close_writer(writer, &path)?;
+        let start = first_ns.unwrap_or(0);
+        let count: u64 = topics.iter().map(|t| t.3).sum();
+        let duration = Nanoseconds { nanoseconds: last_ns.saturating_sub(start) };
+        let info = WrittenInformation {
+            version: WRITTEN_VERSION,
+            storage_identifier: "mcap",
+            duration: Nanoseconds { nanoseconds: duration.nanoseconds },
+            starting_time: SinceEpoch { nanoseconds_since_epoch: start },
+            message_count: count,
+            topics_with_message_count: topics
+                .into_iter()
+                .map(|(name, type_name, _, n)| TopicCount {
+                    topic_metadata: TopicMetadata {
+                        name,
+                        type_name,
+                        serialization_format: "cdr",
+                        offered_qos_profiles: "",
+                    },
+                    message_count: n,
+                })
+                .collect(),
+            compression_format: "",
+            compression_mode: "",
+            relative_file_paths: vec![file_name.clone()],
+            files: vec![FileInformation {
+                path: file_name,
+                starting_time: SinceEpoch { nanoseconds_since_epoch: start },
+                duration,
+                message_count: count,
+            }],
+        };
+        let text = yaml_serde::to_string(&WrittenMetadata { rosbag2_bagfile_information: info })
+            .expect("plain structs serialise");
+        let meta = dir.join(METADATA);
+        let mut f = File::create(&meta).map_err(|e| IoError::new(&meta, e))?;
+        std::io::Write::write_all(&mut f, text.as_bytes()).map_err(|e| IoError::new(&meta, e))?;
+        f.sync_all().map_err(|e| IoError::new(&meta, e))
     }
 }
 

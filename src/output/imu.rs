@@ -1,25 +1,31 @@
 //! The virtual IMU of a three-axis recording (`imu.parquet`): the three body axes' fused
-//! tables, each written by its own run, read back in step and laid side by side.
+//! tables, each written by its own run, read back in step and laid side by side, into
+//! `imu.parquet` and the ROS 2 bag ([`super::bag`]).
 
 use std::fs::File;
 use std::path::Path;
 
-use arrow_array::{Array, RecordBatch, TimestampMicrosecondArray};
+use arrow_array::{Array, Float64Array, RecordBatch, TimestampMicrosecondArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
+use super::bag::ImuBag;
 use super::tables::{Destination, ImuWriter, BATCH_ROWS};
 use crate::fusion::accelerometers::FusedAcceleration;
 use crate::io::{IoError, IoErrorKind, IoResult};
 
-/// Writes `imu.parquet` into `dest` from the `fused.parquet` of each axis (x, y, z in
+/// Where the virtual IMU goes: `imu.parquet` (with its footer metadata), the bag, or both.
+pub struct ImuSinks<'a> {
+    /// The table's destination and footer metadata.
+    pub table: Option<(&'a Destination, &'a [(String, String)])>,
+    /// The ROS 2 bag.
+    pub bag: Option<&'a mut ImuBag>,
+}
+
+/// Writes the virtual IMU into `sinks` from the `fused.parquet` of each axis (x, y, z in
 /// order), which hold the same model samples, and the fused accelerometers if any (matched
 /// to them by time).
-pub fn write_imu(
-    axes: [&Path; 3],
-    acc: Option<&[FusedAcceleration; 3]>,
-    dest: &Destination,
-    meta: &[(String, String)],
-) -> IoResult<()> {
+pub fn write_imu(axes: [&Path; 3], acc: Option<&[FusedAcceleration; 3]>, sinks: ImuSinks) -> IoResult<()> {
+    let ImuSinks { table, mut bag } = sinks;
     let mut readers = Vec::with_capacity(3);
     for path in axes {
         let bad = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
@@ -29,7 +35,10 @@ pub fn write_imu(
             .map_err(|e| bad(e.to_string()))?;
         readers.push((path, reader));
     }
-    let mut out = ImuWriter::create(dest, acc.is_some(), meta)?;
+    let mut out = match table {
+        Some((dest, meta)) => Some(ImuWriter::create(dest, acc.is_some(), meta)?),
+        None => None,
+    };
     let mut cursors = [0usize; 3];
     loop {
         let mut batches: Vec<RecordBatch> = Vec::with_capacity(3);
@@ -58,9 +67,27 @@ pub fn write_imu(
             let micros = ts.as_any().downcast_ref::<TimestampMicrosecondArray>().expect("fused.parquet's timestamps");
             std::array::from_fn(|a| at_times(&acc[a], micros.values(), &mut cursors[a]))
         });
-        out.write(ts, rates, variances, acc)?;
+        if let Some(bag) = bag.as_deref_mut() {
+            let floats = |a: &arrow_array::ArrayRef| {
+                a.as_any()
+                    .downcast_ref::<Float64Array>()
+                    .cloned()
+                    .ok_or_else(|| mismatch(axes[0], "rate or variance type"))
+            };
+            let (r, v) = (
+                [floats(&rates[0])?, floats(&rates[1])?, floats(&rates[2])?],
+                [floats(&variances[0])?, floats(&variances[1])?, floats(&variances[2])?],
+            );
+            let micros = ts.as_any().downcast_ref::<TimestampMicrosecondArray>().expect("fused.parquet's timestamps");
+            bag.write(micros.values(), [&r[0], &r[1], &r[2]], [&v[0], &v[1], &v[2]], acc.as_ref())?;
+        }
+        if let Some(out) = out.as_mut() {
+            out.write(ts, rates, variances, acc)?;
+        }
     }
-    out.finish()?;
+    if let Some(out) = out {
+        out.finish()?;
+    }
     Ok(())
 }
 

@@ -2,7 +2,8 @@
 //! recording's job (its channels turned into the body frame by [`AxisReader`]) into
 //! `axis=<a>/`, so that every axis keeps the single-axis contract and a dataset reader sees
 //! `<stem>/*/fused.parquet` partitioned by `axis`; then the virtual IMU (`imu.parquet`) and
-//! the stem's page are assembled from the three.
+//! the stem's page are assembled from the three, with the ROS 2 bag (`bag/`) when MCAP
+//! outputs are asked for.
 //!
 //! [`AxisReader`]: crate::ingest::axes::AxisReader
 
@@ -10,13 +11,15 @@ use std::ops::ControlFlow;
 use std::path::Path;
 
 use super::recording::{BodyAxis, Recording};
-use super::{compute_into, write_synced, Job, JobFiles, OutputFormat, RunError};
+use super::{compute_into, write_synced, Job, JobFiles, JobOptions, OutputFormat, RunError};
 use crate::calibrate::CalibrationFile;
 use crate::fusion::accelerometers::{self, FusedAcceleration};
 use crate::ingest::axes::{Axis, AxisReader, ImuArray};
 use crate::ingest::ingest_from;
 use crate::io::columns::{ChannelUnit, ColumnMap, GyroColumns};
 use crate::io::{self, ImuField, IoError, IoErrorKind};
+use crate::output::bag::{AxisFault, ImuBag, BAG_DIR};
+use crate::output::imu::{write_imu, ImuSinks};
 use crate::output::tables::Destination;
 use crate::pipeline::{Pipeline, Truth};
 use crate::report;
@@ -43,6 +46,10 @@ pub(super) fn compute_axes(
             ),
         )));
     }
+    // the bag is assembled from the axes' fused tables: with MCAP outputs alone they are
+    // written all the same, and removed once it is
+    let tables = opts.format != OutputFormat::Mcap;
+    let axis_opts = JobOptions { format: OutputFormat::Both, ..opts.clone() };
     let mut files = Vec::new();
     let mut done: Option<JobFiles> = None;
     let mut reports = Vec::with_capacity(3);
@@ -50,7 +57,7 @@ pub(super) fn compute_axes(
     for axis in Axis::ALL {
         let folder = format!("axis={}", axis.name());
         let dir = tmp.join(&folder);
-        let mut axis_job = Job { meta: job.meta.clone(), ..*job };
+        let mut axis_job = Job { meta: job.meta.clone(), opts: if tables { opts } else { &axis_opts }, ..*job };
         axis_job.meta.push(("axis".into(), axis.name().into()));
         let recording = Recording::File { path: input, size, axis: Some(BodyAxis { array, axis, calibration }) };
         // (the reader applies the channels' calibration before rotating them)
@@ -90,19 +97,43 @@ pub(super) fn compute_axes(
             false => done.warnings.push(format!("axis {}: {note}", axis.name())),
         }
     }
-    if opts.format != OutputFormat::Mcap {
-        let acc = accelerometers(input, array, p, calibration)?;
-        if acc.is_none() {
-            done.warnings.push("no accelerometers: imu.parquet holds the rates only".into());
+    let acc = accelerometers(input, array, p, calibration)?;
+    if acc.is_none() {
+        done.warnings.push("no accelerometers: the virtual IMU holds the rates only".into());
+    }
+    let fused: Vec<_> = Axis::ALL.iter().map(|a| tmp.join(format!("axis={}/fused.parquet", a.name()))).collect();
+    let dest = Destination::Dir(tmp.to_path_buf());
+    let meta = [job.meta.clone(), vec![("input_hash".to_string(), done.hash.clone())]].concat();
+    let mut bag = match opts.format {
+        OutputFormat::Parquet => None,
+        _ => {
+            let faults = reports
+                .iter()
+                .flat_map(|(axis, r)| r.faults.iter().map(|f| AxisFault { axis, fault: f.clone() }))
+                .collect();
+            Some(ImuBag::create(&tmp.join(BAG_DIR), &p.output.frame_id, &array.imus, faults)?)
         }
-        let fused: Vec<_> = Axis::ALL.iter().map(|a| tmp.join(format!("axis={}/fused.parquet", a.name()))).collect();
-        crate::output::imu::write_imu(
-            [&fused[0], &fused[1], &fused[2]],
-            acc.as_ref(),
-            &Destination::Dir(tmp.to_path_buf()),
-            &[job.meta.clone(), vec![("input_hash".to_string(), done.hash.clone())]].concat(),
-        )?;
+    };
+    let sinks = ImuSinks { table: tables.then_some((&dest, meta.as_slice())), bag: bag.as_mut() };
+    write_imu([&fused[0], &fused[1], &fused[2]], acc.as_ref(), sinks)?;
+    if tables {
         files.push("imu.parquet".into());
+    } else {
+        for (f, path) in files.iter().zip(std::iter::repeat(tmp)).filter(|(f, _)| f.ends_with(".parquet")) {
+            let path = path.join(f);
+            std::fs::remove_file(&path).map_err(|e| IoError::new(&path, e))?;
+        }
+        files.retain(|f| !f.ends_with(".parquet"));
+    }
+    if let Some(bag) = bag {
+        if bag.skipped > 0 {
+            done.warnings.push(format!(
+                "bag/: {} samples left out of /gyrofuse/imu, where an axis had no fused rate",
+                bag.skipped
+            ));
+        }
+        bag.finish()?;
+        files.extend([format!("{BAG_DIR}/{}", crate::io::rosbag2::METADATA), format!("{BAG_DIR}/{BAG_DIR}_0.mcap")]);
     }
     if p.report.html {
         let axes: Vec<(&str, &report::Report)> = reports.iter().map(|(a, r)| (*a, r)).collect();
