@@ -6,7 +6,6 @@ use std::path::Path;
 use serde::Serialize;
 
 use crate::io::{self, IoResult, ReadOptions};
-use crate::series::Quantity;
 
 /// The facts about one recording.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -173,10 +172,7 @@ pub fn inspect(path: &Path, opts: &ReadOptions) -> IoResult<Inspection> {
             .enumerate()
             .map(|(k, g)| GyroStats {
                 name: g.name.clone(),
-                unit: match g.quantity {
-                    Quantity::Voltage => "V",
-                    Quantity::Rate => "deg/s",
-                },
+                unit: g.quantity.unit(),
                 has_temperature: g.has_temperature,
                 mean: if vals[k].n > 0 { vals[k].mean } else { f64::NAN },
                 std: vals[k].std(),

@@ -468,7 +468,8 @@ impl Pipeline {
     /// Reader options of this pipeline.
     pub fn read_options(&self) -> ReadOptions {
         ReadOptions {
-            columns: self.input.columns.clone(),
+            // (the accelerometers of [input.columns] are read by the virtual IMU alone)
+            columns: self.input.columns.as_ref().map(ColumnMap::gyros),
             not_gyros: self.report.reference.iter().filter_map(|r| r.own_column()).map(str::to_string).collect(),
             mcap: self.input.mcap.clone(),
             sort: self.input.sort,

@@ -22,6 +22,9 @@ pub enum Quantity {
     Voltage,
     /// Angular rate in deg/s.
     Rate,
+    /// Specific force in m/s^2: a three-axis IMU's accelerometer channel, written beside
+    /// its gyros (`<imu>_x_acc`) and read by the virtual IMU, never fused as a gyro.
+    Acceleration,
 }
 
 impl Quantity {
@@ -30,6 +33,7 @@ impl Quantity {
         match self {
             Quantity::Voltage => "V",
             Quantity::Rate => "deg/s",
+            Quantity::Acceleration => "m/s^2",
         }
     }
 }

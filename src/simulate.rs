@@ -16,6 +16,8 @@
 //! seed per gyro and per purpose, so the same seed gives the same file whatever the batch
 //! size. [`Truth`] records every parameter drawn.
 
+pub mod board;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};

@@ -379,3 +379,133 @@ fn six_real_three_axis_imus_are_fused_on_every_axis() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `gyrofuse simulate --imus`: a board of randomly mounted three-axis IMUs with
+/// accelerometers and a fault on one IMU, with each body axis' array beside it. Each axis
+/// of the board's run is the run of that axis' array; the fault is found on that IMU on
+/// every axis; the accelerometers read +1 g on body z; the same board as MCAP (Imu topics
+/// with their linear acceleration) gives the same virtual IMU.
+#[test]
+fn a_simulated_board_fuses_to_its_body_frame_arrays() {
+    let dir = std::env::temp_dir().join(format!("gyrofuse-3axis-sim-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let common = [
+        "simulate",
+        "--imus",
+        "4",
+        "--rate",
+        "20",
+        "--duration",
+        "2400",
+        "--seed",
+        "11",
+        "--profile",
+        "sine:30@0.01",
+        "--fault",
+        "3:dropout@1200+200",
+    ];
+    let o = gyrofuse(&dir, &[&common[..], &["-o", "board.parquet", "--body-frame"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // (the same seed: the same mountings, written again)
+    let o = gyrofuse(&dir, &[&common[..], &["-o", "board.mcap", "--force"]].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cal = std::fs::read_to_string(dir.join("board.calibration.toml")).unwrap();
+    assert!(cal.contains("[imus.imu4]") && cal.contains("rotation"), "{cal}");
+    for (input, out) in [("board.parquet", "out"), ("board.mcap", "mcap")] {
+        let o = gyrofuse(&dir, &["run", input, "--calibration", "board.calibration.toml", "--out", out, "--quiet"]);
+        assert!(o.status.success(), "{input}: {}", String::from_utf8_lossy(&o.stderr));
+    }
+    for a in ["x", "y", "z"] {
+        let o = gyrofuse(&dir, &["run", &format!("board.body_{a}.parquet"), "--out", "out", "--quiet"]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let three = read_column(&dir.join(format!("out/board/axis={a}/fused.parquet")), "rate");
+        let single = read_column(&dir.join(format!("out/board.body_{a}/fused.parquet")), "rate");
+        assert_eq!(three.len(), single.len());
+        let mut diff: Vec<f64> = three.iter().zip(&single).map(|(x, y)| (x - y).abs()).collect();
+        assert!(diff.iter().all(|d| d.is_finite()), "axis {a}: a sample missing on one side only");
+        diff.sort_by(f64::total_cmp);
+        let p99 = diff[diff.len() * 99 / 100];
+        eprintln!("simulated board, axis {a}: p99 {p99:.3e}, max {:.3e} deg/s", diff[diff.len() - 1]);
+        assert!(p99 <= 1e-6, "axis {a}: p99 {p99:e}");
+        let r: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(dir.join(format!("out/board/axis={a}/report.json"))).unwrap(),
+        )
+        .unwrap();
+        let faults = r["faults"].as_array().unwrap();
+        assert!(faults.iter().any(|f| f["gyro"] == "imu3" && f["kind"] == "dropout"), "axis {a}: {faults:?}");
+        assert!(faults.iter().all(|f| f["gyro"] == "imu3"), "axis {a}: {faults:?}");
+        // the MCAP board: rad/s on the wire, so inputs a round-off apart, which moves the
+        // fits' optima a little (the bag test has values that survive the conversion)
+        let mcap = read_column(&dir.join(format!("mcap/board/axis={a}/fused.parquet")), "rate");
+        let mut diff: Vec<f64> = three.iter().zip(&mcap).map(|(x, y)| (x - y).abs()).collect();
+        diff.sort_by(f64::total_cmp);
+        let p99 = diff[diff.len() * 99 / 100];
+        eprintln!("MCAP board, axis {a}: p99 {p99:.3e}, max {:.3e} deg/s", diff[diff.len() - 1]);
+        assert!(p99 < 1e-3, "axis {a}: MCAP board differs by {p99:e} (p99)");
+    }
+    let imu = dir.join("out/board/imu.parquet");
+    let mean = |c: &str| {
+        let v: Vec<f64> = read_column(&imu, c).into_iter().filter(|v| v.is_finite()).collect();
+        v.iter().sum::<f64>() / v.len() as f64
+    };
+    let (x, y, z) = (mean("acc_x"), mean("acc_y"), mean("acc_z"));
+    assert!(x.abs() < 0.01 && y.abs() < 0.01 && (z - 9.80665).abs() < 0.01, "({x}, {y}, {z})");
+    let from_mcap = read_column(&dir.join("mcap/board/imu.parquet"), "acc_z");
+    let from_parquet = read_column(&imu, "acc_z");
+    assert!(from_mcap.iter().zip(&from_parquet).all(|(a, b)| a == b || (a.is_nan() && b.is_nan())));
+    // the same board under other names and units, mapped by [input.columns]: gyros in
+    // rad/s, accelerometers in g
+    let ts: Vec<i64> = {
+        let f = std::fs::File::open(dir.join("board.parquet")).unwrap();
+        let r = ParquetRecordBatchReaderBuilder::try_new(f).unwrap().build().unwrap();
+        r.flat_map(|b| {
+            let b = b.unwrap();
+            let c = b.column_by_name("timestamp").unwrap().as_any().downcast_ref::<TimestampNanosecondArray>().unwrap();
+            c.values().to_vec()
+        })
+        .collect()
+    };
+    let mut columns = Vec::new();
+    let mut map = Vec::new();
+    for i in 1..=4 {
+        for a in ["x", "y", "z"] {
+            let rate = read_column(&dir.join("board.parquet"), &format!("imu{i}_{a}_rate"));
+            columns.push((format!("w{i}{a}"), rate.iter().map(|v| v.to_radians()).collect()));
+            let acc = read_column(&dir.join("board.parquet"), &format!("imu{i}_{a}_acc"));
+            columns.push((format!("f{i}{a}"), acc.iter().map(|v| v / 9.80665).collect()));
+            map.push(format!("{{ name = \"imu{i}_{a}\", column = \"w{i}{a}\", unit = \"rad/s\" }}"));
+            map.push(format!("{{ name = \"imu{i}_{a}\", column = \"f{i}{a}\", unit = \"g\" }}"));
+        }
+    }
+    write_parquet(&dir.join("renamed.parquet"), &ts, &columns);
+    std::fs::write(dir.join("renamed.toml"), format!("[input.columns]\ngyros = [\n{}\n]\n", map.join(",\n"))).unwrap();
+    let o = gyrofuse(
+        &dir,
+        &[
+            "run",
+            "renamed.parquet",
+            "--pipeline",
+            "renamed.toml",
+            "--calibration",
+            "board.calibration.toml",
+            "--out",
+            "out",
+            "--quiet",
+        ],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let renamed = dir.join("out/renamed/imu.parquet");
+    for (c, tol) in [("acc_z", 1e-9), ("rate_x", 1e-3)] {
+        let (a, b) = (read_column(&renamed, c), read_column(&imu, c));
+        let mut diff: Vec<f64> =
+            a.iter().zip(&b).filter(|(a, b)| a.is_finite() || b.is_finite()).map(|(a, b)| (a - b).abs()).collect();
+        diff.sort_by(f64::total_cmp);
+        assert!(diff[diff.len() * 99 / 100] < tol, "{c}: mapped columns differ by {:e}", diff[diff.len() * 99 / 100]);
+    }
+    // accelerometers cannot go in GyroArray messages
+    let o = gyrofuse(&dir, &[&common[..], &["-o", "array.mcap", "--mcap-layout", "array-cdr", "--force"]].concat());
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("--mcap-layout imu"));
+    assert!(!dir.join("array.mcap").exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

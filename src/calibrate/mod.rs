@@ -170,7 +170,7 @@ impl Calibrator {
         let mut per_gyro = Vec::with_capacity(layout.gyros.len());
         for g in &layout.gyros {
             match g.quantity {
-                Quantity::Rate => per_gyro.push(None),
+                Quantity::Rate | Quantity::Acceleration => per_gyro.push(None),
                 Quantity::Voltage => {
                     let c = file
                         .and_then(|f| f.gyros.get(&g.name))

@@ -53,6 +53,16 @@ impl Rotation {
         Rotation(self.0.transpose())
     }
 
+    /// Body axis `axis` (0, 1, 2) of the sensor-frame sample `v`: row `axis` of `R` times
+    /// `v`, a channel with no part in the axis (a zero coefficient) left out, so that a
+    /// missing y sample does not blank x under an identity mounting. The one arithmetic of
+    /// the readers and the simulator, so that a simulated body frame is the one read back.
+    pub fn body_axis(&self, axis: usize, v: [f64; 3]) -> f64 {
+        let r = &self.0;
+        let term = |c: f64, v: f64| if c == 0.0 { 0.0 } else { c * v };
+        term(r[(axis, 0)], v[0]) + term(r[(axis, 1)], v[1]) + term(r[(axis, 2)], v[2])
+    }
+
     /// The rows of the matrix.
     pub fn rows(&self) -> [[f64; 3]; 3] {
         let m = &self.0;

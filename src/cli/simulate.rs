@@ -6,6 +6,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use clap::Args as ClapArgs;
 use gyrofuse::io::{self, AtomicPath, Format, WriteOptions};
+use gyrofuse::simulate::board::{BoardConfig, BoardSimulation, Mountings};
 use gyrofuse::simulate::{Fault, FaultKind, Profile, SimConfig, Simulation};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -21,6 +22,21 @@ pub struct Args {
     /// Number of gyros.
     #[arg(long, default_value_t = 6)]
     gyros: usize,
+    /// A board of this many three-axis IMUs instead (columns <imu>_x_rate ... in deg/s in
+    /// each IMU's sensor frame, accelerometers <imu>_x_acc ... in m/s^2; the mountings in
+    /// <stem>.calibration.toml; the motion of --profile about body z).
+    #[arg(long, value_name = "N", conflicts_with_all = ["gyros", "output_rates", "calibration_out", "reference"])]
+    imus: Option<usize>,
+    /// With --imus: how the IMUs are mounted.
+    #[arg(long, value_enum, default_value = "random", requires = "imus")]
+    mounting: MountingArg,
+    /// With --imus: IMUs without accelerometers.
+    #[arg(long, requires = "imus")]
+    no_accelerometers: bool,
+    /// With --imus: also write each body axis' array as a co-axial recording,
+    /// <stem>.body_x.<ext> ... (what a three-axis run of the board must reproduce).
+    #[arg(long, requires = "imus")]
+    body_frame: bool,
     /// Sample rate of the simulated signal, Hz.
     #[arg(long, default_value_t = 200.0)]
     rate: f64,
@@ -65,9 +81,9 @@ pub struct Args {
     /// noise_burst:GAIN, stuck, dropout, saturation:LIMIT_DPS (gyros numbered from 1).
     #[arg(long, value_name = "SPEC")]
     fault: Vec<String>,
-    /// How MCAP output carries the gyros.
-    #[arg(long, value_enum, default_value = "array-cdr")]
-    mcap_layout: McapLayoutArg,
+    /// How MCAP output carries the gyros (default array-cdr; imu for a board).
+    #[arg(long, value_enum)]
+    mcap_layout: Option<McapLayoutArg>,
     /// Where to write the exact calibration of the voltages (default: beside the output,
     /// `<stem>.calibration.toml`; only for voltage output).
     #[arg(long, value_name = "FILE")]
@@ -82,6 +98,15 @@ pub struct Args {
     /// Overwrite existing outputs.
     #[arg(long)]
     force: bool,
+}
+
+/// `--mounting`.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum MountingArg {
+    /// every IMU aligned with the body
+    Aligned,
+    /// each IMU at its own random orientation
+    Random,
 }
 
 fn parse_profile(s: &str) -> Result<Profile, String> {
@@ -166,6 +191,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
         },
         None => None,
     };
+    if let Some(imus) = args.imus {
+        let cfg = SimConfig { n_gyros: imus, voltage: false, temperature: false, ..cfg };
+        return run_board(&args, format, cfg);
+    }
     let mut sim = Simulation::new(cfg).map_err(UsageError)?;
     let cal_out = if sim.layout().gyros[0].quantity == gyrofuse::series::Quantity::Voltage {
         Some(args.calibration_out.clone().unwrap_or_else(|| {
@@ -187,7 +216,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         format,
         sim.layout(),
         &sim.metadata(),
-        &WriteOptions { mcap: args.mcap_layout.into() },
+        &WriteOptions { mcap: args.mcap_layout.unwrap_or(McapLayoutArg::ArrayCdr).into() },
     )
     .map_err(|e| io::IoError::new(&args.output, e.kind))?;
     let reference_target = args.reference.as_deref().map(AtomicPath::new);
@@ -199,11 +228,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         _ => None,
     };
     let total = (args.duration * sim.output_rate_hz()).round() as u64;
-    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-    bar.set_style(
-        ProgressStyle::with_template("{bar:40} {percent}% {human_pos}/{human_len} rows, eta {eta}")
-            .expect("valid template"),
-    );
+    let bar = progress(total);
     let mut rows = 0u64;
     while let Some((b, truth)) = sim.next_batch_with_truth(io::source::BATCH_ROWS) {
         writer.write(&b).map_err(|e| io::IoError::new(&args.output, e.kind))?;
@@ -234,6 +259,85 @@ pub fn run(args: Args) -> Result<ExitCode> {
         cal_out.map_or(String::new(), |p| format!(", calibration in {}", p.display()))
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// `simulate --imus N`: a board of three-axis IMUs, its mountings, and with
+/// `--body-frame` each body axis' co-axial array.
+fn run_board(args: &Args, format: Format, cfg: SimConfig) -> Result<ExitCode> {
+    let board = BoardConfig {
+        mountings: match args.mounting {
+            MountingArg::Aligned => Mountings::Aligned,
+            MountingArg::Random => Mountings::Random,
+        },
+        accelerometers: !args.no_accelerometers,
+        ..BoardConfig::default()
+    };
+    let mut sim = BoardSimulation::new(cfg, board).map_err(UsageError)?;
+    let stem = args.output.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let ext = args.output.extension().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let cal_out = args.output.with_file_name(format!("{stem}.calibration.toml"));
+    let body_out: Vec<PathBuf> = match args.body_frame {
+        true => ["x", "y", "z"].iter().map(|a| args.output.with_file_name(format!("{stem}.body_{a}.{ext}"))).collect(),
+        false => Vec::new(),
+    };
+    let outputs = [&args.output, &cal_out].into_iter().chain(&body_out).chain(args.truth_out.as_ref());
+    for p in outputs {
+        if p.exists() && !args.force {
+            return Err(UsageError(format!("{} exists; pass --force to overwrite", p.display())).into());
+        }
+    }
+    let options = WriteOptions { mcap: args.mcap_layout.unwrap_or(McapLayoutArg::Imu).into() };
+    let target = AtomicPath::new(&args.output);
+    fn err(path: &std::path::Path) -> impl Fn(io::IoError) -> io::IoError + '_ {
+        move |e| io::IoError::new(path, e.kind)
+    }
+    let mut writer =
+        io::create(target.tmp(), format, sim.layout(), &sim.metadata(), &options).map_err(err(&args.output))?;
+    let body_targets: Vec<AtomicPath> = body_out.iter().map(|p| AtomicPath::new(p)).collect();
+    let mut body_writers = body_targets
+        .iter()
+        .map(|t| io::create(t.tmp(), format, &sim.body_layout(), &sim.metadata(), &WriteOptions::default()))
+        .collect::<Result<Vec<_>, _>>()?;
+    let total = (args.duration * sim.output_rate_hz()).round() as u64;
+    let bar = progress(total);
+    let mut rows = 0u64;
+    while let Some(b) = sim.next_batch(io::source::BATCH_ROWS) {
+        writer.write(&b).map_err(err(&args.output))?;
+        for ((w, body), p) in body_writers.iter_mut().zip(sim.body_batch()).zip(&body_out) {
+            w.write(body).map_err(err(p))?;
+        }
+        rows += b.len() as u64;
+        bar.set_position(rows);
+    }
+    bar.finish_and_clear();
+    writer.finish().map_err(err(&args.output))?;
+    target.commit()?;
+    for ((mut w, t), p) in body_writers.into_iter().zip(body_targets).zip(&body_out) {
+        w.finish().map_err(err(p))?;
+        t.commit()?;
+    }
+    write_text(&cal_out, &sim.calibration().to_toml())?;
+    if let Some(p) = &args.truth_out {
+        write_text(p, &serde_json::to_string_pretty(&sim.truths())?)?;
+    }
+    eprintln!(
+        "{}: {rows} rows of {} three-axis IMUs at {} Hz, mountings in {}",
+        args.output.display(),
+        sim.layout().gyros.len() / if args.no_accelerometers { 3 } else { 6 },
+        sim.output_rate_hz(),
+        cal_out.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The progress bar of a simulation of `total` rows.
+fn progress(total: u64) -> ProgressBar {
+    let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent}% {human_pos}/{human_len} rows, eta {eta}")
+            .expect("valid template"),
+    );
+    bar
 }
 
 /// Writes a small text file atomically.

@@ -48,8 +48,10 @@ pub struct AxisReader {
     inner: Box<dyn RecordingReader>,
     header: Header,
     calibrator: Calibrator,
-    /// Per IMU, the row of its rotation that gives this axis, and its channels.
-    rows: Vec<([f64; 3], [usize; 3])>,
+    /// The axis read.
+    axis: Axis,
+    /// Per IMU, its rotation and its channels.
+    rows: Vec<(Rotation, [usize; 3])>,
 }
 
 impl AxisReader {
@@ -63,7 +65,7 @@ impl AxisReader {
     ) -> Result<Self, CalibrationError> {
         let calibrator = Calibrator::new(array.layout(), calibration)?;
         let (rotations, aligned) = rotations(array, calibration)?;
-        let rows = rotations.iter().zip(array.channels()).map(|(r, c)| (r.rows()[axis.index()], *c)).collect();
+        let rows = rotations.into_iter().zip(array.channels().iter().copied()).collect();
         let mut header = inner.header().clone();
         header.layout = array.axis_layout();
         if !aligned.is_empty() {
@@ -72,7 +74,7 @@ impl AxisReader {
                 aligned.join(", ")
             ));
         }
-        Ok(AxisReader { inner, header, calibrator, rows })
+        Ok(AxisReader { inner, header, calibrator, axis, rows })
     }
 }
 
@@ -89,10 +91,8 @@ impl RecordingReader for AxisReader {
         let mut temperatures = Vec::with_capacity(self.rows.len());
         for (r, c) in &self.rows {
             let [x, y, z] = c.map(|k| &b.values[k]);
-            // (a channel with no part in this axis leaves it alone: a missing y sample does
-            // not blank x under an identity mounting)
-            let term = |c: f64, v: f64| if c == 0.0 { 0.0 } else { c * v };
-            values.push((0..n).map(|i| term(r[0], x[i]) + term(r[1], y[i]) + term(r[2], z[i])).collect());
+            let a = self.axis.index();
+            values.push((0..n).map(|i| r.body_axis(a, [x[i], y[i], z[i]])).collect());
             temperatures.push(std::mem::take(&mut b.temperatures[c[0]]));
         }
         Ok(Some(Batch { timestamps: b.timestamps, values, temperatures }))

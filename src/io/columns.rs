@@ -9,7 +9,10 @@ use serde::{Deserialize, Serialize};
 use super::error::{IoError, IoErrorKind, IoResult};
 use crate::series::{GyroInfo, Layout, Quantity};
 
-/// Unit of a gyro column as stored in a file.
+/// m/s^2 in one g (the CGPM's standard value).
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// Unit of a gyro (or accelerometer) column as stored in a file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum ChannelUnit {
     /// Volts (needs calibration).
@@ -21,6 +24,12 @@ pub enum ChannelUnit {
     /// Radians per second (converted to deg/s on reading).
     #[serde(rename = "rad/s")]
     RadPerSec,
+    /// An accelerometer in m/s^2.
+    #[serde(rename = "m/s^2")]
+    MetersPerSec2,
+    /// An accelerometer in standard gravities (converted to m/s^2 on reading).
+    #[serde(rename = "g")]
+    StandardGravity,
 }
 
 impl ChannelUnit {
@@ -29,6 +38,7 @@ impl ChannelUnit {
         match self {
             ChannelUnit::Volt => Quantity::Voltage,
             ChannelUnit::DegPerSec | ChannelUnit::RadPerSec => Quantity::Rate,
+            ChannelUnit::MetersPerSec2 | ChannelUnit::StandardGravity => Quantity::Acceleration,
         }
     }
 
@@ -36,6 +46,7 @@ impl ChannelUnit {
     pub fn factor(self) -> f64 {
         match self {
             ChannelUnit::RadPerSec => 180.0 / std::f64::consts::PI,
+            ChannelUnit::StandardGravity => STANDARD_GRAVITY,
             _ => 1.0,
         }
     }
@@ -161,6 +172,19 @@ impl ColumnMap {
         }
     }
 
+    /// The map without its accelerometers (entries in m/s^2 or g): the gyros.
+    pub fn gyros(&self) -> ColumnMap {
+        let gyros = self.gyros.iter().filter(|g| g.unit.quantity() != Quantity::Acceleration).cloned().collect();
+        ColumnMap { timestamp: self.timestamp.clone(), gyros }
+    }
+
+    /// The map's accelerometers alone, if it lists any.
+    pub fn accelerometers(&self) -> Option<ColumnMap> {
+        let acc: Vec<GyroColumns> =
+            self.gyros.iter().filter(|g| g.unit.quantity() == Quantity::Acceleration).cloned().collect();
+        (!acc.is_empty()).then(|| ColumnMap { timestamp: self.timestamp.clone(), gyros: acc })
+    }
+
     /// The default column names for writing `layout`.
     pub fn for_layout(layout: &Layout) -> ColumnMap {
         ColumnMap {
@@ -173,10 +197,12 @@ impl ColumnMap {
                     column: match g.quantity {
                         Quantity::Voltage => format!("{}_v", g.name),
                         Quantity::Rate => format!("{}_rate", g.name),
+                        Quantity::Acceleration => format!("{}_acc", g.name),
                     },
                     unit: match g.quantity {
                         Quantity::Voltage => ChannelUnit::Volt,
                         Quantity::Rate => ChannelUnit::DegPerSec,
+                        Quantity::Acceleration => ChannelUnit::MetersPerSec2,
                     },
                     temperature: g.has_temperature.then(|| format!("{}_temp_c", g.name)),
                 })

@@ -407,7 +407,10 @@ impl McapReader {
                     .flat_map(|c| axes.iter().map(move |a| (c, a)))
                     .map(|(c, a)| GyroInfo {
                         name: channel(&c.topic, a),
-                        quantity: Quantity::Rate,
+                        quantity: match opts.field {
+                            ImuField::AngularVelocity => Quantity::Rate,
+                            ImuField::LinearAcceleration => Quantity::Acceleration,
+                        },
                         has_temperature: false,
                     })
                     .collect(),
@@ -556,7 +559,7 @@ impl RecordingReader for McapReader {
                     let Kind::Array { names, quantity, temps, .. } = &self.kind else { unreachable!() };
                     let vals = match quantity {
                         Quantity::Voltage => &msg.voltage,
-                        Quantity::Rate => &msg.rate,
+                        Quantity::Rate | Quantity::Acceleration => &msg.rate,
                     };
                     if vals.len() != n || (!msg.names.is_empty() && &msg.names != names) {
                         let detail = format!(
@@ -620,6 +623,8 @@ pub struct McapRecordingWriter {
     /// With [`McapLayout::Imu`]: per topic, the layout positions of its x, y and z rates
     /// (a co-axial gyro has only z).
     imu_rates: Vec<[Option<usize>; 3]>,
+    /// With [`McapLayout::Imu`] and accelerometers: per topic, their layout positions.
+    imu_acc: Vec<Option<[usize; 3]>>,
     sequence: u32,
 }
 
@@ -657,10 +662,18 @@ impl McapRecordingWriter {
                 ),
             ));
         }
+        let accelerometers = layout.gyros.iter().any(|g| g.quantity == Quantity::Acceleration);
+        if mode != McapLayout::Imu && accelerometers {
+            return Err(IoError::new(
+                path,
+                IoErrorKind::Invalid("accelerometers go in Imu messages: write them with --mcap-layout imu".into()),
+            ));
+        }
         let mut w = create_writer(path, "ros2")?;
         let no_meta = BTreeMap::new();
         let mut channels = Vec::new();
         let mut imu_rates = Vec::new();
+        let mut imu_acc = Vec::new();
         match mode {
             McapLayout::ArrayCdr | McapLayout::ArrayJson => {
                 let (enc, schema_enc, schema) = if mode == McapLayout::ArrayCdr {
@@ -677,7 +690,10 @@ impl McapRecordingWriter {
                     w.add_schema(ros2::IMU, "ros2msg", ros2::IMU_SCHEMA.as_bytes()).map_err(|e| corrupt(path, e))?;
                 // a three-axis array: one topic per IMU; otherwise one per gyro, about z
                 let topics: Vec<(String, [Option<usize>; 3])> = match crate::series::imus::ImuArray::of(layout) {
-                    Ok(Some(a)) => a.imus.iter().cloned().zip(a.channels().iter().map(|c| c.map(Some))).collect(),
+                    Ok(Some(a)) => {
+                        imu_acc = a.accelerometers();
+                        a.imus.iter().cloned().zip(a.channels().iter().map(|c| c.map(Some))).collect()
+                    }
                     _ => {
                         layout.gyros.iter().enumerate().map(|(k, g)| (g.name.clone(), [None, None, Some(k)])).collect()
                     }
@@ -703,6 +719,7 @@ impl McapRecordingWriter {
             mode,
             channels,
             imu_rates,
+            imu_acc,
             sequence: 0,
         })
     }
@@ -750,7 +767,12 @@ impl RecordingWriter for McapRecordingWriter {
                     for (k, rates) in self.imu_rates.iter().enumerate() {
                         let rad_s = rates.map(|c| c.map_or(0.0, |c| batch.values[c][i].to_radians()));
                         let frame = self.layout.gyros[rates[2].expect("every topic has z")].name.as_str();
-                        let imu = Imu::rates(stamp, frame.strip_suffix("_z").unwrap_or(frame), rad_s);
+                        let mut imu = Imu::rates(stamp, frame.strip_suffix("_z").unwrap_or(frame), rad_s);
+                        if let Some(acc) = self.imu_acc.get(k).copied().flatten() {
+                            let [x, y, z] = acc.map(|c| batch.values[c][i]);
+                            imu.linear_acceleration = ros2::Vector3 { x, y, z };
+                            imu.linear_acceleration_covariance = [0.0; 9];
+                        }
                         let header = MessageHeader {
                             channel_id: self.channels[k],
                             sequence: self.sequence,

@@ -145,8 +145,9 @@ pub(super) fn compute_axes(
 }
 
 /// The array's accelerometers fused per body axis, when it has them: a table's
-/// `<imu>_x_acc`, `<imu>_y_acc`, `<imu>_z_acc` (m/s^2) or the Imu topics'
-/// `linear_acceleration`, rotated by the same mountings as the gyros, averaged to the
+/// `<imu>_x_acc`, `<imu>_y_acc`, `<imu>_z_acc` (m/s^2) or the accelerometers that
+/// `[input.columns]` lists (m/s^2 or g, named `<imu>_x` ...), or the Imu topics'
+/// `linear_acceleration`; rotated by the same mountings as the gyros, averaged to the
 /// model rate like them, then over the IMUs ([`accelerometers::average`]).
 fn accelerometers(
     input: &Path,
@@ -156,53 +157,45 @@ fn accelerometers(
 ) -> Result<Option<[FusedAcceleration; 3]>, RunError> {
     let mut read = p.read_options();
     read.not_gyros.clear();
-    match io::column_names(input)? {
-        Some(names) => {
+    let bad = |e: String| RunError::Io(IoError::new(input, IoErrorKind::Invalid(e)));
+    match (io::column_names(input)?, p.input.columns.as_ref()) {
+        (Some(_), Some(map)) => match map.accelerometers() {
+            Some(acc) => read.columns = Some(acc),
+            None => return Ok(None),
+        },
+        (Some(names), None) => {
             let column = |imu: &str, a: Axis| format!("{imu}_{}_acc", a.name());
-            let present: Vec<(String, Axis)> = gyros
-                .imus
-                .iter()
-                .flat_map(|imu| Axis::ALL.map(|a| (imu.clone(), a)))
-                .filter(|(imu, a)| names.contains(&column(imu, *a)))
-                .collect();
-            if present.is_empty() {
+            let all = || gyros.imus.iter().flat_map(|imu| Axis::ALL.map(|a| (imu, a)));
+            if !all().any(|(imu, a)| names.contains(&column(imu, a))) {
                 return Ok(None);
             }
-            if let Some((imu, a)) = gyros
-                .imus
-                .iter()
-                .flat_map(|imu| Axis::ALL.map(|a| (imu, a)))
-                .find(|(imu, a)| !names.contains(&column(imu, *a)))
-            {
-                return Err(RunError::Io(IoError::new(
-                    input,
-                    IoErrorKind::Invalid(format!(
-                        "IMU '{imu}' has no {} accelerometer ('{}'), which the other IMUs have: give every IMU's three \
-                         or none",
-                        a.name(),
-                        column(imu, a)
-                    )),
+            if let Some((imu, a)) = all().find(|(imu, a)| !names.contains(&column(imu, *a))) {
+                return Err(bad(format!(
+                    "IMU '{imu}' has no {} accelerometer ('{}'), which the other IMUs have: give every IMU's three \
+                     or none",
+                    a.name(),
+                    column(imu, a)
                 )));
             }
-            let timestamp = p.input.columns.as_ref().map_or("timestamp", |m| m.timestamp.as_str()).to_string();
-            let gyros = present
-                .iter()
+            let gyros = all()
                 .map(|(imu, a)| GyroColumns {
                     name: format!("{imu}_{}", a.name()),
-                    column: column(imu, *a),
-                    unit: ChannelUnit::DegPerSec, // (read as it is: m/s^2)
+                    column: column(imu, a),
+                    unit: ChannelUnit::MetersPerSec2,
                     temperature: None,
                 })
                 .collect();
-            read.columns = Some(ColumnMap { timestamp, gyros });
+            read.columns = Some(ColumnMap { timestamp: "timestamp".into(), gyros });
         }
-        None => read.mcap.field = ImuField::LinearAcceleration,
+        (None, _) => read.mcap.field = ImuField::LinearAcceleration,
     }
     let layout = io::open(input, &io::ReadOptions { sort: false, ..read.clone() })?.layout().clone();
-    let Some(array) = ImuArray::of(&layout).map_err(|e| RunError::Io(IoError::new(input, IoErrorKind::Invalid(e))))?
-    else {
+    let Some(array) = ImuArray::of_accelerometers(&layout).map_err(bad)? else {
         return Ok(None); // (Imu topics whose linear acceleration is never measured)
     };
+    if let Some(imu) = array.imus.iter().find(|i| !gyros.imus.contains(i)) {
+        return Err(bad(format!("accelerometers of '{imu}', which has no gyros (IMUs: {})", gyros.imus.join(", "))));
+    }
     // the mountings of the gyros' IMUs (the volts calibration is the gyros' alone)
     let mountings =
         CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
