@@ -31,6 +31,7 @@ pub mod plan;
 mod recording;
 mod reference;
 mod stream;
+pub use axes::ImuTableResult;
 pub use batch::{run_inputs, InputOutcome, InputWatch, JobFailure, Unwatched, Watch};
 pub use compute::{Cancel, ResultTables};
 use recording::Recording;
@@ -468,16 +469,49 @@ pub struct TableResult {
     pub report_json: String,
 }
 
+/// What [`fuse_any_table`] gives: a co-axial table's result, or a three-axis table's.
+#[derive(Debug, Clone)]
+pub enum TableFusion {
+    /// One co-axial array.
+    CoAxial(TableResult),
+    /// Three body axes and the virtual IMU.
+    ThreeAxis(Box<ImuTableResult>),
+}
+
 /// Fuses a recording held in memory with pipeline `p` (and `calibration` for gyros in
 /// volts, else the pipeline's): the same computation as [`run_job`], with the tables
 /// kept in memory and no file written. Runs on the current rayon pool; `cancel`, once
-/// set, stops it.
+/// set, stops it. A three-axis table is refused: [`fuse_any_table`] fuses it.
 pub fn fuse_table(
     input: &MemoryRecording,
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
     cancel: Option<&Cancel>,
 ) -> Result<TableResult, RunError> {
+    match fuse_any_table_as(input, p, calibration, cancel, false)? {
+        TableFusion::CoAxial(r) => Ok(r),
+        TableFusion::ThreeAxis(_) => unreachable!("refused"),
+    }
+}
+
+/// [`fuse_table`] for any table: a three-axis one (channels `<imu>_x`, `<imu>_y`,
+/// `<imu>_z`) is fused per body axis as [`run_job`] does, with its virtual IMU.
+pub fn fuse_any_table(
+    input: &MemoryRecording,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+    cancel: Option<&Cancel>,
+) -> Result<TableFusion, RunError> {
+    fuse_any_table_as(input, p, calibration, cancel, true)
+}
+
+fn fuse_any_table_as(
+    input: &MemoryRecording,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+    cancel: Option<&Cancel>,
+    three_axis: bool,
+) -> Result<TableFusion, RunError> {
     let configured;
     let calibration = match calibration {
         Some(c) => Some(c),
@@ -486,26 +520,44 @@ pub fn fuse_table(
             configured.as_ref()
         }
     };
-    // a three-axis table fused as one co-axial array would mix x with y and z
-    let reader = Recording::Memory(input).open(p)?;
+    let reader = Recording::Memory { table: input, axis: None }.open(p)?;
     let array = ImuArray::of(reader.layout())
         .map_err(|e| RunError::Io(IoError::new(Path::new(&input.name), crate::io::IoErrorKind::NoGyroData(e))))?;
-    if let Some(a) = array {
-        return Err(RunError::Io(IoError::new(
+    drop(reader);
+    match array {
+        None => {
+            let meta = table_metadata(p, &input.name, None);
+            let recording = Recording::Memory { table: input, axis: None };
+            Ok(TableFusion::CoAxial(fuse_in_memory(recording, p, calibration, meta, cancel)?))
+        }
+        Some(a) if three_axis => {
+            Ok(TableFusion::ThreeAxis(Box::new(axes::fuse_imu_table(input, &a, p, calibration, cancel)?)))
+        }
+        // fused as one co-axial array, a three-axis table would mix x with y and z
+        Some(a) => Err(RunError::Io(IoError::new(
             Path::new(&input.name),
             crate::io::IoErrorKind::Invalid(format!(
-                "a three-axis array ({} IMUs: {}): fuse the recording's file with run() (axis=x/, axis=y/, axis=z/ \
-                 and imu.parquet), or one axis' columns at a time",
+                "a three-axis array ({} IMUs: {}): fuse it with fuse_any_table (the Python package's fuse() does), \
+                 or one axis' columns at a time",
                 a.imus.len(),
                 a.imus.join(", ")
             )),
-        )));
+        ))),
     }
-    drop(reader);
+}
+
+/// Computes `recording` (a table in memory, or one body axis of it) with its tables kept
+/// in memory, their footer metadata `meta`.
+fn fuse_in_memory(
+    recording: Recording,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+    meta: Vec<(String, String)>,
+    cancel: Option<&Cancel>,
+) -> Result<TableResult, RunError> {
     let scratch = std::env::temp_dir();
-    let meta = table_metadata(p, &input.name, None);
     let outputs = compute::Outputs { tables: Some(Destination::Memory), mcap: None, scratch: &scratch, meta };
-    let c = compute::compute(Recording::Memory(input), p, calibration, outputs, cancel, &|_| {}, &|| {})?;
+    let c = compute::compute(recording, p, calibration, outputs, cancel, &|_| {}, &|| {})?;
     Ok(TableResult { tables: c.tables.expect("tables kept in memory"), report: c.report, report_json: c.report_json })
 }
 

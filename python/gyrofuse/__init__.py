@@ -35,6 +35,7 @@ __version__ = _gyrofuse.__version__
 
 __all__ = [
     "FusionResult",
+    "ImuFusionResult",
     "fuse",
     "run",
     "plan",
@@ -90,6 +91,31 @@ class FusionResult:
         )
 
 
+@dataclass
+class ImuFusionResult:
+    """What :func:`fuse` returns for a three-axis table (``<imu>_x_rate``, ``<imu>_y_rate``,
+    ``<imu>_z_rate`` ...): the virtual IMU and each body axis' result, as ``gyrofuse run``
+    writes them (``imu.parquet`` and ``axis=x/`` ...)."""
+
+    #: The virtual IMU (``schemas/tables/imu.json``): timestamp, rate_x..z, variance_x..z,
+    #: and acc_x..z, acc_variance_x..z with accelerometers.
+    imu: pa.Table
+    #: Body axis x, fused as a co-axial array of one gyro per IMU.
+    x: FusionResult
+    #: Body axis y.
+    y: FusionResult
+    #: Body axis z.
+    z: FusionResult
+
+    @property
+    def axes(self) -> Dict[str, FusionResult]:
+        """The three axes by name."""
+        return {"x": self.x, "y": self.y, "z": self.z}
+
+    def __repr__(self) -> str:
+        return f"ImuFusionResult(imu={self.imu.num_rows} rows, x={self.x!r}, y={self.y!r}, z={self.z!r})"
+
+
 def _pipeline_args(pipeline: Pipeline) -> Dict[str, Any]:
     if pipeline is None:
         return {}
@@ -121,7 +147,7 @@ def fuse(
     method: Optional[str] = None,
     name: str = "table",
     threads: Optional[int] = None,
-) -> FusionResult:
+) -> Union[FusionResult, ImuFusionResult]:
     """Fuses a recording held as an Arrow table in the recording layout.
 
     The layout is that of a Parquet recording (the README's "Recordings"): a ``timestamp``
@@ -135,7 +161,9 @@ def fuse(
         pipeline: a TOML file, or a dict with its keys; default ``pipelines/paper.toml``.
         calibration: for gyros in volts: a calibration TOML file, or a dict of its keys
             (``{"gyros": {"gyro1": {"null_v": 2.5, "scale_factor_v_per_dps": 0.005}}}``);
-            default the pipeline's ``input.calibration``.
+            for a three-axis table also the IMUs' mountings (``{"imus": {"imu2":
+            {"rotation": [[0, -1, 0], [1, 0, 0], [0, 0, 1]]}}}``); default the pipeline's
+            ``input.calibration``.
         method: the fusion method of the output (dcc, ccc, static_olc, kalman_rw,
             kalman_markov or average), overriding the pipeline's ``fusion.method``.
         name: what the table is called in errors and in the report.
@@ -144,7 +172,9 @@ def fuse(
 
     Returns:
         The tables and the report, equal to what ``gyrofuse run`` writes for the same
-        samples.
+        samples; for a three-axis table (see the README's "Three-axis IMU arrays": the
+        IMUs' mountings in the calibration's ``imus``), an :class:`ImuFusionResult`
+        with the virtual IMU and each body axis' result.
 
     Raises:
         InputError: the table cannot be read or fused (a missing column, unsorted
@@ -154,21 +184,26 @@ def fuse(
     """
     args = _pipeline_args(pipeline)
     if isinstance(calibration, dict):
-        args["calibration_json"] = json.dumps(calibration if "gyros" in calibration else {"gyros": calibration})
+        whole = "gyros" in calibration or "imus" in calibration
+        args["calibration_json"] = json.dumps(calibration if whole else {"gyros": calibration})
     elif calibration is not None:
         args["calibration_path"] = os.fspath(calibration)
-    fused, weights, windows, faults, input_rate, report, summary = _gyrofuse.fuse(
-        _arrow_table(table), name, method=method, threads=threads, **args
-    )
-    return FusionResult(
-        fused=fused,
-        weights=weights,
-        windows=windows,
-        faults=faults,
-        report=json.loads(report),
-        fused_input_rate=input_rate,
-        summary=summary,
-    )
+    arrays, imu = _gyrofuse.fuse(_arrow_table(table), name, method=method, threads=threads, **args)
+    results = [
+        FusionResult(
+            fused=fused,
+            weights=weights,
+            windows=windows,
+            faults=faults,
+            report=json.loads(report),
+            fused_input_rate=input_rate,
+            summary=summary,
+        )
+        for fused, weights, windows, faults, input_rate, report, summary in arrays
+    ]
+    if imu is None:
+        return results[0]
+    return ImuFusionResult(imu=imu, x=results[0], y=results[1], z=results[2])
 
 
 def run(

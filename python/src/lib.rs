@@ -127,8 +127,26 @@ fn to_pyarrow(py: Python<'_>, t: Table) -> PyResult<Py<PyAny>> {
     Ok(PyTable::try_new(t.batches, t.schema)?.into_pyarrow(py)?.unbind())
 }
 
-/// Fuses a table; returns (fused, weights, windows, faults, fused_input_rate or None,
-/// report JSON, terminal summary).
+/// One fused array as Python gets it: (fused, weights, windows, faults, fused_input_rate
+/// or None, report JSON, terminal summary).
+type PyFused = (Py<PyAny>, Py<PyAny>, Py<PyAny>, Py<PyAny>, Option<Py<PyAny>>, String, String);
+
+fn py_fused(py: Python<'_>, result: run::TableResult) -> PyResult<PyFused> {
+    let summary = gyrofuse::report::summary::summary(&result.report);
+    let t = result.tables;
+    Ok((
+        to_pyarrow(py, t.fused)?,
+        to_pyarrow(py, t.weights)?,
+        to_pyarrow(py, t.windows)?,
+        to_pyarrow(py, t.faults)?,
+        t.input_rate.map(|t| to_pyarrow(py, t)).transpose()?,
+        result.report_json,
+        summary,
+    ))
+}
+
+/// Fuses a table; returns the fused arrays (one, or a three-axis table's x, y and z) and
+/// the virtual IMU of a three-axis table (else None).
 #[pyfunction]
 #[pyo3(signature = (table, name, pipeline_path=None, pipeline_json=None, calibration_path=None, calibration_json=None, method=None, threads=None))]
 #[allow(clippy::too_many_arguments, clippy::type_complexity)]
@@ -142,7 +160,7 @@ fn fuse(
     calibration_json: Option<String>,
     method: Option<String>,
     threads: Option<usize>,
-) -> PyResult<(Py<PyAny>, Py<PyAny>, Py<PyAny>, Py<PyAny>, Option<Py<PyAny>>, String, String)> {
+) -> PyResult<(Vec<PyFused>, Option<Py<PyAny>>)> {
     let p = pipeline(pipeline_path, pipeline_json, calibration_path, method)?;
     let calibration = match calibration_json {
         Some(json) => Some(CalibrationFile::parse_json(&json, Path::new("<calibration dict>")).map_err(config_error)?),
@@ -150,19 +168,17 @@ fn fuse(
     };
     let (batches, schema) = table.into_table()?.into_inner();
     let recording = MemoryRecording { name, schema, batches };
-    let result = detached(py, threads, |cancel| run::fuse_table(&recording, &p, calibration.as_ref(), Some(cancel)))?
-        .map_err(run_error)?;
-    let summary = gyrofuse::report::summary::summary(&result.report);
-    let t = result.tables;
-    Ok((
-        to_pyarrow(py, t.fused)?,
-        to_pyarrow(py, t.weights)?,
-        to_pyarrow(py, t.windows)?,
-        to_pyarrow(py, t.faults)?,
-        t.input_rate.map(|t| to_pyarrow(py, t)).transpose()?,
-        result.report_json,
-        summary,
-    ))
+    let result =
+        detached(py, threads, |cancel| run::fuse_any_table(&recording, &p, calibration.as_ref(), Some(cancel)))?
+            .map_err(run_error)?;
+    match result {
+        run::TableFusion::CoAxial(r) => Ok((vec![py_fused(py, r)?], None)),
+        run::TableFusion::ThreeAxis(r) => {
+            let r = *r;
+            let axes = r.axes.into_iter().map(|a| py_fused(py, a)).collect::<PyResult<Vec<_>>>()?;
+            Ok((axes, Some(to_pyarrow(py, r.imu)?)))
+        }
+    }
 }
 
 /// Runs recordings and folders into `out` as `gyrofuse run` does; returns one dict per

@@ -169,7 +169,9 @@ def test_mcap_reader_reads_the_json_topics(fused):
 
 def test_output_frame_id_from_the_pipeline(cli, bags, tmp_path):
     pipeline = tmp_path / "p.toml"
-    pipeline.write_text((REPO / "pipelines" / "paper.toml").read_text() + '\n[output]\nframe_id = "imu_board"\n')
+    text = (REPO / "pipelines" / "paper.toml").read_text()
+    assert 'frame_id = "base_link"' in text
+    pipeline.write_text(text.replace('frame_id = "base_link"', 'frame_id = "imu_board"'))
     gyrofuse_cli(cli, "run", bags / "first", "--out", tmp_path, "--format", "mcap", "--pipeline", pipeline, "--quiet")
     out = tmp_path / "first"
     assert not list(out.glob("**/*.parquet"))  # MCAP outputs only: the bag and the Foxglove files

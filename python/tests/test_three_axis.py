@@ -4,11 +4,12 @@ fuse() refusing a three-axis table rather than mixing its axes."""
 
 from __future__ import annotations
 
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 
 import gyrofuse
-from conftest import REPO, gyrofuse_cli
+from conftest import REPO, assert_identical, gyrofuse_cli
 
 REAL = REPO.parent / "shared" / "realdata" / "adis16405_imu6.parquet"
 
@@ -58,5 +59,39 @@ def test_a_bag_folder_is_one_recording(cli, small_board):
     rec = gyrofuse.read_recording(bag)
     assert [c for c in rec.column_names if c != "timestamp"][:3] == ["imu1_x_rate", "imu1_y_rate", "imu1_z_rate"]
     assert rec.num_rows == 6_000
-    with pytest.raises(gyrofuse.GyrofuseError, match="three-axis"):
-        gyrofuse.fuse(rec)
+    assert isinstance(gyrofuse.fuse(rec), gyrofuse.ImuFusionResult)
+
+
+def test_fuse_a_three_axis_table_as_run_does(cli, small_board):
+    out = small_board / "again"
+    gyrofuse_cli(cli, "run", small_board / "board.parquet", "--out", out, "--quiet")
+    r = gyrofuse.fuse(pq.read_table(small_board / "board.parquet"), name="board.parquet")
+    assert isinstance(r, gyrofuse.ImuFusionResult)
+    assert_identical(r.imu, pq.read_table(out / "board" / "imu.parquet"), "imu")
+    for axis, result in r.axes.items():
+        for table in ["fused", "weights", "windows", "faults"]:
+            got = getattr(result, table)
+            assert_identical(got, pq.read_table(out / "board" / f"axis={axis}" / f"{table}.parquet"), f"{axis} {table}")
+        assert result.report["gyros"] == ["imu1", "imu2", "imu3", "imu4", "imu5", "imu6"]
+
+
+def test_fuse_a_mounted_board_with_accelerometers(cli, tmp_path):
+    gyrofuse_cli(
+        cli, "simulate", "--imus", "4", "--rate", "10", "--duration", "1800", "--seed", "5", "-o", tmp_path / "b.parquet"
+    )
+    cal = tmp_path / "b.calibration.toml"
+    gyrofuse_cli(cli, "run", tmp_path / "b.parquet", "--calibration", cal, "--out", tmp_path / "out", "--quiet")
+    table = pq.read_table(tmp_path / "b.parquet")
+    r = gyrofuse.fuse(table, calibration=cal)
+    expected = pq.read_table(tmp_path / "out" / "b" / "imu.parquet")
+    assert_identical(r.imu, expected, "imu")
+    assert r.imu.column_names[-6:] == ["acc_x", "acc_y", "acc_z", "acc_variance_x", "acc_variance_y", "acc_variance_z"]
+    assert abs(pc.mean(r.imu["acc_z"]).as_py() - 9.80665) < 0.01
+    # the mountings as a dict: the same result
+    import tomllib
+
+    mountings = tomllib.loads(cal.read_text())
+    assert_identical(gyrofuse.fuse(table, calibration={"imus": mountings["imus"]}).imu, expected, "imu (dict)")
+    # without them the IMUs are taken as aligned, and the report says so
+    aligned = gyrofuse.fuse(table)
+    assert any("taken as aligned" in n for n in aligned.x.report["notes"])

@@ -9,7 +9,7 @@ use arrow_array::{Array, Float64Array, RecordBatch, TimestampMicrosecondArray};
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 
 use super::bag::ImuBag;
-use super::tables::{Destination, ImuWriter, BATCH_ROWS};
+use super::tables::{Destination, ImuWriter, Table, BATCH_ROWS};
 use crate::fusion::accelerometers::FusedAcceleration;
 use crate::io::{IoError, IoErrorKind, IoResult};
 
@@ -21,74 +21,109 @@ pub struct ImuSinks<'a> {
     pub bag: Option<&'a mut ImuBag>,
 }
 
-/// Writes the virtual IMU into `sinks` from the `fused.parquet` of each axis (x, y, z in
-/// order), which hold the same model samples, and the fused accelerometers if any (matched
-/// to them by time).
-pub fn write_imu(axes: [&Path; 3], acc: Option<&[FusedAcceleration; 3]>, sinks: ImuSinks) -> IoResult<()> {
-    let ImuSinks { table, mut bag } = sinks;
-    let mut readers = Vec::with_capacity(3);
-    for path in axes {
-        let bad = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
-        let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-        let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-            .and_then(|b| b.with_batch_size(BATCH_ROWS).build())
-            .map_err(|e| bad(e.to_string()))?;
-        readers.push((path, reader));
+/// The fused rows of one body axis, batch by batch.
+pub type AxisRows<'a> = Box<dyn Iterator<Item = IoResult<RecordBatch>> + 'a>;
+
+/// The rows of an axis' `fused.parquet`.
+pub fn fused_file(path: &Path) -> IoResult<AxisRows<'_>> {
+    let bad = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
+    let file = File::open(path).map_err(|e| IoError::new(path, e))?;
+    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
+        .and_then(|b| b.with_batch_size(BATCH_ROWS).build())
+        .map_err(|e| bad(e.to_string()))?;
+    Ok(Box::new(reader.map(move |b| b.map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string()))))))
+}
+
+/// Three axes' rows cut into slices of equal length, whatever each one's batches.
+struct InStep<'a> {
+    axes: [AxisRows<'a>; 3],
+    /// Per axis, the batch being cut and the rows of it already given.
+    current: [Option<(RecordBatch, usize)>; 3],
+}
+
+impl InStep<'_> {
+    /// The next slices (x, y, z) of one length; `None` at the end; an error if one axis
+    /// ends before another.
+    fn next(&mut self, label: &Path) -> IoResult<Option<[RecordBatch; 3]>> {
+        for (rows, cur) in self.axes.iter_mut().zip(self.current.iter_mut()) {
+            while cur.as_ref().is_none_or(|(b, at)| *at >= b.num_rows()) {
+                match rows.next() {
+                    Some(b) => *cur = Some((b?, 0)),
+                    None => {
+                        *cur = None;
+                        break;
+                    }
+                }
+            }
+        }
+        let left: Vec<usize> = self.current.iter().map(|c| c.as_ref().map_or(0, |(b, at)| b.num_rows() - at)).collect();
+        match left.iter().min() {
+            Some(0) if left.iter().all(|n| *n == 0) => Ok(None),
+            Some(0) => Err(mismatch(label, "one axis has more rows than another")),
+            _ => {
+                let n = *left.iter().min().expect("three axes");
+                Ok(Some(std::array::from_fn(|a| {
+                    let (b, at) = self.current[a].as_mut().expect("rows left");
+                    let slice = b.slice(*at, n);
+                    *at += n;
+                    slice
+                })))
+            }
+        }
     }
+}
+
+/// Writes the virtual IMU into `sinks` from the fused rows of each axis (x, y, z in order,
+/// [`fused_file`] or a table in memory), which hold the same model samples, and the fused
+/// accelerometers if any (matched to them by time). `label` names the rows in errors.
+/// Returns the table when it is kept in memory.
+pub fn write_imu(
+    label: &Path,
+    axes: [AxisRows; 3],
+    acc: Option<&[FusedAcceleration; 3]>,
+    sinks: ImuSinks,
+) -> IoResult<Option<Table>> {
+    let ImuSinks { table, mut bag } = sinks;
+    let mut rows = InStep { axes, current: [None, None, None] };
     let mut out = match table {
         Some((dest, meta)) => Some(ImuWriter::create(dest, acc.is_some(), meta)?),
         None => None,
     };
     let mut cursors = [0usize; 3];
-    loop {
-        let mut batches: Vec<RecordBatch> = Vec::with_capacity(3);
-        for (path, r) in readers.iter_mut() {
-            if let Some(b) = r.next() {
-                batches.push(b.map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string())))?);
-            }
-        }
-        match batches.len() {
-            0 => break,
-            3 => {}
-            _ => return Err(mismatch(axes[0], "one axis has more rows than another")),
-        }
-        let column =
-            |b: &RecordBatch, name: &str| b.column_by_name(name).cloned().ok_or_else(|| mismatch(axes[0], name));
+    while let Some(batches) = rows.next(label)? {
+        let column = |b: &RecordBatch, name: &str| b.column_by_name(name).cloned().ok_or_else(|| mismatch(label, name));
         let ts = column(&batches[0], "timestamp")?;
         for b in &batches[1..] {
             if column(b, "timestamp")?.as_ref() != ts.as_ref() {
-                return Err(mismatch(axes[0], "the axes' timestamps differ"));
+                return Err(mismatch(label, "the axes' timestamps differ"));
             }
         }
         let rates = [column(&batches[0], "rate")?, column(&batches[1], "rate")?, column(&batches[2], "rate")?];
         let variances =
             [column(&batches[0], "variance")?, column(&batches[1], "variance")?, column(&batches[2], "variance")?];
-        let acc = acc.map(|acc| {
-            let micros = ts.as_any().downcast_ref::<TimestampMicrosecondArray>().expect("fused.parquet's timestamps");
-            std::array::from_fn(|a| at_times(&acc[a], micros.values(), &mut cursors[a]))
-        });
+        let micros = ts.as_any().downcast_ref::<TimestampMicrosecondArray>().expect("fused tables' timestamps");
+        let acc = acc.map(|acc| std::array::from_fn(|a| at_times(&acc[a], micros.values(), &mut cursors[a])));
         if let Some(bag) = bag.as_deref_mut() {
             let floats = |a: &arrow_array::ArrayRef| {
                 a.as_any()
                     .downcast_ref::<Float64Array>()
                     .cloned()
-                    .ok_or_else(|| mismatch(axes[0], "rate or variance type"))
+                    .ok_or_else(|| mismatch(label, "rate or variance type"))
             };
             let (r, v) = (
                 [floats(&rates[0])?, floats(&rates[1])?, floats(&rates[2])?],
                 [floats(&variances[0])?, floats(&variances[1])?, floats(&variances[2])?],
             );
-            let micros = ts.as_any().downcast_ref::<TimestampMicrosecondArray>().expect("fused.parquet's timestamps");
             bag.write(micros.values(), [&r[0], &r[1], &r[2]], [&v[0], &v[1], &v[2]], acc.as_ref())?;
         }
         if let Some(out) = out.as_mut() {
             out.write(ts, rates, variances, acc)?;
         }
     }
-    if let Some(out) = out {
-        out.finish()?;
+    match out {
+        Some(out) => out.finish(),
+        None => Ok(None),
     }
-    Ok(())
 }
 
 /// The axes' tables do not line up: a bug, said as such.

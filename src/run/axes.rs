@@ -10,8 +10,8 @@
 use std::ops::ControlFlow;
 use std::path::Path;
 
-use super::recording::{BodyAxis, Recording};
-use super::{compute_into, write_synced, Job, JobFiles, JobOptions, OutputFormat, RunError};
+use super::recording::{BodyAxis, MemoryRecording, Recording};
+use super::{compute_into, write_synced, Cancel, Job, JobFiles, JobOptions, OutputFormat, RunError, TableResult};
 use crate::calibrate::CalibrationFile;
 use crate::fusion::accelerometers::{self, FusedAcceleration};
 use crate::ingest::axes::{Axis, AxisReader, ImuArray};
@@ -19,10 +19,27 @@ use crate::ingest::ingest_from;
 use crate::io::columns::{ChannelUnit, ColumnMap, GyroColumns};
 use crate::io::{self, ImuField, IoError, IoErrorKind};
 use crate::output::bag::{AxisFault, ImuBag, BAG_DIR};
-use crate::output::imu::{write_imu, ImuSinks};
-use crate::output::tables::Destination;
+use crate::output::imu::{fused_file, write_imu, AxisRows, ImuSinks};
+use crate::output::tables::{Destination, Table};
 use crate::pipeline::{Pipeline, Truth};
 use crate::report;
+
+/// What fails a three-axis job before anything is read: a wrong mounting, a recorded true
+/// rate (one rate, where there are three axes).
+fn check(label: &Path, array: &ImuArray, p: &Pipeline, calibration: Option<&CalibrationFile>) -> Result<(), RunError> {
+    crate::ingest::axes::rotations(array, calibration)?;
+    if p.report.truth == Truth::Reference {
+        return Err(RunError::Io(IoError::new(
+            label,
+            IoErrorKind::Invalid(
+                "a recorded true rate (report.reference, --truth) is one rate: give it for a co-axial recording; \
+                 three-axis recordings are measured at rest (truth = \"auto\" or \"static\")"
+                    .into(),
+            ),
+        )));
+    }
+    Ok(())
+}
 
 /// Computes every body axis of `input` (`size` bytes, the IMUs of `array`) into `tmp`.
 pub(super) fn compute_axes(
@@ -34,18 +51,7 @@ pub(super) fn compute_axes(
     job: &Job,
 ) -> Result<JobFiles, RunError> {
     let Job { name, p, opts, .. } = *job;
-    // a wrong mounting fails before anything is read
-    crate::ingest::axes::rotations(array, calibration)?;
-    if p.report.truth == Truth::Reference {
-        return Err(RunError::Io(IoError::new(
-            input,
-            IoErrorKind::Invalid(
-                "a recorded true rate (report.reference, --truth) is one rate: give it for a co-axial recording; \
-                 three-axis recordings are measured at rest (truth = \"auto\" or \"static\")"
-                    .into(),
-            ),
-        )));
-    }
+    check(input, array, p, calibration)?;
     // the bag is assembled from the axes' fused tables: with MCAP outputs alone they are
     // written all the same, and removed once it is
     let tables = opts.format != OutputFormat::Mcap;
@@ -97,7 +103,7 @@ pub(super) fn compute_axes(
             false => done.warnings.push(format!("axis {}: {note}", axis.name())),
         }
     }
-    let acc = accelerometers(input, array, p, calibration)?;
+    let acc = accelerometers(Recording::File { path: input, size, axis: None }, array, p, calibration)?;
     if acc.is_none() {
         done.warnings.push("no accelerometers: the virtual IMU holds the rates only".into());
     }
@@ -115,7 +121,8 @@ pub(super) fn compute_axes(
         }
     };
     let sinks = ImuSinks { table: tables.then_some((&dest, meta.as_slice())), bag: bag.as_mut() };
-    write_imu([&fused[0], &fused[1], &fused[2]], acc.as_ref(), sinks)?;
+    let rows = [fused_file(&fused[0])?, fused_file(&fused[1])?, fused_file(&fused[2])?];
+    write_imu(input, rows, acc.as_ref(), sinks)?;
     if tables {
         files.push("imu.parquet".into());
     } else {
@@ -150,15 +157,16 @@ pub(super) fn compute_axes(
 /// `linear_acceleration`; rotated by the same mountings as the gyros, averaged to the
 /// model rate like them, then over the IMUs ([`accelerometers::average`]).
 fn accelerometers(
-    input: &Path,
+    input: Recording,
     gyros: &ImuArray,
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
 ) -> Result<Option<[FusedAcceleration; 3]>, RunError> {
     let mut read = p.read_options();
     read.not_gyros.clear();
-    let bad = |e: String| RunError::Io(IoError::new(input, IoErrorKind::Invalid(e)));
-    match (io::column_names(input)?, p.input.columns.as_ref()) {
+    let label = input.label();
+    let bad = |e: String| RunError::Io(IoError::new(&label, IoErrorKind::Invalid(e)));
+    match (input.column_names()?, p.input.columns.as_ref()) {
         (Some(_), Some(map)) => match map.accelerometers() {
             Some(acc) => read.columns = Some(acc),
             None => return Ok(None),
@@ -189,7 +197,7 @@ fn accelerometers(
         }
         (None, _) => read.mcap.field = ImuField::LinearAcceleration,
     }
-    let layout = io::open(input, &io::ReadOptions { sort: false, ..read.clone() })?.layout().clone();
+    let layout = input.open_with(&io::ReadOptions { sort: false, ..read.clone() })?.layout().clone();
     let Some(array) = ImuArray::of_accelerometers(&layout).map_err(bad)? else {
         return Ok(None); // (Imu topics whose linear acceleration is never measured)
     };
@@ -201,9 +209,46 @@ fn accelerometers(
         CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
     let mut fused = Vec::with_capacity(3);
     for axis in Axis::ALL {
-        let reader = AxisReader::new(io::open(input, &read)?, &array, axis, Some(&mountings))?;
+        let reader = AxisReader::new(input.open_with(&read)?, &array, axis, Some(&mountings))?;
         let got = ingest_from(Box::new(reader), None, p.resample_options(), &mut |_| ControlFlow::Continue(()))?;
         fused.push(accelerometers::average(&got.series));
     }
     Ok(Some(fused.try_into().expect("three axes")))
+}
+
+/// What [`fuse_imu_table`] returns: each body axis' tables and report, and the virtual IMU.
+#[derive(Debug, Clone)]
+pub struct ImuTableResult {
+    /// The axes x, y, z, each what [`super::fuse_table`] gives for a co-axial table.
+    pub axes: [TableResult; 3],
+    /// The virtual IMU (the columns of `imu.parquet`).
+    pub imu: Table,
+}
+
+/// Fuses a three-axis table held in memory (the IMUs of `array`): each body axis as
+/// [`super::fuse_table`] fuses a co-axial one, then the virtual IMU, as `run` writes them.
+pub(super) fn fuse_imu_table(
+    input: &MemoryRecording,
+    array: &ImuArray,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+    cancel: Option<&Cancel>,
+) -> Result<ImuTableResult, RunError> {
+    let label = Path::new(&input.name);
+    check(label, array, p, calibration)?;
+    let meta = super::table_metadata(p, &input.name, None);
+    let mut axes = Vec::with_capacity(3);
+    for axis in Axis::ALL {
+        let mut meta = meta.clone();
+        meta.push(("axis".into(), axis.name().into()));
+        let recording = Recording::Memory { table: input, axis: Some(BodyAxis { array, axis, calibration }) };
+        axes.push(super::fuse_in_memory(recording, p, calibration, meta, cancel)?);
+    }
+    let axes: [TableResult; 3] = axes.try_into().expect("three axes");
+    let acc = accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration)?;
+    let rows = |a: usize| -> AxisRows { Box::new(axes[a].tables.fused.batches.clone().into_iter().map(Ok)) };
+    // (no input_hash: each axis' tables hash that axis' samples, and none is the table's)
+    let sinks = ImuSinks { table: Some((&Destination::Memory, meta.as_slice())), bag: None };
+    let imu = write_imu(label, [rows(0), rows(1), rows(2)], acc.as_ref(), sinks)?.expect("kept in memory");
+    Ok(ImuTableResult { axes, imu })
 }

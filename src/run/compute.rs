@@ -184,7 +184,7 @@ pub(super) fn compute(
         };
         let hashed = |r| match input {
             Recording::File { .. } => r,
-            Recording::Memory(_) => Box::new(Hashed::new(r, sample_hash.clone())),
+            Recording::Memory { .. } => Box::new(Hashed::new(r, sample_hash.clone())),
         };
         let mut got = input
             .open(p)

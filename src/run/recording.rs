@@ -44,26 +44,34 @@ pub(crate) struct BodyAxis<'a> {
 pub(crate) enum Recording<'a> {
     /// A file (Parquet, MCAP or CSV) of `size` bytes, or one body axis of it.
     File { path: &'a Path, size: u64, axis: Option<BodyAxis<'a>> },
-    /// A table in memory.
-    Memory(&'a MemoryRecording),
+    /// A table in memory, or one body axis of it.
+    Memory { table: &'a MemoryRecording, axis: Option<BodyAxis<'a>> },
 }
 
 impl Recording<'_> {
     /// Opens the recording for one pass (timestamp order checked, or sorted if asked).
     pub fn open(&self, p: &Pipeline) -> Result<Box<dyn RecordingReader>, IoError> {
-        let read = p.read_options();
+        self.open_with(&p.read_options())
+    }
+
+    /// Opens the recording for one pass with `read` (the accelerometers' columns, say).
+    pub fn open_with(&self, read: &io::ReadOptions) -> Result<Box<dyn RecordingReader>, IoError> {
         match self {
-            Recording::File { path, axis: None, .. } => io::open(path, &read),
-            Recording::File { path, axis: Some(a), .. } => {
-                let reader = io::open(path, &read)?;
-                let axis = AxisReader::new(reader, a.array, a.axis, a.calibration)
-                    .map_err(|e| IoError::new(path, io::IoErrorKind::Invalid(e.to_string())))?;
-                Ok(Box::new(axis))
-            }
-            Recording::Memory(m) => {
+            Recording::File { path, axis, .. } => body_axis(io::open(path, read)?, axis.as_ref(), path),
+            Recording::Memory { table: m, axis } => {
                 let reader =
                     TableReader::new(&m.name, &m.schema, m.batches.clone(), read.columns.as_ref(), &read.not_gyros)?;
-                io::ordered(Box::new(reader), &read)
+                body_axis(io::ordered(Box::new(reader), read)?, axis.as_ref(), Path::new(&m.name))
+            }
+        }
+    }
+
+    /// The recording's column names when it is a table (`None` for MCAP).
+    pub fn column_names(&self) -> Result<Option<Vec<String>>, IoError> {
+        match self {
+            Recording::File { path, .. } => io::column_names(path),
+            Recording::Memory { table, .. } => {
+                Ok(Some(table.schema.fields().iter().map(|f| f.name().clone()).collect()))
             }
         }
     }
@@ -72,7 +80,7 @@ impl Recording<'_> {
     pub fn label(&self) -> PathBuf {
         match self {
             Recording::File { path, .. } => path.to_path_buf(),
-            Recording::Memory(m) => PathBuf::from(&m.name),
+            Recording::Memory { table: m, .. } => PathBuf::from(&m.name),
         }
     }
 
@@ -84,9 +92,25 @@ impl Recording<'_> {
                 path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
                 io::Format::from_path(path).map_or("unknown", |f| f.name()),
             ),
-            Recording::Memory(m) => (m.name.clone(), m.name.clone(), io::Format::Arrow.name()),
+            Recording::Memory { table: m, .. } => (m.name.clone(), m.name.clone(), io::Format::Arrow.name()),
         };
         InputInfo { path, file_name, format: format.into(), size_bytes: id.size, content_hash: id.hash.clone() }
+    }
+}
+
+/// `reader`, or the body axis `axis` of it; `label` names it in errors.
+fn body_axis(
+    reader: Box<dyn RecordingReader>,
+    axis: Option<&BodyAxis>,
+    label: &Path,
+) -> Result<Box<dyn RecordingReader>, IoError> {
+    match axis {
+        None => Ok(reader),
+        Some(a) => {
+            let axis = AxisReader::new(reader, a.array, a.axis, a.calibration)
+                .map_err(|e| IoError::new(label, io::IoErrorKind::Invalid(e.to_string())))?;
+            Ok(Box::new(axis))
+        }
     }
 }
 
