@@ -20,11 +20,14 @@ use std::time::Instant;
 
 #[path = "../tests/common/mod.rs"]
 mod common;
+#[path = "process/mod.rs"]
+mod process;
 
 use gyrofuse::fusion::errors::ErrorModel;
 use gyrofuse::fusion::rolling::{estimate_windows, fuse, RollingOptions};
 use gyrofuse::series::{ModelSeries, Segment};
 use gyrofuse::simulate::{SimConfig, Simulation};
+use process::timed;
 
 /// The Python reference stack (arch + a scipy DCC) on the same kind of windows, one thread
 /// (`../shared/reference/README.md`).
@@ -40,18 +43,6 @@ fn series(hours: f64) -> ModelSeries {
         ..SimConfig::default()
     };
     Simulation::new(cfg).unwrap().into_series()
-}
-
-/// Runs a command and returns (seconds, peak RSS of the child in MB).
-fn timed(cmd: &mut Command) -> (f64, f64) {
-    let t = Instant::now();
-    let out = cmd.output().expect("command runs");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let secs = t.elapsed().as_secs_f64();
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: getrusage fills the struct we own; RUSAGE_CHILDREN covers the child just waited for
-    unsafe { libc::getrusage(libc::RUSAGE_CHILDREN, &mut usage) };
-    (secs, usage.ru_maxrss as f64 / 1024.0)
 }
 
 /// Part 0: the reference's windows, timed (best of five, one thread) and checked.

@@ -8,28 +8,15 @@
 //! The recordings are those of `benches/ingest.rs` under `target/bench-data/` (run that
 //! first). `GYROFUSE_BENCH_PARTS=1` or `2` runs one part only.
 
+#[path = "process/mod.rs"]
+mod process;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Instant;
+
+use process::timed;
 
 const BIN: &str = env!("CARGO_BIN_EXE_gyrofuse");
-
-/// Runs a command; returns (seconds, peak RSS of that process in MB).
-fn timed(cmd: &mut Command) -> (f64, f64) {
-    let t = Instant::now();
-    let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
-    let pid = child.id() as libc::pid_t;
-    let mut status = 0;
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    // SAFETY: waits for our own child and fills structs we own; the Child is not waited on
-    // again (it is forgotten below)
-    let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
-    let secs = t.elapsed().as_secs_f64();
-    assert_eq!(r, pid, "wait4");
-    assert!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0, "{cmd:?} failed");
-    std::mem::forget(child);
-    (secs, usage.ru_maxrss as f64 / 1024.0)
-}
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-data").join(name)

@@ -12,7 +12,7 @@ use crate::io::{self, IoResult, ReadOptions};
 pub struct Inspection {
     /// File path as given.
     pub file: String,
-    /// Format name.
+    /// Format name (`parquet`, `csv`, `mcap`, `rosbag2`: a bag folder of MCAP files).
     pub format: &'static str,
     /// File size, bytes.
     pub size_bytes: u64,
@@ -34,6 +34,9 @@ pub struct Inspection {
     pub metadata: Vec<(String, String)>,
     /// Reader notes (ignored topics, alignment).
     pub notes: Vec<String>,
+    /// An MCAP recording's or bag's topics and their types.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub topics: Vec<io::source::TopicInfo>,
 }
 
 /// Gap summary.
@@ -104,7 +107,10 @@ impl Moments {
 
 /// Reads `path` once and summarises it.
 pub fn inspect(path: &Path, opts: &ReadOptions) -> IoResult<Inspection> {
-    let size_bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    // (a bag folder's size is that of its files)
+    let size_bytes = io::rosbag2::recording_files(path)
+        .map(|files| files.iter().filter_map(|f| std::fs::metadata(f).ok()).map(|m| m.len()).sum())
+        .unwrap_or(0);
     let mut r = io::open(path, opts)?;
     let layout = r.layout().clone();
     let n = layout.gyros.len();
@@ -155,7 +161,7 @@ pub fn inspect(path: &Path, opts: &ReadOptions) -> IoResult<Inspection> {
     let info = r.info().clone();
     Ok(Inspection {
         file: path.display().to_string(),
-        format: r.format().name(),
+        format: if io::rosbag2::is_bag(path) { "rosbag2" } else { r.format().name() },
         size_bytes,
         rows,
         start: first.map(io::csv::format_timestamp),
@@ -195,5 +201,6 @@ pub fn inspect(path: &Path, opts: &ReadOptions) -> IoResult<Inspection> {
             })
             .collect(),
         notes: info.notes,
+        topics: info.topics,
     })
 }

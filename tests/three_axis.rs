@@ -239,11 +239,11 @@ fn a_wrong_mounting_or_a_missing_axis_is_a_clear_error() {
 }
 
 /// Writes `messages` (all Imu) into an MCAP file of their own, channel ids numbered anew.
-fn write_mcap(path: &Path, messages: &[gyrofuse::io::mcap::RawMessage], first_channel: u16) {
+fn write_mcap(path: &Path, messages: &[gyrofuse::io::mcap::RawMessage], first_channel: u16, schema: &str) {
     use gyrofuse::io::ros2;
     let mut w =
         mcap::WriteOptions::new().create(std::io::BufWriter::new(std::fs::File::create(path).unwrap())).unwrap();
-    let sid = w.add_schema(ros2::IMU, "ros2msg", ros2::IMU_SCHEMA.as_bytes()).unwrap();
+    let sid = w.add_schema(schema, "ros2msg", ros2::IMU_SCHEMA.as_bytes()).unwrap();
     let mut ids: Vec<(String, u16)> = Vec::new();
     // a few unused channels first, so that this file's ids differ from the other's
     for k in 0..first_channel {
@@ -286,8 +286,9 @@ fn a_bag_folder_an_mcap_file_and_their_tables_give_the_same_bits() {
     let bag = dir.join("bag");
     std::fs::create_dir_all(&bag).unwrap();
     let half = messages.len() / 2 + 7; // not on a sample boundary
-    write_mcap(&bag.join("bag_0.mcap"), &messages[..half], 0);
-    write_mcap(&bag.join("bag_1.mcap"), &messages[half..], 3);
+    let imu_type = gyrofuse::io::ros2::IMU;
+    write_mcap(&bag.join("bag_0.mcap"), &messages[..half], 0, imu_type);
+    write_mcap(&bag.join("bag_1.mcap"), &messages[half..], 3, imu_type);
     let metadata = "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  relative_file_paths:\n    - bag_0.mcap\n    - bag_1.mcap\n  compression_format: \"\"\n  compression_mode: \"\"\n";
     std::fs::write(bag.join("metadata.yaml"), metadata).unwrap();
     for (from, to) in [("board.mcap", "from_mcap.parquet"), ("board.mcap", "from_mcap.csv")] {
@@ -336,6 +337,16 @@ fn a_bag_folder_an_mcap_file_and_their_tables_give_the_same_bits() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(o.status.code() == Some(1) && e.contains("bag_1.mcap"), "{e}");
     assert!(!dir.join("bad/bag").exists());
+    // the IMUs' topics of another type in the second file
+    write_mcap(&bag.join("bag_1.mcap"), &messages[half..], 3, "sensor_msgs/msg/MagneticField");
+    let o = gyrofuse(&dir, &["run", "bag", "--calibration", cal, "--out", "bad", "--quiet"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.code() == Some(1) && e.contains("bag_1.mcap") && e.contains("one topic, one type"), "{e}");
+    assert!(!dir.join("bad/bag").exists());
+    // a topic the recording lacks: the error lists those it has, with their types
+    let o = gyrofuse(&dir, &["inspect", "board.mcap", "--topics", "/imu9/imu"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && e.contains("/imu9/imu") && e.contains("/imu1/imu (sensor_msgs/msg/Imu)"), "{e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -66,6 +66,13 @@ fn print_table(r: &Inspection) {
             r.gaps.longest_at.as_deref().unwrap_or("-")
         );
     }
+    if !r.topics.is_empty() {
+        println!("  topics:");
+        for t in &r.topics {
+            let read = if t.read { "read" } else { "ignored" };
+            println!("    {:<28} {:<40} {:<5} {read}", t.topic, t.schema, t.encoding);
+        }
+    }
     println!(
         "  {:<12} {:<6} {:>5} {:>16} {:>14} {:>14} {:>14} {:>9}",
         "gyro", "unit", "temp", "mean", "std", "min", "max", "missing"

@@ -221,7 +221,7 @@ impl TableReader {
                 path,
                 format: Format::Arrow,
                 layout: wide.layout(),
-                info: SourceInfo { metadata: Vec::new(), notes },
+                info: SourceInfo { notes, ..SourceInfo::default() },
             },
             columns: wide,
             batches: batches.into_iter(),

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use super::align::Aligner;
 use super::error::{IoError, IoErrorKind, IoResult};
 use super::ros2::{self, Axis, AxisChoice, GyroArray, GyroArrayJson, Imu, Time};
-use super::source::{Format, Header, ImuField, McapOptions, RecordingReader, SourceInfo, BATCH_ROWS};
+use super::source::{Format, Header, ImuField, McapOptions, RecordingReader, SourceInfo, TopicInfo, BATCH_ROWS};
 use super::writer::RecordingWriter;
 use crate::series::{Batch, GyroInfo, Layout, Quantity};
 
@@ -301,6 +301,13 @@ impl McapReader {
             }
             buffered.push_back(m);
         }
+        if let Some(t) = opts.topics.iter().find(|t| !channels.contains_key(*t)) {
+            let found: Vec<String> = channels.values().map(|c| format!("{} ({})", c.topic, schema_name(c))).collect();
+            return Err(IoError::new(
+                path,
+                IoErrorKind::Missing { what: "topic", name: t.clone(), found: found.join(", ") },
+            ));
+        }
         let array: Vec<&Arc<Channel>> = channels.values().filter(|c| schema_name(c) == ros2::GYRO_ARRAY).collect();
         let imu: Vec<&Arc<Channel>> = channels
             .values()
@@ -340,7 +347,7 @@ impl McapReader {
             let layout = Layout {
                 gyros: names.iter().map(|n| GyroInfo { name: n.clone(), quantity, has_temperature: temps }).collect(),
             };
-            let topics = array.iter().map(|c| c.topic.clone()).collect();
+            let topics: Vec<String> = array.iter().map(|c| c.topic.clone()).collect();
             (layout, Kind::Array { json, names, quantity, temps }, topics)
         } else if !imu.is_empty() {
             let mut sel: Vec<&Arc<Channel>> = imu.clone();
@@ -436,6 +443,12 @@ impl McapReader {
             if !matches!(schema_name(c), ros2::IMU | ros2::GYRO_ARRAY) {
                 info.notes.push(format!("ignored topic {} (schema '{}')", c.topic, schema_name(c)));
             }
+            info.topics.push(TopicInfo {
+                topic: c.topic.clone(),
+                schema: schema_name(c).to_string(),
+                encoding: c.message_encoding.clone(),
+                read: topics.contains(&c.topic),
+            });
         }
         Ok(McapReader {
             header: Header { path: path.to_path_buf(), format: Format::Mcap, layout, info },

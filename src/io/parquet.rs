@@ -65,7 +65,7 @@ impl ParquetReader {
                 path: path.to_path_buf(),
                 format: Format::Parquet,
                 layout: columns.layout(),
-                info: SourceInfo { metadata, notes: Vec::new() },
+                info: SourceInfo { metadata, ..SourceInfo::default() },
             },
             columns,
             reader,

@@ -109,6 +109,21 @@ pub struct SourceInfo {
     pub metadata: Vec<(String, String)>,
     /// Observations worth reporting (alignment problems, skipped channels).
     pub notes: Vec<String>,
+    /// An MCAP recording's topics, as found when it was opened.
+    pub topics: Vec<TopicInfo>,
+}
+
+/// A topic of an MCAP recording (or bag).
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct TopicInfo {
+    /// Its name.
+    pub topic: String,
+    /// Its message type (schema name).
+    pub schema: String,
+    /// Its message encoding (`cdr`, `json`).
+    pub encoding: String,
+    /// Whether the gyros are read from it.
+    pub read: bool,
 }
 
 /// What every reader knows about its recording once it is open.

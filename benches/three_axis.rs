@@ -1,0 +1,88 @@
+//! Three-axis benchmark (`cargo bench --bench three_axis`): a board of 6 three-axis IMUs
+//! (18 gyros, 18 accelerometers) at 200 Hz, made by `gyrofuse simulate --imus 6`, run at
+//! a 1 Hz model rate as Parquet and as a rosbag2 folder (one `sensor_msgs/msg/Imu` topic
+//! per IMU), on 1 and 2 threads, beside the single-axis array of 6 gyros of the same
+//! length: the wall time and the peak memory of each process, and the ratio of the board's
+//! time to the single array's.
+//!
+//! `GYROFUSE_BENCH_HOURS` (default 24) sets the length; the recordings are made under
+//! `target/bench-data/` once (a day: about 5 GB of Parquet and 36 GB of bag).
+
+#[path = "process/mod.rs"]
+mod process;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use process::timed;
+
+const BIN: &str = env!("CARGO_BIN_EXE_gyrofuse");
+
+fn gyrofuse(args: &[&str]) {
+    let o = Command::new(BIN).args(args).output().unwrap();
+    assert!(o.status.success(), "gyrofuse {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// The recordings of `hours`: the board (Parquet, and a bag made from it), its mountings,
+/// and the single-axis array.
+fn recordings(hours: f64) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-data");
+    std::fs::create_dir_all(&dir).unwrap();
+    let duration = format!("{}", hours * 3600.0);
+    let board = dir.join(format!("board6_200hz_{hours}h.parquet"));
+    let cal = dir.join(format!("board6_200hz_{hours}h.calibration.toml"));
+    let common = ["--rate", "200", "--duration", &duration, "--seed", "3", "--force"];
+    if !board.exists() || !cal.exists() {
+        let args = [&["simulate", "--imus", "6", "-o", board.to_str().unwrap()][..], &common].concat();
+        gyrofuse(&args);
+    }
+    let bag = dir.join(format!("board6_200hz_{hours}h_bag"));
+    if !bag.join("metadata.yaml").exists() {
+        std::fs::create_dir_all(&bag).unwrap();
+        let file = bag.join("board_0.mcap");
+        gyrofuse(&["convert", board.to_str().unwrap(), file.to_str().unwrap(), "--mcap-layout", "imu", "--force"]);
+        let meta = "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  relative_file_paths:\n  - board_0.mcap\n  compression_format: ''\n  compression_mode: ''\n";
+        std::fs::write(bag.join("metadata.yaml"), meta).unwrap();
+    }
+    let single = dir.join(format!("rates6_200hz_{hours}h.parquet"));
+    if !single.exists() {
+        let args = [
+            &["simulate", "--gyros", "6", "--output-rates", "--no-temperature", "-o", single.to_str().unwrap()][..],
+            &common,
+        ]
+        .concat();
+        gyrofuse(&args);
+    }
+    (board, bag, cal, single)
+}
+
+fn main() {
+    if std::env::args().any(|a| a == "--list" || a == "--test") {
+        return;
+    }
+    let hours: f64 = std::env::var("GYROFUSE_BENCH_HOURS").ok().and_then(|h| h.parse().ok()).unwrap_or(24.0);
+    let (board, bag, cal, single) = recordings(hours);
+    let out = std::env::temp_dir().join(format!("gyrofuse-bench-3axis-{}", std::process::id()));
+    let run = |input: &Path, threads: usize, calibration: Option<&Path>| {
+        let mut c = Command::new(BIN);
+        c.args(["run", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force", "--quiet"]);
+        c.args(["--threads", &threads.to_string()]);
+        if let Some(cal) = calibration {
+            c.args(["--calibration", cal.to_str().unwrap()]);
+        }
+        timed(&mut c)
+    };
+    println!("{hours} h at 200 Hz, 1 Hz model rate");
+    println!("{:<44} {:>8} {:>9} {:>9} {:>14}", "recording", "threads", "wall s", "peak MB", "x single-axis");
+    for threads in [1, 2] {
+        let (base, mb) = run(&single, threads, None);
+        println!("{:<44} {threads:>8} {base:>9.2} {mb:>9.0} {:>14}", "single-axis, 6 gyros (Parquet)", "1.00");
+        for (what, input) in
+            [("board, 6 IMUs + accelerometers (Parquet)", &board), ("the same board as a rosbag2 folder", &bag)]
+        {
+            let (s, mb) = run(input, threads, Some(&cal));
+            println!("{what:<44} {threads:>8} {s:>9.2} {mb:>9.0} {:>14.2}", s / base);
+        }
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
