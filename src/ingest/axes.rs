@@ -45,13 +45,8 @@ pub fn rotations(
 /// batch of the recording calibrated channel by channel, each IMU's sample rotated into
 /// the body frame, and the axis' component kept.
 pub struct AxisReader {
-    inner: Box<dyn RecordingReader>,
-    header: Header,
-    calibrator: Calibrator,
-    /// The axis read.
+    axes: AxesReader,
     axis: Axis,
-    /// Per IMU, its rotation and its channels.
-    rows: Vec<(Rotation, [usize; 3])>,
 }
 
 impl AxisReader {
@@ -63,38 +58,91 @@ impl AxisReader {
         axis: Axis,
         calibration: Option<&CalibrationFile>,
     ) -> Result<Self, CalibrationError> {
-        let calibrator = Calibrator::new(array.layout(), calibration)?;
-        let (rotations, aligned) = rotations(array, calibration)?;
-        let rows = rotations.into_iter().zip(array.channels().iter().copied()).collect();
-        let mut header = inner.header().clone();
-        header.layout = array.axis_layout();
-        if !aligned.is_empty() {
-            header.info.notes.push(format!(
-                "{}: no mounting in the calibration ([imus.<imu>] rotation or quaternion): taken as aligned with the body",
-                aligned.join(", ")
-            ));
-        }
-        Ok(AxisReader { inner, header, calibrator, axis, rows })
+        Ok(AxisReader { axes: AxesReader::new(inner, array, calibration)?, axis })
     }
 }
 
 impl RecordingReader for AxisReader {
     fn header(&self) -> &Header {
-        &self.header
+        self.axes.header()
     }
 
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
+        let Some(b) = self.axes.next_calibrated()? else { return Ok(None) };
+        Ok(Some(self.axes.body(&b, self.axis)))
+    }
+}
+
+/// The three body axes of a three-axis recording at once, batch by batch (what
+/// [`super::spilled::split_axes`] reads the recording with).
+pub struct AxesReader {
+    inner: Box<dyn RecordingReader>,
+    header: Header,
+    calibrator: Calibrator,
+    /// Per IMU, its rotation and its channels.
+    rows: Vec<(Rotation, [usize; 3])>,
+    /// What the reading assumed of the mountings.
+    note: Option<String>,
+}
+
+impl AxesReader {
+    /// Reads the body axes of `array` from `inner` (the recording `array` was made from),
+    /// with its channels' calibration and its IMUs' mountings from `calibration`.
+    pub fn new(
+        inner: Box<dyn RecordingReader>,
+        array: &ImuArray,
+        calibration: Option<&CalibrationFile>,
+    ) -> Result<Self, CalibrationError> {
+        let calibrator = Calibrator::new(array.layout(), calibration)?;
+        let (rotations, aligned) = rotations(array, calibration)?;
+        let rows = rotations.into_iter().zip(array.channels().iter().copied()).collect();
+        let mut header = inner.header().clone();
+        header.layout = array.axis_layout();
+        let note = (!aligned.is_empty()).then(|| {
+            format!(
+                "{}: no mounting in the calibration ([imus.<imu>] rotation or quaternion): taken as aligned with the body",
+                aligned.join(", ")
+            )
+        });
+        header.info.notes.extend(note.clone());
+        Ok(AxesReader { inner, header, calibrator, rows, note })
+    }
+
+    /// The header of each axis' array (the layout a gyro per IMU).
+    pub fn header(&self) -> &Header {
+        &self.header
+    }
+
+    /// What the recording's reader has noted so far, with the mountings assumed.
+    pub fn info(&self) -> crate::io::SourceInfo {
+        let mut info = self.inner.info().clone();
+        info.notes.extend(self.note.clone());
+        info
+    }
+
+    /// The next batch of the recording, calibrated (for [`Self::body`]).
+    pub fn next_calibrated(&mut self) -> IoResult<Option<Batch>> {
         let Some(mut b) = self.inner.next_batch()? else { return Ok(None) };
         self.calibrator.apply(&mut b);
-        let n = b.len();
+        Ok(Some(b))
+    }
+
+    /// Body axis `axis` of the calibrated batch `b`: a gyro per IMU (with the temperature
+    /// of its x channel).
+    pub fn body(&self, b: &Batch, axis: Axis) -> Batch {
+        self.body_rows(b, axis, 0..b.len())
+    }
+
+    /// [`Self::body`] of the rows `rows` of `b` alone.
+    pub fn body_rows(&self, b: &Batch, axis: Axis, rows: std::ops::Range<usize>) -> Batch {
+        let a = axis.index();
         let mut values = Vec::with_capacity(self.rows.len());
         let mut temperatures = Vec::with_capacity(self.rows.len());
         for (r, c) in &self.rows {
             let [x, y, z] = c.map(|k| &b.values[k]);
-            let a = self.axis.index();
-            values.push((0..n).map(|i| r.body_axis(a, [x[i], y[i], z[i]])).collect());
-            temperatures.push(std::mem::take(&mut b.temperatures[c[0]]));
+            values.push(rows.clone().map(|i| r.body_axis(a, [x[i], y[i], z[i]])).collect());
+            temperatures.push(b.temperatures[c[0]].get(rows.clone()).map_or(Vec::new(), <[f64]>::to_vec));
         }
-        Ok(Some(Batch { timestamps: b.timestamps, values, temperatures }))
+        Batch { timestamps: b.timestamps[rows].to_vec(), values, temperatures }
     }
 }

@@ -5,6 +5,7 @@
 //! at a time ([`axes`]), each a co-axial array from here on.
 
 pub mod axes;
+pub mod spilled;
 
 use std::ops::ControlFlow;
 use std::path::Path;

@@ -10,12 +10,14 @@
 use std::ops::ControlFlow;
 use std::path::Path;
 
-use super::recording::{BodyAxis, MemoryRecording, Recording};
+use super::recording::{BodyAxis, Identity, MemoryRecording, Recording};
 use super::{compute_into, write_synced, Cancel, Job, JobFiles, JobOptions, OutputFormat, RunError, TableResult};
 use crate::calibrate::CalibrationFile;
 use crate::fusion::accelerometers::{self, FusedAcceleration};
-use crate::ingest::axes::{Axis, AxisReader, ImuArray};
+use crate::ingest::axes::{Axis, ImuArray};
 use crate::ingest::ingest_from;
+use crate::ingest::spilled::split_axes;
+use crate::ingest::IngestError;
 use crate::io::columns::{ChannelUnit, ColumnMap, GyroColumns};
 use crate::io::{self, ImuField, IoError, IoErrorKind};
 use crate::output::bag::{AxisFault, ImuBag, BAG_DIR};
@@ -60,14 +62,30 @@ pub(super) fn compute_axes(
     let mut done: Option<JobFiles> = None;
     let mut reports = Vec::with_capacity(3);
     let mut notes: Vec<(Axis, String)> = Vec::new();
-    for axis in Axis::ALL {
+    // the recording is decoded once: its body axes go to temporary files that each axis'
+    // job reads back (the reader applies the channels' calibration before rotating them)
+    let stop = || opts.cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+    // (the content hash on another thread, as a co-axial job has it)
+    let (hash, spills) = rayon::join(
+        || super::content_hash(input),
+        || {
+            let reader = io::open(input, &p.read_options()).map_err(IngestError::from)?;
+            split_axes(reader, array, calibration, tmp, &stop)
+        },
+    );
+    let spills = spills.map_err(|e| match e {
+        IngestError::Stopped(_) => RunError::Cancelled(input.to_path_buf()),
+        e => e.into(),
+    })?;
+    let identity = Identity { hash: hash?, size };
+    for (axis, spill) in Axis::ALL.into_iter().zip(spills) {
         let folder = format!("axis={}", axis.name());
         let dir = tmp.join(&folder);
         let mut axis_job = Job { meta: job.meta.clone(), opts: if tables { opts } else { &axis_opts }, ..*job };
         axis_job.meta.push(("axis".into(), axis.name().into()));
-        let recording = Recording::File { path: input, size, axis: Some(BodyAxis { array, axis, calibration }) };
-        // (the reader applies the channels' calibration before rotating them)
+        let recording = Recording::Spilled { source: input, spill: &spill, identity: &identity };
         let (c, written) = compute_into(recording, &dir, None, &axis_job)?;
+        drop(spill);
         files.extend(written.into_iter().map(|f| format!("{folder}/{f}")));
         let summary = format!("axis {}:\n{}", axis.name(), report::summary::summary(&c.report));
         let warnings = c.report.notes.iter().map(|n| (axis, n.clone()));
@@ -103,7 +121,7 @@ pub(super) fn compute_axes(
             false => done.warnings.push(format!("axis {}: {note}", axis.name())),
         }
     }
-    let acc = accelerometers(Recording::File { path: input, size, axis: None }, array, p, calibration)?;
+    let acc = accelerometers(Recording::File { path: input, size, axis: None }, array, p, calibration, tmp)?;
     if acc.is_none() {
         done.warnings.push("no accelerometers: the virtual IMU holds the rates only".into());
     }
@@ -161,6 +179,7 @@ fn accelerometers(
     gyros: &ImuArray,
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
+    scratch: &Path,
 ) -> Result<Option<[FusedAcceleration; 3]>, RunError> {
     let mut read = p.read_options();
     read.not_gyros.clear();
@@ -208,9 +227,8 @@ fn accelerometers(
     let mountings =
         CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
     let mut fused = Vec::with_capacity(3);
-    for axis in Axis::ALL {
-        let reader = AxisReader::new(input.open_with(&read)?, &array, axis, Some(&mountings))?;
-        let got = ingest_from(Box::new(reader), None, p.resample_options(), &mut |_| ControlFlow::Continue(()))?;
+    for spill in split_axes(input.open_with(&read)?, &array, Some(&mountings), scratch, &|| false)? {
+        let got = ingest_from(spill.open()?, None, p.resample_options(), &mut |_| ControlFlow::Continue(()))?;
         fused.push(accelerometers::average(&got.series));
     }
     Ok(Some(fused.try_into().expect("three axes")))
@@ -245,7 +263,8 @@ pub(super) fn fuse_imu_table(
         axes.push(super::fuse_in_memory(recording, p, calibration, meta, cancel)?);
     }
     let axes: [TableResult; 3] = axes.try_into().expect("three axes");
-    let acc = accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration)?;
+    let scratch = std::env::temp_dir();
+    let acc = accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration, &scratch)?;
     let rows = |a: usize| -> AxisRows { Box::new(axes[a].tables.fused.batches.clone().into_iter().map(Ok)) };
     // (no input_hash: each axis' tables hash that axis' samples, and none is the table's)
     let sinks = ImuSinks { table: Some((&Destination::Memory, meta.as_slice())), bag: None };

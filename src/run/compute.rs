@@ -133,9 +133,15 @@ pub(super) fn compute(
     let mut reader = Reader::new(stream_opts, p.detect.enabled.then_some(&p.detect));
     let queued = std::sync::atomic::AtomicUsize::new(0);
     rayon::scope_fifo(|sc| {
-        if let Recording::File { path, size, .. } = input {
-            let file_hash = &mut file_hash;
-            sc.spawn_fifo(move |_| *file_hash = Some(super::content_hash(path).map(|hash| Identity { hash, size })));
+        match input {
+            Recording::File { path, size, .. } => {
+                let file_hash = &mut file_hash;
+                sc.spawn_fifo(move |_| {
+                    *file_hash = Some(super::content_hash(path).map(|hash| Identity { hash, size }))
+                });
+            }
+            Recording::Spilled { identity, .. } => file_hash = Some(Ok(identity.clone())),
+            Recording::Memory { .. } => {}
         }
         let mut planner = rolling::ShardPlanner::new(&ropts);
         let ropts = &ropts;
@@ -183,7 +189,7 @@ pub(super) fn compute(
             ControlFlow::Continue(())
         };
         let hashed = |r| match input {
-            Recording::File { .. } => r,
+            Recording::File { .. } | Recording::Spilled { .. } => r,
             Recording::Memory { .. } => Box::new(Hashed::new(r, sample_hash.clone())),
         };
         let mut got = input

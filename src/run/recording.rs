@@ -9,6 +9,7 @@ use arrow_schema::SchemaRef;
 
 use crate::calibrate::CalibrationFile;
 use crate::ingest::axes::{Axis, AxisReader, ImuArray};
+use crate::ingest::spilled::SpilledRecording;
 use crate::io::arrow::TableReader;
 use crate::io::{self, Header, IoError, IoResult, RecordingReader};
 use crate::pipeline::Pipeline;
@@ -46,6 +47,9 @@ pub(crate) enum Recording<'a> {
     File { path: &'a Path, size: u64, axis: Option<BodyAxis<'a>> },
     /// A table in memory, or one body axis of it.
     Memory { table: &'a MemoryRecording, axis: Option<BodyAxis<'a>> },
+    /// One body axis of the file `source`, read once into a temporary file
+    /// ([`crate::ingest::spilled::split_axes`]); the file's identity as computed once.
+    Spilled { source: &'a Path, spill: &'a Arc<SpilledRecording>, identity: &'a Identity },
 }
 
 impl Recording<'_> {
@@ -58,6 +62,8 @@ impl Recording<'_> {
     pub fn open_with(&self, read: &io::ReadOptions) -> Result<Box<dyn RecordingReader>, IoError> {
         match self {
             Recording::File { path, axis, .. } => body_axis(io::open(path, read)?, axis.as_ref(), path),
+            // (the axis as it was read, whatever `read`)
+            Recording::Spilled { spill, .. } => spill.open(),
             Recording::Memory { table: m, axis } => {
                 let reader =
                     TableReader::new(&m.name, &m.schema, m.batches.clone(), read.columns.as_ref(), &read.not_gyros)?;
@@ -69,7 +75,7 @@ impl Recording<'_> {
     /// The recording's column names when it is a table (`None` for MCAP).
     pub fn column_names(&self) -> Result<Option<Vec<String>>, IoError> {
         match self {
-            Recording::File { path, .. } => io::column_names(path),
+            Recording::File { path, .. } | Recording::Spilled { source: path, .. } => io::column_names(path),
             Recording::Memory { table, .. } => {
                 Ok(Some(table.schema.fields().iter().map(|f| f.name().clone()).collect()))
             }
@@ -79,7 +85,7 @@ impl Recording<'_> {
     /// The path, or the name, as errors and the report show it.
     pub fn label(&self) -> PathBuf {
         match self {
-            Recording::File { path, .. } => path.to_path_buf(),
+            Recording::File { path, .. } | Recording::Spilled { source: path, .. } => path.to_path_buf(),
             Recording::Memory { table: m, .. } => PathBuf::from(&m.name),
         }
     }
@@ -87,7 +93,7 @@ impl Recording<'_> {
     /// What the report says of the recording, with its identity.
     pub fn info(&self, id: &Identity) -> InputInfo {
         let (path, file_name, format) = match self {
-            Recording::File { path, .. } => (
+            Recording::File { path, .. } | Recording::Spilled { source: path, .. } => (
                 path.display().to_string(),
                 path.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
                 io::Format::from_path(path).map_or("unknown", |f| f.name()),
