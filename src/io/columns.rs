@@ -107,13 +107,18 @@ impl ColumnMap {
                     prev.column
                 ));
             }
-            let temp = format!("{name}_temp_c");
-            gyros.push(GyroColumns {
-                name: name.to_string(),
-                column: c.clone(),
-                unit,
-                temperature: has(&temp).then_some(temp),
-            });
+            // a channel's own temperature, else (a three-axis IMU's channel `<imu>_x`) its
+            // IMU's one sensor, `<imu>_temp_c`
+            let own = format!("{name}_temp_c");
+            let imu = name
+                .rsplit_once('_')
+                .filter(|(imu, axis)| !imu.is_empty() && matches!(*axis, "x" | "y" | "z"))
+                .map(|(imu, _)| format!("{imu}_temp_c"));
+            let temperature = match has(&own) {
+                true => Some(own),
+                false => imu.filter(|t| has(t)),
+            };
+            gyros.push(GyroColumns { name: name.to_string(), column: c.clone(), unit, temperature });
         }
         if gyros.is_empty() {
             return Err(format!(
@@ -217,6 +222,17 @@ mod tests {
 
     fn cols(v: &[&str]) -> Vec<String> {
         v.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn a_three_axis_imu_shares_its_one_temperature() {
+        let m = ColumnMap::detect(&cols(&["timestamp", "imu1_x_v", "imu1_y_v", "imu1_z_v", "imu1_temp_c"])).unwrap();
+        assert!(m.gyros.iter().all(|g| g.temperature.as_deref() == Some("imu1_temp_c")), "{m:?}");
+        // a channel's own temperature comes first; a co-axial gyro named like an IMU's axis
+        // takes no other gyro's
+        let m = ColumnMap::detect(&cols(&["timestamp", "a_x_v", "a_x_temp_c", "a_temp_c", "b_v"])).unwrap();
+        assert_eq!(m.gyros[0].temperature.as_deref(), Some("a_x_temp_c"));
+        assert_eq!(m.gyros[1].temperature, None);
     }
 
     #[test]
