@@ -41,6 +41,18 @@ fn write_parquet(path: &Path, ts: &[i64], columns: &[(String, Vec<f64>)]) {
     w.close().unwrap();
 }
 
+/// The 99th percentile and the largest of the differences between two series of the
+/// same samples; `what` names them in the message when a sample is missing on one side only
+/// (both missing is agreement).
+fn p99_and_max(a: &[f64], b: &[f64], what: &str) -> (f64, f64) {
+    assert_eq!(a.len(), b.len(), "{what}: lengths");
+    let mut diff: Vec<f64> =
+        a.iter().zip(b).filter(|(a, b)| !(a.is_nan() && b.is_nan())).map(|(a, b)| (a - b).abs()).collect();
+    assert!(diff.iter().all(|d| d.is_finite()), "{what}: a sample missing on one side only");
+    diff.sort_by(f64::total_cmp);
+    (diff[diff.len() * 99 / 100], diff[diff.len() - 1])
+}
+
 /// A column of a Parquet file, nulls as NaN.
 fn read_column(path: &Path, name: &str) -> Vec<f64> {
     let r = ParquetRecordBatchReaderBuilder::try_new(std::fs::File::open(path).unwrap()).unwrap().build().unwrap();
@@ -160,12 +172,8 @@ fn each_body_axis_of_a_three_axis_recording_is_fused_as_its_co_axial_array() {
     for (a, axis) in ["x", "y", "z"].iter().enumerate() {
         let three = read_column(&out.join(format!("axis={axis}/fused.parquet")), "rate");
         let single = read_column(&dir.join(format!("out/body_{axis}/fused.parquet")), "rate");
-        assert_eq!(three.len(), single.len(), "axis {axis}");
-        let mut diff: Vec<f64> = three.iter().zip(&single).map(|(a, b)| (a - b).abs()).collect();
-        assert!(diff.iter().all(|d| d.is_finite()), "axis {axis}: a missing sample on one side only");
-        diff.sort_by(f64::total_cmp);
-        let p99 = diff[diff.len() * 99 / 100];
-        eprintln!("axis {axis}: p99 {p99:.3e}, max {:.3e} deg/s", diff[diff.len() - 1]);
+        let (p99, max) = p99_and_max(&three, &single, &format!("axis {axis}"));
+        eprintln!("axis {axis}: p99 {p99:.3e}, max {max:.3e} deg/s");
         assert!(p99 <= 1e-6, "axis {axis}: p99 {p99:e}");
         // the virtual IMU holds the axis' fused rate
         let imu = read_column(&out.join("imu.parquet"), &format!("rate_{axis}"));
@@ -432,12 +440,8 @@ fn a_simulated_board_fuses_to_its_body_frame_arrays() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let three = read_column(&dir.join(format!("out/board/axis={a}/fused.parquet")), "rate");
         let single = read_column(&dir.join(format!("out/board.body_{a}/fused.parquet")), "rate");
-        assert_eq!(three.len(), single.len());
-        let mut diff: Vec<f64> = three.iter().zip(&single).map(|(x, y)| (x - y).abs()).collect();
-        assert!(diff.iter().all(|d| d.is_finite()), "axis {a}: a sample missing on one side only");
-        diff.sort_by(f64::total_cmp);
-        let p99 = diff[diff.len() * 99 / 100];
-        eprintln!("simulated board, axis {a}: p99 {p99:.3e}, max {:.3e} deg/s", diff[diff.len() - 1]);
+        let (p99, max) = p99_and_max(&three, &single, &format!("axis {a}"));
+        eprintln!("simulated board, axis {a}: p99 {p99:.3e}, max {max:.3e} deg/s");
         assert!(p99 <= 1e-6, "axis {a}: p99 {p99:e}");
         let r: serde_json::Value = serde_json::from_str(
             &std::fs::read_to_string(dir.join(format!("out/board/axis={a}/report.json"))).unwrap(),
@@ -449,10 +453,8 @@ fn a_simulated_board_fuses_to_its_body_frame_arrays() {
         // the MCAP board: rad/s on the wire, so inputs a round-off apart, which moves the
         // fits' optima a little (the bag test has values that survive the conversion)
         let mcap = read_column(&dir.join(format!("mcap/board/axis={a}/fused.parquet")), "rate");
-        let mut diff: Vec<f64> = three.iter().zip(&mcap).map(|(x, y)| (x - y).abs()).collect();
-        diff.sort_by(f64::total_cmp);
-        let p99 = diff[diff.len() * 99 / 100];
-        eprintln!("MCAP board, axis {a}: p99 {p99:.3e}, max {:.3e} deg/s", diff[diff.len() - 1]);
+        let (p99, max) = p99_and_max(&three, &mcap, &format!("MCAP board, axis {a}"));
+        eprintln!("MCAP board, axis {a}: p99 {p99:.3e}, max {max:.3e} deg/s");
         assert!(p99 < 1e-3, "axis {a}: MCAP board differs by {p99:e} (p99)");
     }
     let imu = dir.join("out/board/imu.parquet");
@@ -508,11 +510,8 @@ fn a_simulated_board_fuses_to_its_body_frame_arrays() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let renamed = dir.join("out/renamed/imu.parquet");
     for (c, tol) in [("acc_z", 1e-9), ("rate_x", 1e-3)] {
-        let (a, b) = (read_column(&renamed, c), read_column(&imu, c));
-        let mut diff: Vec<f64> =
-            a.iter().zip(&b).filter(|(a, b)| a.is_finite() || b.is_finite()).map(|(a, b)| (a - b).abs()).collect();
-        diff.sort_by(f64::total_cmp);
-        assert!(diff[diff.len() * 99 / 100] < tol, "{c}: mapped columns differ by {:e}", diff[diff.len() * 99 / 100]);
+        let (p99, _) = p99_and_max(&read_column(&renamed, c), &read_column(&imu, c), c);
+        assert!(p99 < tol, "{c}: mapped columns differ by {p99:e}");
     }
     // accelerometers cannot go in GyroArray messages
     let o = gyrofuse(&dir, &[&common[..], &["-o", "array.mcap", "--mcap-layout", "array-cdr", "--force"]].concat());
