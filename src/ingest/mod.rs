@@ -101,3 +101,32 @@ pub fn ingest_from(
     }
     Ok(Ingested { series, layout, stats, info: reader.info().clone() })
 }
+
+/// The three body axes of `reader` (a three-axis recording of the IMUs of `array`, its
+/// channels calibrated and rotated by `calibration`) resampled in one pass: for what needs
+/// only each axis' model-rate series (the accelerometers), without the files of
+/// [`spilled::split_axes`].
+pub fn ingest_axes(
+    reader: Box<dyn RecordingReader>,
+    array: &axes::ImuArray,
+    calibration: Option<&CalibrationFile>,
+    resample: ResampleOptions,
+) -> Result<[ModelSeries; 3], IngestError> {
+    let path = reader.path().to_path_buf();
+    let name = || path.display().to_string();
+    let mut axes = axes::AxesReader::new(reader, array, calibration)
+        .map_err(|source| IngestError::Calibration { path: name(), source })?;
+    let names = axes.header().layout.names();
+    let mut rs = Vec::with_capacity(3);
+    for _ in axes::Axis::ALL {
+        let r = Resampler::new(names.clone(), resample.clone());
+        rs.push(r.map_err(|source| IngestError::Resample { path: name(), source })?);
+    }
+    while let Some(b) = axes.next_calibrated()? {
+        for (r, axis) in rs.iter_mut().zip(axes::Axis::ALL) {
+            r.push(&axes.body(&b, axis)).map_err(|source| IngestError::Resample { path: name(), source })?;
+        }
+    }
+    let mut series = rs.into_iter().map(|r| r.finish().0);
+    Ok(std::array::from_fn(|_| series.next().expect("three axes")))
+}

@@ -7,7 +7,6 @@
 //!
 //! [`AxisReader`]: crate::ingest::axes::AxisReader
 
-use std::ops::ControlFlow;
 use std::path::Path;
 
 use super::recording::{BodyAxis, Identity, MemoryRecording, Recording};
@@ -15,7 +14,7 @@ use super::{compute_into, write_synced, Cancel, Job, JobFiles, JobOptions, Outpu
 use crate::calibrate::CalibrationFile;
 use crate::fusion::accelerometers::{self, FusedAcceleration};
 use crate::ingest::axes::{Axis, ImuArray};
-use crate::ingest::ingest_from;
+use crate::ingest::ingest_axes;
 use crate::ingest::spilled::split_axes;
 use crate::ingest::IngestError;
 use crate::io::columns::{ChannelUnit, ColumnMap, GyroColumns};
@@ -121,7 +120,7 @@ pub(super) fn compute_axes(
             false => done.warnings.push(format!("axis {}: {note}", axis.name())),
         }
     }
-    let acc = accelerometers(Recording::File { path: input, size, axis: None }, array, p, calibration, tmp)?;
+    let acc = accelerometers(Recording::File { path: input, size, axis: None }, array, p, calibration)?;
     if acc.is_none() {
         done.warnings.push("no accelerometers: the virtual IMU holds the rates only".into());
     }
@@ -179,7 +178,6 @@ fn accelerometers(
     gyros: &ImuArray,
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
-    scratch: &Path,
 ) -> Result<Option<[FusedAcceleration; 3]>, RunError> {
     let mut read = p.read_options();
     read.not_gyros.clear();
@@ -226,12 +224,8 @@ fn accelerometers(
     // the mountings of the gyros' IMUs (the volts calibration is the gyros' alone)
     let mountings =
         CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
-    let mut fused = Vec::with_capacity(3);
-    for spill in split_axes(input.open_with(&read)?, &array, Some(&mountings), scratch, &|| false)? {
-        let got = ingest_from(spill.open()?, None, p.resample_options(), &mut |_| ControlFlow::Continue(()))?;
-        fused.push(accelerometers::average(&got.series));
-    }
-    Ok(Some(fused.try_into().expect("three axes")))
+    let series = ingest_axes(input.open_with(&read)?, &array, Some(&mountings), p.resample_options())?;
+    Ok(Some(series.map(|s| accelerometers::average(&s))))
 }
 
 /// What [`fuse_imu_table`] returns: each body axis' tables and report, and the virtual IMU.
@@ -263,8 +257,7 @@ pub(super) fn fuse_imu_table(
         axes.push(super::fuse_in_memory(recording, p, calibration, meta, cancel)?);
     }
     let axes: [TableResult; 3] = axes.try_into().expect("three axes");
-    let scratch = std::env::temp_dir();
-    let acc = accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration, &scratch)?;
+    let acc = accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration)?;
     let rows = |a: usize| -> AxisRows { Box::new(axes[a].tables.fused.batches.clone().into_iter().map(Ok)) };
     // (no input_hash: each axis' tables hash that axis' samples, and none is the table's)
     let sinks = ImuSinks { table: Some((&Destination::Memory, meta.as_slice())), bag: None };
