@@ -287,6 +287,19 @@ pub fn run_job(
     let t0 = Instant::now();
     let p = opts.pipeline;
     let out = opts.out_dir.join(name);
+    // a bag folder's output named after it beside it would be the bag itself: replacing it
+    // would delete the recording
+    if let (Ok(a), Ok(b)) = (std::fs::canonicalize(input), std::fs::canonicalize(&out)) {
+        if a.starts_with(&b) {
+            return Err(RunError::Io(IoError::new(
+                input,
+                crate::io::IoErrorKind::Invalid(format!(
+                    "the output folder {} is the recording itself (or holds it): give another --out",
+                    out.display()
+                )),
+            )));
+        }
+    }
     let calibration = calibration_for(input, p)?;
     // one run at a time per output: a second run on the same folder waits, then finds the
     // output up to date (the lock goes with the process, even a killed one)

@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
 
 import numpy as np
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 
@@ -36,9 +38,10 @@ def board():
     return stamps, rate, acc
 
 
-def write_bag(path, board, rows, silent=None):
+def write_bag(path, board, rows, silent=None, no_acc=()):
     """One rosbag2 folder (MCAP storage) of `rows` of the board: /<imu>/imu per IMU;
-    `silent` (imu, rows) publishes nothing then."""
+    `silent` (imu, rows) publishes nothing then; the IMUs `no_acc` have no accelerometer
+    (zeros with covariance[0] = -1, as REP 145 says)."""
     stamps, rate, acc = board
     Imu = TYPES.types["sensor_msgs/msg/Imu"]
     Header = TYPES.types["std_msgs/msg/Header"]
@@ -61,8 +64,8 @@ def write_bag(path, board, rows, silent=None):
                     orientation_covariance=unknown,
                     angular_velocity=Vector3(x=wx, y=wy, z=wz),
                     angular_velocity_covariance=np.zeros(9),
-                    linear_acceleration=Vector3(x=ax, y=ay, z=az),
-                    linear_acceleration_covariance=np.zeros(9),
+                    linear_acceleration=Vector3(x=0.0, y=0.0, z=0.0) if i in no_acc else Vector3(x=ax, y=ay, z=az),
+                    linear_acceleration_covariance=unknown if i in no_acc else np.zeros(9),
                 )
                 w.write(conns[i], ns, TYPES.serialize_cdr(msg, "sensor_msgs/msg/Imu"))
 
@@ -187,8 +190,8 @@ def test_an_imu_that_drops_out_is_an_error_in_diagnostics(cli, board, tmp_path):
     n = len(board[0])
     # imu3 publishes nothing for 5 minutes in the middle
     write_bag(tmp_path / "dropout", board, range(n), silent=("imu3", range(n // 2, n // 2 + 3000)))
-    gyrofuse_cli(cli, "run", tmp_path / "dropout", "--out", tmp_path, "--format", "mcap", "--quiet")
-    with Reader(tmp_path / "dropout" / "bag") as r:
+    gyrofuse_cli(cli, "run", tmp_path / "dropout", "--out", tmp_path / "out", "--format", "mcap", "--quiet")
+    with Reader(tmp_path / "out" / "dropout" / "bag") as r:
         diagnostics = [
             (t, TYPES.deserialize_cdr(raw, c.msgtype)) for c, t, raw in r.messages() if c.topic == "/diagnostics"
         ]
@@ -204,3 +207,21 @@ def test_an_imu_that_drops_out_is_an_error_in_diagnostics(cli, board, tmp_path):
     # the others stayed working throughout
     others = [s.level for _, m in diagnostics for s in m.status if s.hardware_id != "imu3"]
     assert set(others) == {0}
+
+
+def test_imus_without_accelerometers_are_left_out_of_the_acceleration(cli, board, tmp_path):
+    n = len(board[0])
+    write_bag(tmp_path / "partial", board, range(0, n, 3), no_acc=("imu5", "imu6"))
+    gyrofuse_cli(cli, "run", tmp_path / "partial", "--out", tmp_path / "out", "--quiet")
+    imu = pq.read_table(tmp_path / "out" / "partial" / "imu.parquet")
+    # four IMUs read gravity; two zeros averaged in would read 2/3 of it
+    assert pc.mean(imu["acc_z"]).as_py() == pytest.approx(-9.98, abs=0.05)
+    # none at all: the virtual IMU holds the rates only
+    write_bag(tmp_path / "none", board, range(0, n, 3), no_acc=tuple(IMUS))
+    gyrofuse_cli(cli, "run", tmp_path / "none", "--out", tmp_path / "out", "--quiet")
+    assert "acc_z" not in pq.read_table(tmp_path / "out" / "none" / "imu.parquet").column_names
+    # an output that would be the bag itself is refused, the bag left as it was
+    before = sorted(p.name for p in (tmp_path / "none").iterdir())
+    p = subprocess.run([str(cli), "run", tmp_path / "none", "--out", tmp_path, "--quiet"], capture_output=True, text=True)
+    assert p.returncode == 1 and "is the recording itself" in p.stderr, p.stderr
+    assert sorted(p.name for p in (tmp_path / "none").iterdir()) == before

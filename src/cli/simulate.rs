@@ -296,7 +296,10 @@ fn run_board(args: &Args, format: Format, cfg: SimConfig) -> Result<ExitCode> {
     let body_targets: Vec<AtomicPath> = body_out.iter().map(|p| AtomicPath::new(p)).collect();
     let mut body_writers = body_targets
         .iter()
-        .map(|t| io::create(t.tmp(), format, &sim.body_layout(), &sim.metadata(), &WriteOptions::default()))
+        .map(|t| {
+            io::create(t.tmp(), format, &sim.body_layout(), &sim.metadata(), &WriteOptions::default())
+                .map_err(err(t.dest()))
+        })
         .collect::<Result<Vec<_>, _>>()?;
     let total = (args.duration * sim.output_rate_hz()).round() as u64;
     let bar = progress(total);
@@ -310,8 +313,7 @@ fn run_board(args: &Args, format: Format, cfg: SimConfig) -> Result<ExitCode> {
         bar.set_position(rows);
     }
     bar.finish_and_clear();
-    writer.finish().map_err(err(&args.output))?;
-    target.commit()?;
+    // the board's mountings and body arrays first: a board that looks complete has them
     for ((mut w, t), p) in body_writers.into_iter().zip(body_targets).zip(&body_out) {
         w.finish().map_err(err(p))?;
         t.commit()?;
@@ -320,6 +322,8 @@ fn run_board(args: &Args, format: Format, cfg: SimConfig) -> Result<ExitCode> {
     if let Some(p) = &args.truth_out {
         write_text(p, &serde_json::to_string_pretty(&sim.truths())?)?;
     }
+    writer.finish().map_err(err(&args.output))?;
+    target.commit()?;
     eprintln!(
         "{}: {rows} rows of {} three-axis IMUs at {} Hz, mountings in {}",
         args.output.display(),

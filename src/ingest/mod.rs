@@ -1,8 +1,10 @@
 //! The first three stages in one streaming pass: source -> calibrate -> resample.
 //!
 //! Memory stays at one input batch plus the model-rate series (86,400 samples a day at
-//! 1 Hz), whatever the recording's length. A three-axis recording is read one body axis
-//! at a time ([`axes`]), each a co-axial array from here on.
+//! 1 Hz), whatever the recording's length. A three-axis recording's body axes ([`axes`])
+//! are each a co-axial array from here on: decoded once into files
+//! ([`spilled::split_axes`]) that each axis' job reads, or resampled together
+//! ([`ingest_axes`]); a table in memory is read one axis at a time ([`axes::AxisReader`]).
 
 pub mod axes;
 pub mod spilled;
@@ -111,6 +113,7 @@ pub fn ingest_axes(
     array: &axes::ImuArray,
     calibration: Option<&CalibrationFile>,
     resample: ResampleOptions,
+    stop: &dyn Fn() -> bool,
 ) -> Result<[ModelSeries; 3], IngestError> {
     let path = reader.path().to_path_buf();
     let name = || path.display().to_string();
@@ -123,6 +126,9 @@ pub fn ingest_axes(
         rs.push(r.map_err(|source| IngestError::Resample { path: name(), source })?);
     }
     while let Some(b) = axes.next_calibrated()? {
+        if stop() {
+            return Err(IngestError::Stopped(name()));
+        }
         for (r, axis) in rs.iter_mut().zip(axes::Axis::ALL) {
             r.push(&axes.body(&b, axis)).map_err(|source| IngestError::Resample { path: name(), source })?;
         }

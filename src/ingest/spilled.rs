@@ -4,8 +4,8 @@
 //! cost of a copy, not of decoding the recording again.
 //!
 //! The files hold the batches as the [`AxisReader`] would give them, in the machine's
-//! native layout (they never leave the job): per batch its row count, timestamps, values
-//! and temperatures. They live in the job's temporary folder and are removed when dropped.
+//! native layout (they never leave the job): per batch its row count, which gyros have
+//! temperatures, the timestamps, the values and those temperatures. They live in the job's temporary folder and are removed when dropped.
 //!
 //! [`AxisReader`]: super::axes::AxisReader
 
@@ -108,13 +108,15 @@ pub fn split_axes(
 const SPILLED_ROWS: usize = 8192;
 
 fn write_batch(w: &mut impl Write, b: &Batch) -> std::io::Result<()> {
-    let temps: Vec<&Vec<f64>> = b.temperatures.iter().filter(|t| !t.is_empty()).collect();
     w.write_all(&(b.len() as u64).to_ne_bytes())?;
-    w.write_all(&(temps.len() as u64).to_ne_bytes())?;
+    for t in &b.temperatures {
+        w.write_all(&[u8::from(!t.is_empty())])?;
+    }
     for t in &b.timestamps {
         w.write_all(&t.to_ne_bytes())?;
     }
-    for column in b.values.iter().chain(temps.iter().copied()) {
+    let temps = b.temperatures.iter().filter(|t| !t.is_empty());
+    for column in b.values.iter().chain(temps) {
         for v in column {
             w.write_all(&v.to_ne_bytes())?;
         }
@@ -131,13 +133,19 @@ struct SpilledReader {
 }
 
 impl SpilledReader {
-    fn word(&mut self) -> std::io::Result<Option<[u8; 8]>> {
+    /// The next batch's row count; `None` at the end of the file (a partial count is an
+    /// error: the file was cut).
+    fn rows(&mut self) -> std::io::Result<Option<usize>> {
         let mut buf = [0u8; 8];
-        match self.file.read_exact(&mut buf) {
-            Ok(()) => Ok(Some(buf)),
-            Err(e) if e.kind() == std::io::ErrorKind::UnexpectedEof => Ok(None),
-            Err(e) => Err(e),
+        let mut got = 0;
+        while got < 8 {
+            match self.file.read(&mut buf[got..])? {
+                0 if got == 0 => return Ok(None),
+                0 => return Err(std::io::ErrorKind::UnexpectedEof.into()),
+                n => got += n,
+            }
         }
+        Ok(Some(u64::from_ne_bytes(buf) as usize))
     }
 
     fn column(&mut self, rows: usize) -> std::io::Result<Vec<f64>> {
@@ -147,21 +155,20 @@ impl SpilledReader {
     }
 
     fn batch(&mut self) -> std::io::Result<Option<Batch>> {
-        let Some(rows) = self.word()? else { return Ok(None) };
-        let rows = u64::from_ne_bytes(rows) as usize;
-        let temps = self.word()?.map(u64::from_ne_bytes).ok_or(std::io::ErrorKind::UnexpectedEof)? as usize;
+        let Some(rows) = self.rows()? else { return Ok(None) };
+        let n = self.spill.header.layout.gyros.len();
+        let mut has_temperature = vec![0u8; n];
+        self.file.read_exact(&mut has_temperature)?;
         self.bytes.resize(rows * 8, 0);
         self.file.read_exact(&mut self.bytes)?;
         let timestamps =
             self.bytes.chunks_exact(8).map(|c| i64::from_ne_bytes(c.try_into().expect("8 bytes"))).collect();
-        let spill = self.spill.clone();
-        let layout = &spill.header.layout;
-        let values = (0..layout.gyros.len()).map(|_| self.column(rows)).collect::<std::io::Result<Vec<_>>>()?;
-        let mut temperatures = vec![Vec::new(); layout.gyros.len()];
-        let with_temperature: Vec<usize> =
-            layout.gyros.iter().enumerate().filter(|(_, g)| g.has_temperature).map(|(k, _)| k).collect();
-        for k in with_temperature.into_iter().take(temps) {
-            temperatures[k] = self.column(rows)?;
+        let values = (0..n).map(|_| self.column(rows)).collect::<std::io::Result<Vec<_>>>()?;
+        let mut temperatures = vec![Vec::new(); n];
+        for (t, has) in temperatures.iter_mut().zip(has_temperature) {
+            if has == 1 {
+                *t = self.column(rows)?;
+            }
         }
         Ok(Some(Batch { timestamps, values, temperatures }))
     }
@@ -173,6 +180,128 @@ impl RecordingReader for SpilledReader {
     }
 
     fn next_batch(&mut self) -> IoResult<Option<Batch>> {
-        self.batch().map_err(|e| IoError::new(&self.spill.path, e))
+        self.batch().map_err(|e| {
+            let what = format!("its body axis, kept in {}: {e}", self.spill.path.display());
+            IoError::new(&self.spill.header.path, crate::io::IoErrorKind::Invalid(what))
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::axes::AxisReader;
+    use super::*;
+    use crate::calibrate::mounting::ImuMounting;
+    use crate::io::{Format, SourceInfo};
+    use crate::series::{GyroInfo, Layout, Quantity};
+
+    /// Batches handed out one after the other.
+    struct Batches(Header, std::vec::IntoIter<Batch>);
+
+    impl RecordingReader for Batches {
+        fn header(&self) -> &Header {
+            &self.0
+        }
+        fn next_batch(&mut self) -> IoResult<Option<Batch>> {
+            Ok(self.1.next())
+        }
+    }
+
+    /// Two IMUs, imu1 with temperatures, in batches of 20,000 and 7 rows.
+    fn board() -> (Header, Vec<Batch>) {
+        let gyros = ["imu1", "imu2"]
+            .iter()
+            .flat_map(|imu| {
+                ["x", "y", "z"].map(|a| GyroInfo {
+                    name: format!("{imu}_{a}"),
+                    quantity: Quantity::Rate,
+                    has_temperature: *imu == "imu1",
+                })
+            })
+            .collect();
+        let header = Header {
+            path: "board.parquet".into(),
+            format: Format::Parquet,
+            layout: Layout { gyros },
+            info: SourceInfo::default(),
+        };
+        let batch = |start: usize, n: usize| Batch {
+            timestamps: (start..start + n).map(|t| t as i64 * 5_000_000).collect(),
+            values: (0..6).map(|k| (start..start + n).map(|t| ((t * 7 + k) % 13) as f64 - 6.0).collect()).collect(),
+            temperatures: (0..6)
+                .map(|k| if k < 3 { (start..start + n).map(|t| 20.0 + t as f64 * 1e-3).collect() } else { Vec::new() })
+                .collect(),
+        };
+        (header, vec![batch(0, 20_000), batch(20_000, 7)])
+    }
+
+    #[test]
+    fn the_spilled_axes_are_the_axis_readers_batches() {
+        let (header, batches) = board();
+        let array = ImuArray::of(&header.layout).unwrap().unwrap();
+        let rotation = Some([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
+        let mut calibration = CalibrationFile::default();
+        calibration.imus.insert("imu2".into(), ImuMounting { rotation, quaternion: None });
+        let dir = std::env::temp_dir();
+        let reader = Box::new(Batches(header.clone(), batches.clone().into_iter()));
+        let spills = split_axes(reader, &array, Some(&calibration), &dir, &|| false).unwrap();
+        for (axis, spill) in Axis::ALL.into_iter().zip(&spills) {
+            let direct = AxisReader::new(
+                Box::new(Batches(header.clone(), batches.clone().into_iter())),
+                &array,
+                axis,
+                Some(&calibration),
+            )
+            .unwrap();
+            let mut want = Batch::with_gyros(2);
+            let mut direct: Box<dyn RecordingReader> = Box::new(direct);
+            while let Some(b) = direct.next_batch().unwrap() {
+                want.timestamps.extend(b.timestamps);
+                for k in 0..2 {
+                    want.values[k].extend(&b.values[k]);
+                    want.temperatures[k].extend(&b.temperatures[k]);
+                }
+            }
+            // twice: every open reads from the start
+            for _ in 0..2 {
+                let mut got = Batch::with_gyros(2);
+                let mut r = spill.open().unwrap();
+                while let Some(b) = r.next_batch().unwrap() {
+                    assert!(b.len() <= SPILLED_ROWS);
+                    got.timestamps.extend(b.timestamps);
+                    for k in 0..2 {
+                        got.values[k].extend(&b.values[k]);
+                        got.temperatures[k].extend(&b.temperatures[k]);
+                    }
+                }
+                assert_eq!(got, want, "axis {}", axis.name());
+            }
+            let got = &want;
+            assert_eq!(got.temperatures[0].len(), 20_007);
+            assert!(got.temperatures[1].is_empty());
+            assert_eq!(spill.header().layout.names(), vec!["imu1", "imu2"]);
+        }
+        let paths: Vec<PathBuf> = spills.iter().map(|s| s.path.clone()).collect();
+        drop(spills);
+        assert!(paths.iter().all(|p| !p.exists()), "the files go with the spills");
+    }
+
+    #[test]
+    fn a_cut_file_is_an_error_naming_the_recording() {
+        let (header, batches) = board();
+        let array = ImuArray::of(&header.layout).unwrap().unwrap();
+        let reader = Box::new(Batches(header, batches.into_iter()));
+        let spills = split_axes(reader, &array, None, &std::env::temp_dir(), &|| false).unwrap();
+        let len = std::fs::metadata(&spills[0].path).unwrap().len();
+        std::fs::OpenOptions::new().write(true).open(&spills[0].path).unwrap().set_len(len - 3).unwrap();
+        let mut r = spills[0].open().unwrap();
+        let e = loop {
+            match r.next_batch() {
+                Ok(Some(_)) => continue,
+                Ok(None) => panic!("a cut file read as complete"),
+                Err(e) => break e.to_string(),
+            }
+        };
+        assert!(e.contains("board.parquet"), "{e}");
     }
 }

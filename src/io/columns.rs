@@ -110,10 +110,7 @@ impl ColumnMap {
             // a channel's own temperature, else (a three-axis IMU's channel `<imu>_x`) its
             // IMU's one sensor, `<imu>_temp_c`
             let own = format!("{name}_temp_c");
-            let imu = name
-                .rsplit_once('_')
-                .filter(|(imu, axis)| !imu.is_empty() && matches!(*axis, "x" | "y" | "z"))
-                .map(|(imu, _)| format!("{imu}_temp_c"));
+            let imu = crate::series::imus::split_channel(name).map(|(imu, _)| format!("{imu}_temp_c"));
             let temperature = match has(&own) {
                 true => Some(own),
                 false => imu.filter(|t| has(t)),

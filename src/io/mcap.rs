@@ -601,6 +601,10 @@ impl RecordingReader for McapReader {
                         for (r, a) in rates.iter_mut().zip(axes.iter()) {
                             *r = match self.field {
                                 ImuField::AngularVelocity => a.of(&imu.angular_velocity).to_degrees(),
+                                // (REP 145: covariance[0] = -1 says there is no measurement)
+                                ImuField::LinearAcceleration if imu.linear_acceleration_covariance[0] == -1.0 => {
+                                    f64::NAN
+                                }
                                 ImuField::LinearAcceleration => a.of(&imu.linear_acceleration),
                             };
                         }

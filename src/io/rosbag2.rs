@@ -209,6 +209,11 @@ impl BagWriter {
     /// Appends message `cdr` on `topic`, received (log time and publish time) at `ns`.
     pub fn write(&mut self, topic: BagTopic, ns: i64, cdr: &[u8]) -> IoResult<()> {
         let t = u64::try_from(ns).map_err(|_| self.invalid(format!("timestamp {ns} ns is before 1970")))?;
+        if t < self.last_ns {
+            return Err(
+                self.invalid(format!("message at {t} ns after one at {} ns: a bag is in time order", self.last_ns))
+            );
+        }
         let entry = &mut self.topics[topic.0];
         let header = MessageHeader { channel_id: entry.2, sequence: entry.3 as u32, log_time: t, publish_time: t };
         entry.3 += 1;
@@ -218,8 +223,9 @@ impl BagWriter {
         r.map_err(|e| self.invalid(e.to_string()))
     }
 
-    /// Closes the storage file and writes `metadata.yaml`.
-    pub fn finish(self) -> IoResult<()> {
+    /// Closes the storage file and writes `metadata.yaml`; returns the files written,
+    /// relative to the folder's parent (`bag/metadata.yaml`, `bag/bag_0.mcap`).
+    pub fn finish(self) -> IoResult<Vec<String>> {
         let BagWriter { dir, file_name, path, writer, topics, first_ns, last_ns } = self;
         close_writer(writer, &path)?;
         let start = first_ns.unwrap_or(0);
@@ -247,7 +253,7 @@ impl BagWriter {
             compression_mode: "",
             relative_file_paths: vec![file_name.clone()],
             files: vec![FileInformation {
-                path: file_name,
+                path: file_name.clone(),
                 starting_time: SinceEpoch { nanoseconds_since_epoch: start },
                 duration,
                 message_count: count,
@@ -258,7 +264,9 @@ impl BagWriter {
         let meta = dir.join(METADATA);
         let mut f = File::create(&meta).map_err(|e| IoError::new(&meta, e))?;
         std::io::Write::write_all(&mut f, text.as_bytes()).map_err(|e| IoError::new(&meta, e))?;
-        f.sync_all().map_err(|e| IoError::new(&meta, e))
+        f.sync_all().map_err(|e| IoError::new(&meta, e))?;
+        let folder = dir.file_name().map_or(String::new(), |s| s.to_string_lossy().into_owned());
+        Ok(vec![format!("{folder}/{METADATA}"), format!("{folder}/{file_name}")])
     }
 }
 

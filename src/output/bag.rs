@@ -34,6 +34,8 @@ pub struct AxisFault {
 
 /// The rosbag2 folder of the virtual IMU, written row block by row block.
 pub struct ImuBag {
+    /// The folder (named in errors).
+    dir: std::path::PathBuf,
     bag: BagWriter,
     imu: BagTopic,
     diagnostics: BagTopic,
@@ -54,12 +56,14 @@ impl ImuBag {
     /// axis are `faults`; messages carry `frame_id`.
     pub fn create(dir: &Path, frame_id: &str, imus: &[String], faults: Vec<AxisFault>) -> IoResult<ImuBag> {
         let mut bag = BagWriter::create(dir)?;
+        let dir = dir.to_path_buf();
         let imu = bag.add_topic(IMU_TOPIC, IMU, IMU_SCHEMA)?;
         let diagnostics = bag.add_topic(DIAGNOSTICS_TOPIC, DIAGNOSTIC_ARRAY, DIAGNOSTIC_ARRAY_SCHEMA)?;
         let mut changes: Vec<i64> = faults.iter().flat_map(|f| [f.fault.start_ns, f.fault.end_ns]).collect();
         changes.sort_unstable();
         changes.dedup();
         Ok(ImuBag {
+            dir,
             bag,
             imu,
             diagnostics,
@@ -132,10 +136,7 @@ impl ImuBag {
 
     fn stamp(&self, ns: i64) -> IoResult<Time> {
         Time::from_ns(ns).ok_or_else(|| {
-            IoError::new(
-                Path::new(IMU_TOPIC),
-                IoErrorKind::Invalid(format!("timestamp {ns} ns does not fit a ROS time")),
-            )
+            IoError::new(&self.dir, IoErrorKind::Invalid(format!("timestamp {ns} ns does not fit a ROS time")))
         })
     }
 
@@ -194,8 +195,8 @@ impl ImuBag {
     }
 
     /// Sends the statuses of the changes after the last row (faults that end with the
-    /// recording) and writes the bag's metadata.
-    pub fn finish(mut self) -> IoResult<()> {
+    /// recording) and writes the bag's metadata; returns the files written (`bag/...`).
+    pub fn finish(mut self) -> IoResult<Vec<String>> {
         while self.next_change < self.changes.len() {
             if self.last_status.is_some() {
                 self.send_status(self.changes[self.next_change])?;

@@ -1,11 +1,9 @@
-//! The job of a three-axis recording: each body axis is computed exactly as a co-axial
-//! recording's job (its channels turned into the body frame by [`AxisReader`]) into
-//! `axis=<a>/`, so that every axis keeps the single-axis contract and a dataset reader sees
+//! The job of a three-axis recording: the recording is decoded once into its body axes
+//! ([`split_axes`]: its channels calibrated and turned into the body frame), then each axis
+//! is computed exactly as a co-axial recording's job into `axis=<a>/`, so that every axis keeps the single-axis contract and a dataset reader sees
 //! `<stem>/*/fused.parquet` partitioned by `axis`; then the virtual IMU (`imu.parquet`) and
 //! the stem's page are assembled from the three, with the ROS 2 bag (`bag/`) when MCAP
 //! outputs are asked for.
-//!
-//! [`AxisReader`]: crate::ingest::axes::AxisReader
 
 use std::path::Path;
 
@@ -120,7 +118,12 @@ pub(super) fn compute_axes(
             false => done.warnings.push(format!("axis {}: {note}", axis.name())),
         }
     }
-    let acc = accelerometers(Recording::File { path: input, size, axis: None }, array, p, calibration)?;
+    let acc = accelerometers(Recording::File { path: input, size, axis: None }, array, p, calibration, &stop).map_err(
+        |e| match e {
+            RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(input.to_path_buf()),
+            e => e,
+        },
+    )?;
     if acc.is_none() {
         done.warnings.push("no accelerometers: the virtual IMU holds the rates only".into());
     }
@@ -156,8 +159,7 @@ pub(super) fn compute_axes(
                 bag.skipped
             ));
         }
-        bag.finish()?;
-        files.extend([format!("{BAG_DIR}/{}", crate::io::rosbag2::METADATA), format!("{BAG_DIR}/{BAG_DIR}_0.mcap")]);
+        files.extend(bag.finish()?);
     }
     if p.report.html {
         let axes: Vec<(&str, &report::Report)> = reports.iter().map(|(a, r)| (*a, r)).collect();
@@ -178,6 +180,7 @@ fn accelerometers(
     gyros: &ImuArray,
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
+    stop: &dyn Fn() -> bool,
 ) -> Result<Option<[FusedAcceleration; 3]>, RunError> {
     let mut read = p.read_options();
     read.not_gyros.clear();
@@ -216,7 +219,7 @@ fn accelerometers(
     }
     let layout = input.open_with(&io::ReadOptions { sort: false, ..read.clone() })?.layout().clone();
     let Some(array) = ImuArray::of_accelerometers(&layout).map_err(bad)? else {
-        return Ok(None); // (Imu topics whose linear acceleration is never measured)
+        return Ok(None);
     };
     if let Some(imu) = array.imus.iter().find(|i| !gyros.imus.contains(i)) {
         return Err(bad(format!("accelerometers of '{imu}', which has no gyros (IMUs: {})", gyros.imus.join(", "))));
@@ -224,8 +227,10 @@ fn accelerometers(
     // the mountings of the gyros' IMUs (the volts calibration is the gyros' alone)
     let mountings =
         CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
-    let series = ingest_axes(input.open_with(&read)?, &array, Some(&mountings), p.resample_options())?;
-    Ok(Some(series.map(|s| accelerometers::average(&s))))
+    let series = ingest_axes(input.open_with(&read)?, &array, Some(&mountings), p.resample_options(), stop)?;
+    let fused = series.map(|s| accelerometers::average(&s));
+    // (Imu topics that never measure their linear acceleration: no accelerometers)
+    Ok(fused.iter().any(|f| f.mean.iter().any(|m| m.is_finite())).then_some(fused))
 }
 
 /// What [`fuse_imu_table`] returns: each body axis' tables and report, and the virtual IMU.
@@ -257,7 +262,14 @@ pub(super) fn fuse_imu_table(
         axes.push(super::fuse_in_memory(recording, p, calibration, meta, cancel)?);
     }
     let axes: [TableResult; 3] = axes.try_into().expect("three axes");
-    let acc = accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration)?;
+    let stop = || cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+    let acc =
+        accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration, &stop).map_err(|e| {
+            match e {
+                RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(label.to_path_buf()),
+                e => e,
+            }
+        })?;
     let rows = |a: usize| -> AxisRows { Box::new(axes[a].tables.fused.batches.clone().into_iter().map(Ok)) };
     // (no input_hash: each axis' tables hash that axis' samples, and none is the table's)
     let sinks = ImuSinks { table: Some((&Destination::Memory, meta.as_slice())), bag: None };

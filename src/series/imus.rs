@@ -51,7 +51,8 @@ impl ImuArray {
     }
 
     /// The layout of one body axis: a rate gyro per IMU, named after it, with the
-    /// temperature of its x channel when it has one.
+    /// temperature of its x channel when it has one (for an array of accelerometers,
+    /// [`ImuArray::of_accelerometers`], the "rates" are its m/s^2, resampled alike).
     pub fn axis_layout(&self) -> Layout {
         Layout {
             gyros: self
@@ -84,6 +85,13 @@ impl ImuArray {
     }
 }
 
+/// The IMU and axis of a three-axis channel's name `<imu>_x`, `<imu>_y`, `<imu>_z`.
+pub fn split_channel(name: &str) -> Option<(&str, Axis)> {
+    let (imu, axis) = name.rsplit_once('_')?;
+    let axis = Axis::ALL.into_iter().find(|a| a.name() == axis)?;
+    (!imu.is_empty()).then_some((imu, axis))
+}
+
 /// The channels of `layout` whose quantity `wanted` takes, grouped per IMU by their names
 /// `<imu>_x`, `<imu>_y`, `<imu>_z`: the IMUs in the order of their first channel and the
 /// positions of each one's three; `None` when a channel is outside the naming or no IMU
@@ -94,11 +102,7 @@ fn group(
     wanted: impl Fn(Quantity) -> bool,
     what: &str,
 ) -> Result<Option<(Vec<String>, Vec<[usize; 3]>)>, String> {
-    let split = |name: &str| {
-        let (imu, axis) = name.rsplit_once('_')?;
-        let axis = Axis::ALL.into_iter().find(|a| a.name() == axis)?;
-        (!imu.is_empty()).then(|| (imu.to_string(), axis))
-    };
+    let split = |name: &str| split_channel(name).map(|(imu, axis)| (imu.to_string(), axis));
     let mut imus: Vec<String> = Vec::new();
     let mut channels: Vec<[Option<usize>; 3]> = Vec::new();
     for (k, g) in layout.gyros.iter().enumerate().filter(|(_, g)| wanted(g.quantity)) {
