@@ -501,10 +501,22 @@ pub fn fuse_table(
     calibration: Option<&CalibrationFile>,
     cancel: Option<&Cancel>,
 ) -> Result<TableResult, RunError> {
-    match fuse_any_table_as(input, p, calibration, cancel, false)? {
-        TableFusion::CoAxial(r) => Ok(r),
-        TableFusion::ThreeAxis(_) => unreachable!("refused"),
+    // fused as one co-axial array, a three-axis table would mix x with y and z
+    if let Some(a) = table_array(input, p)? {
+        return Err(RunError::Io(IoError::new(
+            Path::new(&input.name),
+            crate::io::IoErrorKind::Invalid(format!(
+                "a three-axis array ({} IMUs: {}): fuse it with fuse_any_table (the Python package's fuse() does), \
+                 or one axis' columns at a time",
+                a.imus.len(),
+                a.imus.join(", ")
+            )),
+        )));
     }
+    let calibration = given_or_configured(calibration, p)?;
+    let calibration = calibration.as_deref();
+    let meta = table_metadata(p, &input.name, None);
+    fuse_in_memory(Recording::Memory { table: input, axis: None }, p, calibration, meta, cancel)
 }
 
 /// [`fuse_table`] for any table: a three-axis one (channels `<imu>_x`, `<imu>_y`,
@@ -515,48 +527,30 @@ pub fn fuse_any_table(
     calibration: Option<&CalibrationFile>,
     cancel: Option<&Cancel>,
 ) -> Result<TableFusion, RunError> {
-    fuse_any_table_as(input, p, calibration, cancel, true)
+    let Some(array) = table_array(input, p)? else {
+        return Ok(TableFusion::CoAxial(fuse_table(input, p, calibration, cancel)?));
+    };
+    let calibration = given_or_configured(calibration, p)?;
+    let calibration = calibration.as_deref();
+    Ok(TableFusion::ThreeAxis(Box::new(axes::fuse_imu_table(input, &array, p, calibration, cancel)?)))
 }
 
-fn fuse_any_table_as(
-    input: &MemoryRecording,
+/// The calibration given, else the pipeline's `input.calibration`.
+fn given_or_configured<'a>(
+    given: Option<&'a CalibrationFile>,
     p: &Pipeline,
-    calibration: Option<&CalibrationFile>,
-    cancel: Option<&Cancel>,
-    three_axis: bool,
-) -> Result<TableFusion, RunError> {
-    let configured;
-    let calibration = match calibration {
-        Some(c) => Some(c),
-        None => {
-            configured = configured_calibration(p)?;
-            configured.as_ref()
-        }
-    };
+) -> Result<Option<std::borrow::Cow<'a, CalibrationFile>>, RunError> {
+    Ok(match given {
+        Some(c) => Some(std::borrow::Cow::Borrowed(c)),
+        None => configured_calibration(p)?.map(std::borrow::Cow::Owned),
+    })
+}
+
+/// The IMUs of a table in memory when it is a three-axis array.
+fn table_array(input: &MemoryRecording, p: &Pipeline) -> Result<Option<ImuArray>, RunError> {
     let reader = Recording::Memory { table: input, axis: None }.open(p)?;
-    let array = ImuArray::of(reader.layout())
-        .map_err(|e| RunError::Io(IoError::new(Path::new(&input.name), crate::io::IoErrorKind::NoGyroData(e))))?;
-    drop(reader);
-    match array {
-        None => {
-            let meta = table_metadata(p, &input.name, None);
-            let recording = Recording::Memory { table: input, axis: None };
-            Ok(TableFusion::CoAxial(fuse_in_memory(recording, p, calibration, meta, cancel)?))
-        }
-        Some(a) if three_axis => {
-            Ok(TableFusion::ThreeAxis(Box::new(axes::fuse_imu_table(input, &a, p, calibration, cancel)?)))
-        }
-        // fused as one co-axial array, a three-axis table would mix x with y and z
-        Some(a) => Err(RunError::Io(IoError::new(
-            Path::new(&input.name),
-            crate::io::IoErrorKind::Invalid(format!(
-                "a three-axis array ({} IMUs: {}): fuse it with fuse_any_table (the Python package's fuse() does), \
-                 or one axis' columns at a time",
-                a.imus.len(),
-                a.imus.join(", ")
-            )),
-        ))),
-    }
+    ImuArray::of(reader.layout())
+        .map_err(|e| RunError::Io(IoError::new(Path::new(&input.name), crate::io::IoErrorKind::NoGyroData(e))))
 }
 
 /// Computes `recording` (a table in memory, or one body axis of it) with its tables kept
