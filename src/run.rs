@@ -341,7 +341,7 @@ pub fn run_job(
     let job = Job { name, p, opts, meta, on_plan, on_window };
     let job = match &array {
         None => {
-            let c = compute_into(Recording::File { path: input, size, axis: None }, &tmp, calibration.as_ref(), &job)?;
+            let c = compute_into(Recording::File { path: input, size }, &tmp, calibration.as_ref(), &job)?;
             JobFiles {
                 files: c.1,
                 hash: c.0.identity.hash.clone(),

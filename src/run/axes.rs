@@ -118,12 +118,11 @@ pub(super) fn compute_axes(
             false => done.warnings.push(format!("axis {}: {note}", axis.name())),
         }
     }
-    let acc = accelerometers(Recording::File { path: input, size, axis: None }, array, p, calibration, &stop).map_err(
-        |e| match e {
+    let acc =
+        accelerometers(Recording::File { path: input, size }, array, p, calibration, &stop).map_err(|e| match e {
             RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(input.to_path_buf()),
             e => e,
-        },
-    )?;
+        })?;
     if acc.is_none() {
         done.warnings.push("no accelerometers: the virtual IMU holds the rates only".into());
     }

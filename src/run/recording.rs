@@ -43,8 +43,8 @@ pub(crate) struct BodyAxis<'a> {
 /// A job's recording.
 #[derive(Debug, Clone, Copy)]
 pub(crate) enum Recording<'a> {
-    /// A file (Parquet, MCAP or CSV) of `size` bytes, or one body axis of it.
-    File { path: &'a Path, size: u64, axis: Option<BodyAxis<'a>> },
+    /// A file (Parquet, MCAP or CSV) or a bag folder, of `size` bytes.
+    File { path: &'a Path, size: u64 },
     /// A table in memory, or one body axis of it.
     Memory { table: &'a MemoryRecording, axis: Option<BodyAxis<'a>> },
     /// One body axis of the file `source`, read once into a temporary file
@@ -61,7 +61,7 @@ impl Recording<'_> {
     /// Opens the recording for one pass with `read` (the accelerometers' columns, say).
     pub fn open_with(&self, read: &io::ReadOptions) -> Result<Box<dyn RecordingReader>, IoError> {
         match self {
-            Recording::File { path, axis, .. } => body_axis(io::open(path, read)?, axis.as_ref(), path),
+            Recording::File { path, .. } => io::open(path, read),
             // (the axis as it was read, whatever `read`)
             Recording::Spilled { spill, .. } => spill.open(),
             Recording::Memory { table: m, axis } => {
