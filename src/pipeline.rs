@@ -31,6 +31,7 @@ use crate::detect::DetectOptions;
 use crate::fusion::baseline::BaselineOptions;
 use crate::fusion::errors::ErrorModel;
 use crate::fusion::method::Method;
+use crate::fusion::rolling::{Correlation, RollingOptions};
 use crate::io::columns::ColumnMap;
 use crate::io::{McapOptions, ReadOptions};
 use crate::model::dcc::{DccSpec, DccStartup, QbarEstimator};
@@ -155,11 +156,21 @@ pub struct FusionConfig {
     pub max_weight: f64,
     /// Also apply the weights to the input-rate stream (`fused_input_rate.parquet`).
     pub input_rate_output: bool,
+    /// How a three-axis array's accelerometers are fused per body axis: the simple average
+    /// (co-located IMUs, no model to fit), or any of the gyros' methods, fitted to the
+    /// accelerometers' own errors. (Left out of the written pipeline at its default, so that
+    /// the outputs of co-axial runs stay as they were.)
+    #[serde(skip_serializing_if = "is_average")]
+    pub accelerometers: Method,
+}
+
+fn is_average(m: &Method) -> bool {
+    *m == Method::Average
 }
 
 impl Default for FusionConfig {
     fn default() -> Self {
-        FusionConfig { method: Method::Dcc, max_weight: 1.0, input_rate_output: false }
+        FusionConfig { method: Method::Dcc, max_weight: 1.0, input_rate_output: false, accelerometers: Method::Average }
     }
 }
 
@@ -473,6 +484,21 @@ impl Pipeline {
             not_gyros: self.report.reference.iter().filter_map(|r| r.own_column()).map(str::to_string).collect(),
             mcap: self.input.mcap.clone(),
             sort: self.input.sort,
+        }
+    }
+
+    /// The rolling estimation's options for `methods` (DCC estimates serve the CCC fusion
+    /// too; without DCC among them, its stage 2 is skipped).
+    pub fn rolling_options(&self, methods: &[Method]) -> RollingOptions {
+        RollingOptions {
+            window: self.rolling.window,
+            step: self.rolling.step,
+            shard_windows: self.rolling.shard_windows,
+            garch: self.model.garch_spec(),
+            dcc: self.model.dcc_spec(),
+            max_weight: self.fusion.max_weight,
+            correlation: if methods.contains(&Method::Dcc) { Correlation::Dynamic } else { Correlation::Constant },
+            errors: self.model.errors,
         }
     }
 

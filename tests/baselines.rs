@@ -204,3 +204,36 @@ fn a_compared_method_keeps_less_and_the_same_rate() {
     assert_eq!(figures.conditional, all.conditional);
     assert!(less.windows.is_empty() && less.conditional.is_none());
 }
+
+/// The accelerometers of a three-axis array fused by a gyro method: on four accelerometers
+/// reading gravity with noise levels 1:2:4:8, the DCC and Kalman fusions weight them by
+/// their noise and beat the simple average by far (its error is dominated by the noisiest
+/// one: 0.23 against an optimum of 0.087 m/s^2; the Kalman filter's random-walk state also
+/// averages the constant gravity over time); the average keeps the spread's variance.
+#[test]
+fn accelerometers_fused_by_a_gyro_method_weight_their_noise() {
+    use gyrofuse::fusion::accelerometers;
+    let (mut series, _) = white_array(41, 3600);
+    for c in &mut series.rates {
+        for t in 0..3600 {
+            c[t] = 9.80665 + c[t] * 10.0;
+        }
+    }
+    let rolling = RollingOptions::default();
+    let baselines = BaselineOptions::default();
+    let sd_of = |m: Method| {
+        let (f, notes) = accelerometers::fuse(&series, m, &rolling, &baselines);
+        assert!(f.mean[400..].iter().all(|v| v.is_finite()), "{m}: {notes:?}");
+        // (a variance is positive, or unknown where the identified covariance gives none)
+        assert!(f.variance[400..].iter().all(|v| v.is_nan() || *v > 0.0), "{m}");
+        let sd = std_after(&f.mean, 400);
+        eprintln!("{m}: 1-sigma {sd:.4} m/s^2, notes {notes:?}");
+        sd
+    };
+    let average = sd_of(Method::Average);
+    assert!((average - 0.230).abs() < 0.02, "{average}");
+    for m in [Method::Dcc, Method::Ccc, Method::KalmanRw, Method::StaticOlc] {
+        let sd = sd_of(m);
+        assert!(sd < 0.11 && sd < 0.5 * average, "{m}: {sd} against the average's {average}");
+    }
+}

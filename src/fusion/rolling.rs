@@ -184,7 +184,8 @@ pub struct Fusion {
     /// Fused rate per model sample, deg/s.
     pub rate: Vec<f64>,
     /// The method's variance of the fused rate per sample, (deg/s)^2 (NaN without a
-    /// model): `w'Hw` for the weighting methods, the posterior rate variance for the
+    /// model, or where the errors' identified covariance gives none that is positive):
+    /// `w'Hw` for the weighting methods, the posterior rate variance for the
     /// Kalman filters. Empty unless [`Keep::All`].
     pub variance: Vec<f64>,
     /// How each sample was produced.
@@ -1362,7 +1363,10 @@ fn weigh_row(
     for (i, &j) in present.iter().enumerate() {
         rate += w[i] * series.rates[m.included[j]][t];
     }
-    f.set_row(t, if solved { mode } else { Mode::Fallback }, rate, objective(&sub, sub_tilt, &w));
+    // (the identified covariance of very unequal gyros, consensus errors, can give a
+    // fused variance that is not positive: that variance is unknown, not zero)
+    let variance = Some(objective(&sub, sub_tilt, &w)).filter(|v| *v > 0.0).unwrap_or(f64::NAN);
+    f.set_row(t, if solved { mode } else { Mode::Fallback }, rate, variance);
     for (i, &j) in present.iter().enumerate() {
         f.set_weight(m.included[j], t, w[i]);
     }

@@ -119,7 +119,8 @@ pub(super) fn compute_axes(
         }
     }
     let acc =
-        accelerometers(Recording::File { path: input, size }, array, p, calibration, &stop).map_err(|e| match e {
+        accelerometers(Recording::File { path: input, size }, array, p, calibration, &stop, &mut done.warnings)
+            .map_err(|e| match e {
             RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(input.to_path_buf()),
             e => e,
         })?;
@@ -173,13 +174,15 @@ pub(super) fn compute_axes(
 /// `<imu>_x_acc`, `<imu>_y_acc`, `<imu>_z_acc` (m/s^2) or the accelerometers that
 /// `[input.columns]` lists (m/s^2 or g, named `<imu>_x` ...), or the Imu topics'
 /// `linear_acceleration`; rotated by the same mountings as the gyros, averaged to the
-/// model rate like them, then over the IMUs ([`accelerometers::average`]).
+/// model rate like them, then fused over the IMUs by `[fusion] accelerometers`
+/// ([`accelerometers::fuse`]; what the fusion notes goes to `warnings`).
 fn accelerometers(
     input: Recording,
     gyros: &ImuArray,
     p: &Pipeline,
     calibration: Option<&CalibrationFile>,
     stop: &dyn Fn() -> bool,
+    warnings: &mut Vec<String>,
 ) -> Result<Option<[FusedAcceleration; 3]>, RunError> {
     let mut read = p.read_options();
     read.not_gyros.clear();
@@ -227,9 +230,19 @@ fn accelerometers(
     let mountings =
         CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
     let series = ingest_axes(input.open_with(&read)?, &array, Some(&mountings), p.resample_options(), stop)?;
-    let fused = series.map(|s| accelerometers::average(&s));
     // (Imu topics that never measure their linear acceleration: no accelerometers)
-    Ok(fused.iter().any(|f| f.mean.iter().any(|m| m.is_finite())).then_some(fused))
+    if !series.iter().any(|s| s.rates.iter().any(|c| (c.first_row()..c.len()).any(|t| c[t].is_finite()))) {
+        return Ok(None);
+    }
+    let method = p.fusion.accelerometers;
+    let rolling = p.rolling_options(&[method]);
+    let mut fused = Vec::with_capacity(3);
+    for (s, axis) in series.iter().zip(Axis::ALL) {
+        let (f, notes) = accelerometers::fuse(s, method, &rolling, &p.baselines);
+        warnings.extend(notes.into_iter().map(|n| format!("accelerometers, axis {}: {n}", axis.name())));
+        fused.push(f);
+    }
+    Ok(Some(fused.try_into().expect("three axes")))
 }
 
 /// What [`fuse_imu_table`] returns: each body axis' tables and report, and the virtual IMU.
@@ -239,6 +252,8 @@ pub struct ImuTableResult {
     pub axes: [TableResult; 3],
     /// The virtual IMU (the columns of `imu.parquet`).
     pub imu: Table,
+    /// What its accelerometers' fusion said (a fitted method's fallbacks).
+    pub notes: Vec<String>,
 }
 
 /// Fuses a three-axis table held in memory (the IMUs of `array`): each body axis as
@@ -262,8 +277,9 @@ pub(super) fn fuse_imu_table(
     }
     let axes: [TableResult; 3] = axes.try_into().expect("three axes");
     let stop = || cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
-    let acc =
-        accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration, &stop).map_err(|e| {
+    let mut notes = Vec::new();
+    let acc = accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration, &stop, &mut notes)
+        .map_err(|e| {
             match e {
                 RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(label.to_path_buf()),
                 e => e,
@@ -273,5 +289,5 @@ pub(super) fn fuse_imu_table(
     // (no input_hash: each axis' tables hash that axis' samples, and none is the table's)
     let sinks = ImuSinks { table: Some((&Destination::Memory, meta.as_slice())), bag: None };
     let imu = write_imu(label, [rows(0), rows(1), rows(2)], acc.as_ref(), sinks)?.expect("kept in memory");
-    Ok(ImuTableResult { axes, imu })
+    Ok(ImuTableResult { axes, imu, notes })
 }

@@ -11,8 +11,7 @@ use super::recording::{Hashed, Identity, Recording, SampleHash};
 use super::stream::{Fused, Reader, StreamOptions};
 use super::RunError;
 use crate::calibrate::{CalibrationFile, Calibrator};
-use crate::fusion::method::Method;
-use crate::fusion::rolling::{self, Correlation, Fusion, RollingOptions};
+use crate::fusion::rolling::{self, Fusion};
 use crate::ingest::{ingest_from, IngestError, Ingested};
 use crate::io::{self, IoError};
 use crate::output::tables::{self, Destination, Table};
@@ -92,17 +91,7 @@ pub(super) fn compute(
     };
     let methods = p.methods();
     let primary = p.fusion.method;
-    let ropts = RollingOptions {
-        window: p.rolling.window,
-        step: p.rolling.step,
-        shard_windows: p.rolling.shard_windows,
-        garch: p.model.garch_spec(),
-        dcc: p.model.dcc_spec(),
-        max_weight: p.fusion.max_weight,
-        // DCC estimates serve the CCC fusion too; without DCC, skip its stage 2
-        correlation: if methods.contains(&Method::Dcc) { Correlation::Dynamic } else { Correlation::Constant },
-        errors: p.model.errors,
-    };
+    let ropts = p.rolling_options(&methods);
     let rolling_needed = methods.iter().any(|m| m.is_rolling());
     // the input-rate output applies the model-rate weights afterwards: it keeps them whole
     let input_rate = table_dest.is_some() && p.fusion.input_rate_output;
