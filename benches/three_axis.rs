@@ -6,7 +6,8 @@
 //! time to the single array's.
 //!
 //! `GYROFUSE_BENCH_HOURS` (default 24) sets the length; the recordings are made under
-//! `target/bench-data/` once (a day: about 5 GB of Parquet and 36 GB of bag).
+//! `target/bench-data/` once (a day: 4.7 GB of Parquet and 6.8 GB of bag;
+//! `GYROFUSE_BENCH_BAG=0` leaves the bag out).
 
 #[path = "process/mod.rs"]
 mod process;
@@ -23,9 +24,9 @@ fn gyrofuse(args: &[&str]) {
     assert!(o.status.success(), "gyrofuse {args:?}: {}", String::from_utf8_lossy(&o.stderr));
 }
 
-/// The recordings of `hours`: the board (Parquet, and a bag made from it), its mountings,
-/// and the single-axis array.
-fn recordings(hours: f64) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
+/// The recordings of `hours`: the board (Parquet, and a bag made from it unless
+/// [`with_bag`] says not), its mountings, and the single-axis array.
+fn recordings(hours: f64) -> (PathBuf, Option<PathBuf>, PathBuf, PathBuf) {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-data");
     std::fs::create_dir_all(&dir).unwrap();
     let duration = format!("{}", hours * 3600.0);
@@ -37,23 +38,40 @@ fn recordings(hours: f64) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
         gyrofuse(&args);
     }
     let bag = dir.join(format!("board6_200hz_{hours}h_bag"));
+    if !with_bag() {
+        return (board, None, cal, single_array(hours, &common));
+    }
     if !bag.join("metadata.yaml").exists() {
         std::fs::create_dir_all(&bag).unwrap();
+        // (the same board, seed and mountings, as Imu topics with their linear acceleration)
         let file = bag.join("board_0.mcap");
-        gyrofuse(&["convert", board.to_str().unwrap(), file.to_str().unwrap(), "--mcap-layout", "imu", "--force"]);
+        let args = [&["simulate", "--imus", "6", "-o", file.to_str().unwrap()][..], &common].concat();
+        gyrofuse(&args);
+        let _ = std::fs::remove_file(bag.join("board_0.calibration.toml"));
         let meta = "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  relative_file_paths:\n  - board_0.mcap\n  compression_format: ''\n  compression_mode: ''\n";
         std::fs::write(bag.join("metadata.yaml"), meta).unwrap();
     }
+    (board, Some(bag), cal, single_array(hours, &common))
+}
+
+/// Whether to make and run the bag (`GYROFUSE_BENCH_BAG=0`: not; a day's is 6.8 GB).
+fn with_bag() -> bool {
+    std::env::var("GYROFUSE_BENCH_BAG").map_or(true, |v| v != "0")
+}
+
+/// The single-axis array of 6 gyros of `hours`.
+fn single_array(hours: f64, common: &[&str]) -> PathBuf {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-data");
     let single = dir.join(format!("rates6_200hz_{hours}h.parquet"));
     if !single.exists() {
         let args = [
             &["simulate", "--gyros", "6", "--output-rates", "--no-temperature", "-o", single.to_str().unwrap()][..],
-            &common,
+            common,
         ]
         .concat();
         gyrofuse(&args);
     }
-    (board, bag, cal, single)
+    single
 }
 
 fn main() {
@@ -77,9 +95,8 @@ fn main() {
     for threads in [1, 2] {
         let (base, mb) = run(&single, threads, None);
         println!("{:<44} {threads:>8} {base:>9.2} {mb:>9.0} {:>14}", "single-axis, 6 gyros (Parquet)", "1.00");
-        for (what, input) in
-            [("board, 6 IMUs + accelerometers (Parquet)", &board), ("the same board as a rosbag2 folder", &bag)]
-        {
+        let inputs = [("board, 6 IMUs + accelerometers (Parquet)", Some(&board)), ("the same board as a rosbag2 folder", bag.as_ref())];
+        for (what, input) in inputs.into_iter().filter_map(|(w, i)| Some((w, i?))) {
             let (s, mb) = run(input, threads, Some(&cal));
             println!("{what:<44} {threads:>8} {s:>9.2} {mb:>9.0} {:>14.2}", s / base);
         }

@@ -276,6 +276,14 @@ fn the_reference_fault_is_found_within_300_s() {
     assert!(hit.detected_at >= 1000 && hit.detected_at <= 1300, "{hit:?}");
     assert_eq!(hit.end, 3600, "gyro 4 stays excluded to the end: {hit:?}");
     assert!(d.faults.iter().all(|f| f.gyro == 3), "{:?}", d.faults);
+    // the health summary: gyro 4 reached its alarm level, the healthy ones stayed below it
+    for (g, h) in d.health.iter().enumerate() {
+        eprintln!("gyro {}: drift {:.2} at {:?}, burst {:.2} at {:?}", g + 1, h.drift, h.drift_row, h.burst, h.burst_row);
+        let (_, worst) = h.worst();
+        assert!(if g == 3 { worst >= 1.0 } else { worst < 1.0 && worst > 0.0 }, "gyro {}: {h:?}", g + 1);
+    }
+    let at = d.health[3].burst_row.max(d.health[3].drift_row).expect("gyro 4's tests ran");
+    assert!(at >= 1000, "gyro 4's largest statistic is in its fault, at row {at}");
 }
 
 /// `fit_failure`: a window whose GARCH fit did not converge is annotated on that gyro over

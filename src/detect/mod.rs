@@ -273,6 +273,8 @@ pub struct Detection {
     pub thresholds: Thresholds,
     /// Rows where fewer than three gyros were healthy (drift and burst paused).
     pub degraded_rows: usize,
+    /// Per gyro, how close its statistics came to an alarm.
+    pub health: Vec<Health>,
 }
 
 impl Detection {
@@ -377,6 +379,43 @@ struct GyroState {
     open: Option<Open>,
     /// Relative bias against the array mean.
     bias: running::Running,
+    /// The largest statistics reached so far.
+    health: Health,
+}
+
+/// How close a gyro came to an alarm: the largest value of each statistical test's
+/// statistic relative to the threshold in force (1 = the alarm level), over every sample
+/// the test ran on, and where it was reached. A gyro at 0.8 has not tripped, but is worth
+/// a look before it does; a gyro with a drift or burst fault has reached 1 or more.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Health {
+    /// `bias_drift`'s largest ratio (0 until the test has run).
+    pub drift: f64,
+    /// Its row.
+    pub drift_row: Option<usize>,
+    /// `noise_burst`'s.
+    pub burst: f64,
+    /// Its row.
+    pub burst_row: Option<usize>,
+}
+
+impl Health {
+    fn see(&mut self, t: usize, drift: Option<f64>, burst: Option<f64>) {
+        if let Some(d) = drift.filter(|d| *d > self.drift) {
+            (self.drift, self.drift_row) = (d, Some(t));
+        }
+        if let Some(b) = burst.filter(|b| *b > self.burst) {
+            (self.burst, self.burst_row) = (b, Some(t));
+        }
+    }
+
+    /// The test closer to its alarm, and its ratio.
+    pub fn worst(&self) -> (FaultKind, f64) {
+        match self.burst > self.drift {
+            true => (FaultKind::NoiseBurst, self.burst),
+            false => (FaultKind::BiasDrift, self.drift),
+        }
+    }
 }
 
 /// Sets the samples `excluded[g]` flags of `rows` missing in `series`, keeping their
@@ -442,6 +481,7 @@ impl Detector {
             burst: BurstTest::new(opts.burst_window, opts.reference_window, opts.guard),
             open: None,
             bias: running::Running::new(opts.reference_window),
+            health: Health::default(),
         };
         Detector {
             opts: opts.clone(),
@@ -517,7 +557,8 @@ impl Detector {
         let mut th = self.th;
         th.drift_tail = self.drift_threshold.summary();
         th.burst_tail = self.burst_threshold.summary();
-        Detection { faults: self.faults, excluded: self.excluded, thresholds: th, degraded_rows: self.degraded_rows }
+        let health = self.gyros.iter().map(|g| g.health).collect();
+        Detection { faults: self.faults, excluded: self.excluded, thresholds: th, degraded_rows: self.degraded_rows, health }
     }
 
     /// Runs the detection over a whole series.
@@ -632,6 +673,7 @@ impl Detector {
             let zb = zb_all[g].map(|z| self.burst_threshold.standardise(z, nb));
             let sd = zd.map_or(0.0, |z| self.drift_threshold.ratio(z, drift_level));
             let sb = zb.map_or(0.0, |z| self.burst_threshold.ratio(z, burst_level));
+            self.gyros[g].health.see(t, zd.map(|_| sd), zb.map(|_| sb));
             match self.gyros[g].open.as_ref().map(|o| o.kind) {
                 Some(k @ (FaultKind::BiasDrift | FaultKind::NoiseBurst)) => {
                     let (ratio, z) = if k == FaultKind::BiasDrift { (sd, zd) } else { (sb, zb) };

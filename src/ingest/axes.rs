@@ -81,6 +81,11 @@ pub struct AxesReader {
     calibrator: Calibrator,
     /// Per IMU, its rotation and its channels.
     rows: Vec<(Rotation, [usize; 3])>,
+    /// Per IMU, its rotation and its accelerometers' channels, when every IMU has them
+    /// among the recording's channels (read in the same pass as the gyros).
+    accelerometers: Option<Vec<(Rotation, [usize; 3])>>,
+    /// The header of each axis' accelerometers (a channel per IMU, in m/s^2).
+    acc_header: Header,
     /// What the reading assumed of the mountings.
     note: Option<String>,
 }
@@ -95,9 +100,13 @@ impl AxesReader {
     ) -> Result<Self, CalibrationError> {
         let calibrator = Calibrator::new(array.layout(), calibration)?;
         let (rotations, aligned) = rotations(array, calibration)?;
+        let accelerometers: Option<Vec<[usize; 3]>> = array.accelerometers().into_iter().collect();
+        let accelerometers = accelerometers.map(|acc| rotations.iter().cloned().zip(acc).collect());
         let rows = rotations.into_iter().zip(array.channels().iter().copied()).collect();
         let mut header = inner.header().clone();
         header.layout = array.axis_layout();
+        let mut acc_header = header.clone();
+        acc_header.layout.gyros.iter_mut().for_each(|g| g.has_temperature = false);
         let note = (!aligned.is_empty()).then(|| {
             format!(
                 "{}: no mounting in the calibration ([imus.<imu>] rotation or quaternion): taken as aligned with the body",
@@ -105,7 +114,7 @@ impl AxesReader {
             )
         });
         header.info.notes.extend(note.clone());
-        Ok(AxesReader { inner, header, calibrator, rows, note })
+        Ok(AxesReader { inner, header, calibrator, rows, accelerometers, acc_header, note })
     }
 
     /// The header of each axis' array (the layout a gyro per IMU).
@@ -135,14 +144,33 @@ impl AxesReader {
 
     /// [`Self::body`] of the rows `rows` of `b` alone.
     pub fn body_rows(&self, b: &Batch, axis: Axis, rows: std::ops::Range<usize>) -> Batch {
-        let a = axis.index();
-        let mut values = Vec::with_capacity(self.rows.len());
-        let mut temperatures = Vec::with_capacity(self.rows.len());
-        for (r, c) in &self.rows {
-            let [x, y, z] = c.map(|k| &b.values[k]);
-            values.push(rows.clone().map(|i| r.body_axis(a, [x[i], y[i], z[i]])).collect());
-            temperatures.push(b.temperatures[c[0]].get(rows.clone()).map_or(Vec::new(), <[f64]>::to_vec));
-        }
-        Batch { timestamps: b.timestamps[rows].to_vec(), values, temperatures }
+        rotated(&self.rows, b, axis, rows, true)
     }
+
+    /// The header of each body axis' accelerometers, when the recording's channels hold
+    /// every IMU's ([`Self::body_accelerometers`]).
+    pub fn accelerometers_header(&self) -> Option<&Header> {
+        self.accelerometers.as_ref().map(|_| &self.acc_header)
+    }
+
+    /// Body axis `axis` of the accelerometers of the calibrated batch `b` (an
+    /// accelerometer per IMU, m/s^2), when the recording's channels hold every IMU's.
+    pub fn body_accelerometers(&self, b: &Batch, axis: Axis) -> Option<Batch> {
+        self.accelerometers.as_ref().map(|acc| rotated(acc, b, axis, 0..b.len(), false))
+    }
+}
+
+/// Body axis `axis` of the rows `rows` of `b`, each IMU's channels `c` rotated by `r` (with
+/// the temperature of its x channel when `temperatures`).
+fn rotated(imus: &[(Rotation, [usize; 3])], b: &Batch, axis: Axis, rows: std::ops::Range<usize>, temperatures: bool) -> Batch {
+    let a = axis.index();
+    let mut values = Vec::with_capacity(imus.len());
+    let mut temps = Vec::with_capacity(imus.len());
+    for (r, c) in imus {
+        let [x, y, z] = c.map(|k| &b.values[k]);
+        values.push(rows.clone().map(|i| r.body_axis(a, [x[i], y[i], z[i]])).collect());
+        let t = b.temperatures[c[0]].get(rows.clone()).filter(|_| temperatures);
+        temps.push(t.map_or(Vec::new(), <[f64]>::to_vec));
+    }
+    Batch { timestamps: b.timestamps[rows].to_vec(), values, temperatures: temps }
 }

@@ -20,7 +20,8 @@ use super::IngestError;
 use crate::calibrate::CalibrationFile;
 use crate::io::ros2::Axis;
 use crate::io::{Header, IoError, IoResult, RecordingReader};
-use crate::series::Batch;
+use crate::resample::{ResampleOptions, Resampler};
+use crate::series::{Batch, ModelSeries};
 
 /// One body axis of a recording, kept in a temporary file.
 #[derive(Debug)]
@@ -52,20 +53,39 @@ impl SpilledRecording {
     }
 }
 
+/// What [`split_axes`] makes of a recording.
+#[derive(Debug)]
+pub struct Split {
+    /// The gyros' body axes x, y, z, each in its file.
+    pub axes: [Arc<SpilledRecording>; 3],
+    /// The accelerometers' body axes resampled to the model rate, when the recording's
+    /// channels held every IMU's (read in the same pass: no file needed at the model rate).
+    pub accelerometers: Option<[ModelSeries; 3]>,
+}
+
 /// Reads `reader` (the three-axis recording `array` was made from) once, into its three
-/// body axes under `dir`, the channels calibrated and rotated by `calibration`. `stop`
-/// is asked after every batch; when it says so the reading ends with
-/// [`IngestError::Stopped`].
+/// body axes under `dir`, the channels calibrated and rotated by `calibration`, and its
+/// accelerometers' axes (if `array` has them) resampled by `resample`. `stop` is asked
+/// after every batch; when it says so the reading ends with [`IngestError::Stopped`].
 pub fn split_axes(
     reader: Box<dyn RecordingReader>,
     array: &ImuArray,
     calibration: Option<&CalibrationFile>,
     dir: &Path,
+    resample: &ResampleOptions,
     stop: &dyn Fn() -> bool,
-) -> Result<[Arc<SpilledRecording>; 3], IngestError> {
+) -> Result<Split, IngestError> {
     let label = reader.path().display().to_string();
     let mut axes = AxesReader::new(reader, array, calibration)
         .map_err(|source| IngestError::Calibration { path: label.clone(), source })?;
+    let resampling = |source| IngestError::Resample { path: label.clone(), source };
+    let mut acc: Option<Vec<Resampler>> = match axes.accelerometers_header() {
+        Some(h) => {
+            let r = Axis::ALL.map(|_| Resampler::new(h.layout.names(), resample.clone()));
+            Some(r.into_iter().collect::<Result<_, _>>().map_err(resampling)?)
+        }
+        None => None,
+    };
     static NEXT: AtomicU64 = AtomicU64::new(0);
     let mut files = Vec::with_capacity(3);
     for axis in Axis::ALL {
@@ -80,6 +100,10 @@ pub fn split_axes(
     while let Some(b) = axes.next_calibrated()? {
         if stop() {
             return Err(IngestError::Stopped(label));
+        }
+        for (r, axis) in acc.iter_mut().flatten().zip(Axis::ALL) {
+            let body = axes.body_accelerometers(&b, axis).expect("the reader has accelerometers");
+            r.push(&body).map_err(resampling)?;
         }
         // (in pieces of SPILLED_ROWS: the body axes' buffers are reused, not mapped afresh)
         for start in (0..b.len()).step_by(SPILLED_ROWS) {
@@ -99,7 +123,11 @@ pub fn split_axes(
         s.header.info = info.clone();
         Arc::new(s)
     });
-    Ok(std::array::from_fn(|_| spills.next().expect("three axes")))
+    let accelerometers = acc.map(|rs| {
+        let mut series = rs.into_iter().map(|r| r.finish().0);
+        std::array::from_fn(|_| series.next().expect("three axes"))
+    });
+    Ok(Split { axes: std::array::from_fn(|_| spills.next().expect("three axes")), accelerometers })
 }
 
 /// Rows per batch read back: a column of them (64 KiB) stays under the allocator's mmap
@@ -244,7 +272,7 @@ mod tests {
         calibration.imus.insert("imu2".into(), ImuMounting { rotation, quaternion: None });
         let dir = std::env::temp_dir();
         let reader = Box::new(Batches(header.clone(), batches.clone().into_iter()));
-        let spills = split_axes(reader, &array, Some(&calibration), &dir, &|| false).unwrap();
+        let spills = split_axes(reader, &array, Some(&calibration), &dir, &ResampleOptions::default(), &|| false).unwrap().axes;
         for (axis, spill) in Axis::ALL.into_iter().zip(&spills) {
             let direct = AxisReader::new(
                 Box::new(Batches(header.clone(), batches.clone().into_iter())),
@@ -291,7 +319,7 @@ mod tests {
         let (header, batches) = board();
         let array = ImuArray::of(&header.layout).unwrap().unwrap();
         let reader = Box::new(Batches(header, batches.into_iter()));
-        let spills = split_axes(reader, &array, None, &std::env::temp_dir(), &|| false).unwrap();
+        let spills = split_axes(reader, &array, None, &std::env::temp_dir(), &ResampleOptions::default(), &|| false).unwrap().axes;
         let len = std::fs::metadata(&spills[0].path).unwrap().len();
         std::fs::OpenOptions::new().write(true).open(&spills[0].path).unwrap().set_len(len - 3).unwrap();
         let mut r = spills[0].open().unwrap();

@@ -22,10 +22,11 @@ pub struct AlignStats {
     pub late: Vec<u64>,
 }
 
-/// Streaming aligner of `n` topics of `width` values each (one gyro, or a three-axis IMU).
+/// Streaming aligner of `n` topics of `width` values each (one gyro, a three-axis IMU, or
+/// one with its accelerometers).
 #[derive(Debug)]
 pub struct Aligner {
-    queues: Vec<VecDeque<(i64, [f64; 3])>>,
+    queues: Vec<VecDeque<(i64, [f64; MAX_WIDTH])>>,
     width: usize,
     tolerance: i64,
     horizon: i64,
@@ -35,12 +36,15 @@ pub struct Aligner {
     pub stats: AlignStats,
 }
 
+/// The most values a message gives: an IMU's three rates and three accelerations.
+pub const MAX_WIDTH: usize = 6;
+
 impl Aligner {
-    /// `width` (1 to 3): values per message, which go to the output's columns
+    /// `width` (1 to [`MAX_WIDTH`]): values per message, which go to the output's columns
     /// `k * width..(k + 1) * width` for topic `k`; `tolerance`: largest stamp difference
     /// within a row; `horizon`: how long to wait for a silent topic (both ns).
     pub fn new(n: usize, width: usize, tolerance: i64, horizon: i64) -> Self {
-        assert!((1..=3).contains(&width), "one to three values per message");
+        assert!((1..=MAX_WIDTH).contains(&width), "one to {MAX_WIDTH} values per message");
         Aligner {
             queues: vec![VecDeque::new(); n],
             width,
@@ -54,7 +58,7 @@ impl Aligner {
 
     /// Takes one message of topic `k` (its first `width` values); completed rows are
     /// appended to `out`.
-    pub fn push(&mut self, k: usize, stamp: i64, value: [f64; 3], out: &mut Batch) {
+    pub fn push(&mut self, k: usize, stamp: i64, value: [f64; MAX_WIDTH], out: &mut Batch) {
         if self.last_row.is_some_and(|t| stamp <= t) {
             self.stats.late[k] += 1;
             return;
@@ -112,9 +116,9 @@ mod tests {
         let mut out = Batch::with_gyros(2);
         // topic 1 is 50 ns late on every stamp and misses t = 2000
         for i in 0..5i64 {
-            a.push(0, i * 1000, [i as f64; 3], &mut out);
+            a.push(0, i * 1000, [i as f64; MAX_WIDTH], &mut out);
             if i != 2 {
-                a.push(1, i * 1000 + 50, [10.0 + i as f64; 3], &mut out);
+                a.push(1, i * 1000 + 50, [10.0 + i as f64; MAX_WIDTH], &mut out);
             }
         }
         a.finish(&mut out);
@@ -124,7 +128,7 @@ mod tests {
         assert_eq!(out.values[1][3], 13.0);
         assert_eq!(a.stats.missing, vec![0, 1]);
         // a late message is counted and dropped
-        a.push(0, 10, [0.0; 3], &mut out);
+        a.push(0, 10, [0.0; MAX_WIDTH], &mut out);
         assert_eq!(a.stats.late[0], 1);
     }
 }

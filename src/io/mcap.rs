@@ -17,7 +17,7 @@ use mcap::records::MessageHeader;
 use mcap::{Channel, Message};
 use serde::{Deserialize, Serialize};
 
-use super::align::Aligner;
+use super::align::{Aligner, MAX_WIDTH};
 use super::error::{IoError, IoErrorKind, IoResult};
 use super::ros2::{self, Axis, AxisChoice, GyroArray, GyroArrayJson, Imu, Time};
 use super::source::{Format, Header, ImuField, McapOptions, RecordingReader, SourceInfo, TopicInfo, BATCH_ROWS};
@@ -376,14 +376,14 @@ impl McapReader {
                         .filter_map(|m| ros2::from_cdr::<Imu>(&m.data).ok())
                         .any(|imu| {
                             let v = match opts.field {
-                                ImuField::AngularVelocity => &imu.angular_velocity,
+                                ImuField::AngularVelocity | ImuField::Both => &imu.angular_velocity,
                                 ImuField::LinearAcceleration => &imu.linear_acceleration,
                             };
                             v.x != 0.0 || v.y != 0.0
                         })
                 };
                 let (three, one): (Vec<&Arc<Channel>>, Vec<&Arc<Channel>>) = sel.iter().partition(|c| measures_xy(c));
-                if !three.is_empty() && !one.is_empty() && opts.field == ImuField::AngularVelocity {
+                if !three.is_empty() && !one.is_empty() && opts.field != ImuField::LinearAcceleration {
                     let names = |v: &[&Arc<Channel>]| v.iter().map(|c| c.topic.as_str()).collect::<Vec<_>>().join(", ");
                     return Err(IoError::new(
                         path,
@@ -408,21 +408,21 @@ impl McapReader {
                 1 => gyro_name(topic),
                 _ => format!("{}_{}", gyro_name(topic), a.name()),
             };
+            let quantities: &[Quantity] = match opts.field {
+                ImuField::AngularVelocity => &[Quantity::Rate],
+                ImuField::LinearAcceleration => &[Quantity::Acceleration],
+                ImuField::Both => &[Quantity::Rate, Quantity::Acceleration],
+            };
+            // per topic its channels, in the order its messages' values go to the aligner
             let layout = Layout {
                 gyros: sel
                     .iter()
-                    .flat_map(|c| axes.iter().map(move |a| (c, a)))
-                    .map(|(c, a)| GyroInfo {
-                        name: channel(&c.topic, a),
-                        quantity: match opts.field {
-                            ImuField::AngularVelocity => Quantity::Rate,
-                            ImuField::LinearAcceleration => Quantity::Acceleration,
-                        },
-                        has_temperature: false,
-                    })
+                    .flat_map(|c| quantities.iter().flat_map(move |q| axes.iter().map(move |a| (c, q, a))))
+                    .map(|(c, &quantity, a)| GyroInfo { name: channel(&c.topic, a), quantity, has_temperature: false })
                     .collect(),
             };
-            let mut names: Vec<&str> = layout.gyros.iter().map(|g| g.name.as_str()).collect();
+            let mut names: Vec<(&str, bool)> =
+                layout.gyros.iter().map(|g| (g.name.as_str(), g.quantity == Quantity::Acceleration)).collect();
             names.sort_unstable();
             names.dedup();
             if names.len() != layout.gyros.len() {
@@ -433,7 +433,8 @@ impl McapReader {
                     ),
                 ));
             }
-            let aligner = Aligner::new(sel.len(), axes.len(), opts.align_tolerance_ns.max(0), 1_000_000_000);
+            let width = axes.len() * quantities.len();
+            let aligner = Aligner::new(sel.len(), width, opts.align_tolerance_ns.max(0), 1_000_000_000);
             let topics = sel.iter().map(|c| c.topic.clone()).collect();
             (layout, Kind::Imu { axes, aligner: Box::new(aligner) }, topics)
         } else {
@@ -597,18 +598,20 @@ impl RecordingReader for McapReader {
                 Some(Step::Imu(k)) => {
                     let imu: Imu = ros2::from_cdr(&m.data).map_err(|e| self.bad(&m, e))?;
                     if let Kind::Imu { aligner, axes, .. } = &mut self.kind {
-                        let mut rates = [f64::NAN; 3];
-                        for (r, a) in rates.iter_mut().zip(axes.iter()) {
-                            *r = match self.field {
-                                ImuField::AngularVelocity => a.of(&imu.angular_velocity).to_degrees(),
-                                // (REP 145: covariance[0] = -1 says there is no measurement)
-                                ImuField::LinearAcceleration if imu.linear_acceleration_covariance[0] == -1.0 => {
-                                    f64::NAN
-                                }
-                                ImuField::LinearAcceleration => a.of(&imu.linear_acceleration),
-                            };
+                        let mut values = [f64::NAN; MAX_WIDTH];
+                        let rate = |a: &Axis| a.of(&imu.angular_velocity).to_degrees();
+                        // (REP 145: covariance[0] = -1 says there is no measurement)
+                        let measured = imu.linear_acceleration_covariance[0] != -1.0;
+                        let acc = |a: &Axis| if measured { a.of(&imu.linear_acceleration) } else { f64::NAN };
+                        let n = axes.len();
+                        for (j, a) in axes.iter().enumerate() {
+                            match self.field {
+                                ImuField::AngularVelocity => values[j] = rate(a),
+                                ImuField::LinearAcceleration => values[j] = acc(a),
+                                ImuField::Both => (values[j], values[n + j]) = (rate(a), acc(a)),
+                            }
                         }
-                        aligner.push(k, imu.header.stamp.to_ns(), rates, &mut out);
+                        aligner.push(k, imu.header.stamp.to_ns(), values, &mut out);
                     }
                 }
             }

@@ -60,8 +60,7 @@ pub struct McapOptions {
     pub axis: AxisChoice,
     /// Largest difference between header stamps still taken as the same sample, ns.
     pub align_tolerance_ns: i64,
-    /// Which of an Imu's vectors is read (the accelerometers are read in a pass of their
-    /// own; not a pipeline key).
+    /// Which of an Imu's vectors is read (not a pipeline key: a three-axis run reads both).
     #[serde(skip)]
     pub field: ImuField,
 }
@@ -74,6 +73,9 @@ pub enum ImuField {
     AngularVelocity,
     /// `linear_acceleration` (m/s^2, read as it is).
     LinearAcceleration,
+    /// Both, in one pass: each topic's rates, then its accelerations (channels of the same
+    /// names, told apart by their quantity).
+    Both,
 }
 
 impl Default for McapOptions {

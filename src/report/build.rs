@@ -5,7 +5,7 @@ use nalgebra::DMatrix;
 use super::accuracy::{self, AllanEntry, ComparedRows, Figures, Improvement, MethodEntry};
 use super::digest::{FusionDigest, MethodDigest, Straying};
 use super::{
-    faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry, FirstWindow, GarchEntry,
+    faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry, FirstWindow, GarchEntry, GyroHealth,
     GarchValues, InputInfo, Reference, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
 };
 use crate::decimate::Decimated;
@@ -222,7 +222,26 @@ pub fn build(
         conventions: Conventions::default(),
         figures,
         detection: ctx.detection.map(|d| detection_summary(series, d, p)),
+        health: ctx.detection.filter(|_| p.detect.drift_and_burst).map(|d| health(series, d)),
     })
+}
+
+/// Each gyro's [`GyroHealth`] from the detection's largest statistics.
+fn health(series: &ModelSeries, d: &Detection) -> Vec<GyroHealth> {
+    let at = |row: Option<usize>| row.and_then(|t| series.timestamps.get(t)).map(format_timestamp);
+    series
+        .gyros
+        .iter()
+        .zip(&d.health)
+        .map(|(g, h)| GyroHealth {
+            gyro: g.clone(),
+            bias_drift: h.drift,
+            bias_drift_at: at(h.drift_row),
+            noise_burst: h.burst,
+            noise_burst_at: at(h.burst_row),
+            status: GyroHealth::status_of(h.worst().1).into(),
+        })
+        .collect()
 }
 
 fn detection_summary(series: &ModelSeries, d: &Detection, p: &Pipeline) -> DetectionSummary {

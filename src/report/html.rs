@@ -402,6 +402,7 @@ fn figures(o: &mut String, r: &Report) {
 
 fn faults(o: &mut String, r: &Report) {
     o.push_str("<h2>Faults</h2>");
+    health(o, r);
     if r.faults.is_empty() {
         o.push_str("<p>No faults found.</p>");
         return;
@@ -417,6 +418,27 @@ fn faults(o: &mut String, r: &Report) {
             esc(&f.end),
             f.score,
             esc(&f.detail)
+        );
+    }
+    o.push_str("</table>");
+}
+
+/// Each gyro's largest drift and burst statistics, in % of the alarm level.
+fn health(o: &mut String, r: &Report) {
+    let Some(h) = &r.health else { return };
+    o.push_str(
+        "<p>Health: each gyro's largest statistic of the drift and burst tests over the recording, in % of the \
+         alarm level (100 %: a fault was raised; 80 % and more: near).</p>",
+    );
+    o.push_str("<table><tr><th>gyro</th><th>bias_drift</th><th>noise_burst</th><th>status</th></tr>");
+    for g in h {
+        let _ = write!(
+            o,
+            "<tr><td>{}</td><td>{:.0} %</td><td>{:.0} %</td><td>{}</td></tr>",
+            esc(&g.gyro),
+            100.0 * g.bias_drift,
+            100.0 * g.noise_burst,
+            esc(&g.status)
         );
     }
     o.push_str("</table>");

@@ -97,6 +97,46 @@ pub struct Report {
     /// What the fault detection did (absent when disabled).
     #[serde(default)]
     pub detection: Option<DetectionSummary>,
+    /// Per gyro, how close the statistical fault tests came to an alarm (absent when they
+    /// did not run).
+    #[serde(default)]
+    pub health: Option<Vec<GyroHealth>>,
+}
+
+/// How close one gyro came to an alarm of the statistical tests (`bias_drift`,
+/// `noise_burst`): each test's largest statistic over the recording relative to the
+/// threshold then in force, so that a gyro at 80 % of its alarm level shows before it
+/// trips.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GyroHealth {
+    /// The gyro.
+    pub gyro: String,
+    /// `bias_drift`'s largest statistic over its threshold (1: the alarm level; 0 where the
+    /// test never ran).
+    #[serde(deserialize_with = "crate::report::json::nan_if_null")]
+    pub bias_drift: f64,
+    /// When it was reached (RFC 3339).
+    pub bias_drift_at: Option<String>,
+    /// `noise_burst`'s.
+    #[serde(deserialize_with = "crate::report::json::nan_if_null")]
+    pub noise_burst: f64,
+    /// When it was reached.
+    pub noise_burst_at: Option<String>,
+    /// `ok` (below 0.8 of the alarm level), `near` (0.8 to 1) or `alarm` (tripped).
+    pub status: String,
+}
+
+impl GyroHealth {
+    /// The status of a largest ratio `worst`.
+    pub fn status_of(worst: f64) -> &'static str {
+        if worst >= 1.0 {
+            "alarm"
+        } else if worst >= 0.8 {
+            "near"
+        } else {
+            "ok"
+        }
+    }
 }
 
 /// The fault detection's settings and findings.

@@ -99,6 +99,17 @@ pub fn summary(r: &Report) -> String {
             let _ = writeln!(out, "  {s}");
         }
     }
+    if let Some(h) = &r.health {
+        let cells: Vec<String> = h
+            .iter()
+            .map(|g| {
+                let worst = g.bias_drift.max(g.noise_burst);
+                let flag = if g.status == "ok" { String::new() } else { format!(" ({})", g.status) };
+                format!("{} {:.0} %{flag}", g.gyro, 100.0 * worst)
+            })
+            .collect();
+        let _ = writeln!(out, "Health (largest drift/burst statistic, % of the alarm level): {}", cells.join(", "));
+    }
     if !r.faults.is_empty() {
         let _ = writeln!(out, "{} fault intervals:", r.faults.len());
         for f in r.faults.iter().take(10) {

@@ -15,6 +15,7 @@ use crate::ingest::axes::{Axis, ImuArray};
 use crate::ingest::ingest_axes;
 use crate::ingest::spilled::split_axes;
 use crate::ingest::IngestError;
+use crate::series::ModelSeries;
 use crate::io::columns::{ChannelUnit, ColumnMap, GyroColumns};
 use crate::io::{self, ImuField, IoError, IoErrorKind};
 use crate::output::bag::{AxisFault, ImuBag, BAG_DIR};
@@ -63,19 +64,41 @@ pub(super) fn compute_axes(
     // job reads back (the reader applies the channels' calibration before rotating them)
     let stop = || opts.cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
     // (the content hash on another thread, as a co-axial job has it)
-    let (hash, spills) = rayon::join(
+    // (the accelerometers are read in the same pass: a table's columns, the Imu topics'
+    // linear acceleration)
+    let recording = || Recording::File { path: input, size };
+    let source = accelerometer_source(&recording(), array, p)?;
+    let cancelled = |e: RunError| match e {
+        RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(input.to_path_buf()),
+        e => e,
+    };
+    let (hash, split) = rayon::join(
         || super::content_hash(input),
-        || {
-            let reader = io::open(input, &p.read_options()).map_err(IngestError::from)?;
-            split_axes(reader, array, calibration, tmp, &stop)
+        || -> Result<_, RunError> {
+            let mut read = p.read_options();
+            match &source {
+                AccSource::Columns(acc) => {
+                    let names = recording().column_names()?.unwrap_or_default();
+                    let gyros = ColumnMap::resolve(read.columns.as_ref(), &read.not_gyros, &names, input)?;
+                    read.columns = Some(ColumnMap { gyros: [gyros.gyros, acc.gyros.clone()].concat(), ..gyros });
+                }
+                AccSource::Topics => read.mcap.field = ImuField::Both,
+                AccSource::None => {}
+            }
+            let reader = io::open(input, &read)?;
+            let both = ImuArray::of(&reader.header().layout)
+                .map_err(|e| RunError::Io(IoError::new(input, IoErrorKind::Invalid(e))))?
+                .expect("the gyros of a three-axis array");
+            Ok(split_axes(reader, &both, calibration, tmp, &p.resample_options(), &stop)?)
         },
     );
-    let spills = spills.map_err(|e| match e {
-        IngestError::Stopped(_) => RunError::Cancelled(input.to_path_buf()),
-        e => e.into(),
-    })?;
+    let split = split.map_err(cancelled)?;
+    let series = split.accelerometers;
+    // (fused now: the axes' computations need not hold the accelerometers' series)
+    let mut acc_notes = Vec::new();
+    let acc = series.and_then(|s| fuse_accelerometers(s, p, &mut acc_notes));
     let identity = Identity { hash: hash?, size };
-    for (axis, spill) in Axis::ALL.into_iter().zip(spills) {
+    for (axis, spill) in Axis::ALL.into_iter().zip(split.axes) {
         let folder = format!("axis={}", axis.name());
         let dir = tmp.join(&folder);
         let mut axis_job = Job { meta: job.meta.clone(), opts: if tables { opts } else { &axis_opts }, ..*job };
@@ -118,12 +141,7 @@ pub(super) fn compute_axes(
             false => done.warnings.push(format!("axis {}: {note}", axis.name())),
         }
     }
-    let acc =
-        accelerometers(Recording::File { path: input, size }, array, p, calibration, &stop, &mut done.warnings)
-            .map_err(|e| match e {
-            RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(input.to_path_buf()),
-            e => e,
-        })?;
+    done.warnings.extend(acc_notes);
     if acc.is_none() {
         done.warnings.push("no accelerometers: the virtual IMU holds the rates only".into());
     }
@@ -170,34 +188,30 @@ pub(super) fn compute_axes(
     Ok(done)
 }
 
-/// The array's accelerometers fused per body axis, when it has them: a table's
+/// Where a three-axis recording's accelerometers are.
+enum AccSource {
+    /// It has none.
+    None,
+    /// Columns of the table, mapped so (named `<imu>_x` ..., as the gyros).
+    Columns(ColumnMap),
+    /// The Imu topics' `linear_acceleration`.
+    Topics,
+}
+
+/// Where the accelerometers of the IMUs `gyros` are in `input`: a table's
 /// `<imu>_x_acc`, `<imu>_y_acc`, `<imu>_z_acc` (m/s^2) or the accelerometers that
 /// `[input.columns]` lists (m/s^2 or g, named `<imu>_x` ...), or the Imu topics'
-/// `linear_acceleration`; rotated by the same mountings as the gyros, averaged to the
-/// model rate like them, then fused over the IMUs by `[fusion] accelerometers`
-/// ([`accelerometers::fuse`]; what the fusion notes goes to `warnings`).
-fn accelerometers(
-    input: Recording,
-    gyros: &ImuArray,
-    p: &Pipeline,
-    calibration: Option<&CalibrationFile>,
-    stop: &dyn Fn() -> bool,
-    warnings: &mut Vec<String>,
-) -> Result<Option<[FusedAcceleration; 3]>, RunError> {
-    let mut read = p.read_options();
-    read.not_gyros.clear();
+/// `linear_acceleration`. An IMU with some of the three and not all is an error.
+fn accelerometer_source(input: &Recording, gyros: &ImuArray, p: &Pipeline) -> Result<AccSource, RunError> {
     let label = input.label();
     let bad = |e: String| RunError::Io(IoError::new(&label, IoErrorKind::Invalid(e)));
     match (input.column_names()?, p.input.columns.as_ref()) {
-        (Some(_), Some(map)) => match map.accelerometers() {
-            Some(acc) => read.columns = Some(acc),
-            None => return Ok(None),
-        },
+        (Some(_), Some(map)) => Ok(map.accelerometers().map_or(AccSource::None, AccSource::Columns)),
         (Some(names), None) => {
             let column = |imu: &str, a: Axis| format!("{imu}_{}_acc", a.name());
             let all = || gyros.imus.iter().flat_map(|imu| Axis::ALL.map(|a| (imu, a)));
             if !all().any(|(imu, a)| names.contains(&column(imu, a))) {
-                return Ok(None);
+                return Ok(AccSource::None);
             }
             if let Some((imu, a)) = all().find(|(imu, a)| !names.contains(&column(imu, *a))) {
                 return Err(bad(format!(
@@ -215,10 +229,33 @@ fn accelerometers(
                     temperature: None,
                 })
                 .collect();
-            read.columns = Some(ColumnMap { timestamp: "timestamp".into(), gyros });
+            Ok(AccSource::Columns(ColumnMap { timestamp: "timestamp".into(), gyros }))
         }
-        (None, _) => read.mcap.field = ImuField::LinearAcceleration,
+        (None, _) => Ok(AccSource::Topics),
     }
+}
+
+/// The accelerometers of `source` read in a pass of their own (a table held in memory,
+/// whose gyros each axis reads on its own): rotated by the same
+/// mountings as the gyros of `gyros`, averaged to the model rate like them; `None` when
+/// there are none (Imu topics that never measure their linear acceleration included).
+fn read_accelerometers(
+    input: Recording,
+    source: AccSource,
+    gyros: &ImuArray,
+    p: &Pipeline,
+    calibration: Option<&CalibrationFile>,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<[ModelSeries; 3]>, RunError> {
+    let mut read = p.read_options();
+    read.not_gyros.clear();
+    match source {
+        AccSource::None => return Ok(None),
+        AccSource::Columns(map) => read.columns = Some(map),
+        AccSource::Topics => read.mcap.field = ImuField::LinearAcceleration,
+    }
+    let label = input.label();
+    let bad = |e: String| RunError::Io(IoError::new(&label, IoErrorKind::Invalid(e)));
     let layout = input.open_with(&io::ReadOptions { sort: false, ..read.clone() })?.layout().clone();
     let Some(array) = ImuArray::of_accelerometers(&layout).map_err(bad)? else {
         return Ok(None);
@@ -229,10 +266,19 @@ fn accelerometers(
     // the mountings of the gyros' IMUs (the volts calibration is the gyros' alone)
     let mountings =
         CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
-    let series = ingest_axes(input.open_with(&read)?, &array, Some(&mountings), p.resample_options(), stop)?;
-    // (Imu topics that never measure their linear acceleration: no accelerometers)
+    Ok(Some(ingest_axes(input.open_with(&read)?, &array, Some(&mountings), p.resample_options(), stop)?))
+}
+
+/// The accelerometers' body axes fused over the IMUs by `[fusion] accelerometers`
+/// ([`accelerometers::fuse`]; what the fusion notes goes to `warnings`); `None` when no
+/// sample has a value.
+fn fuse_accelerometers(
+    series: [ModelSeries; 3],
+    p: &Pipeline,
+    warnings: &mut Vec<String>,
+) -> Option<[FusedAcceleration; 3]> {
     if !series.iter().any(|s| s.rates.iter().any(|c| (c.first_row()..c.len()).any(|t| c[t].is_finite()))) {
-        return Ok(None);
+        return None;
     }
     let method = p.fusion.accelerometers;
     let rolling = p.rolling_options(&[method]);
@@ -242,7 +288,7 @@ fn accelerometers(
         warnings.extend(notes.into_iter().map(|n| format!("accelerometers, axis {}: {n}", axis.name())));
         fused.push(f);
     }
-    Ok(Some(fused.try_into().expect("three axes")))
+    Some(fused.try_into().expect("three axes"))
 }
 
 /// What [`fuse_imu_table`] returns: each body axis' tables and report, and the virtual IMU.
@@ -277,14 +323,14 @@ pub(super) fn fuse_imu_table(
     }
     let axes: [TableResult; 3] = axes.try_into().expect("three axes");
     let stop = || cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
+    let recording = || Recording::Memory { table: input, axis: None };
+    let source = accelerometer_source(&recording(), array, p)?;
+    let series = read_accelerometers(recording(), source, array, p, calibration, &stop).map_err(|e| match e {
+        RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(label.to_path_buf()),
+        e => e,
+    })?;
     let mut notes = Vec::new();
-    let acc = accelerometers(Recording::Memory { table: input, axis: None }, array, p, calibration, &stop, &mut notes)
-        .map_err(|e| {
-            match e {
-                RunError::Ingest(IngestError::Stopped(_)) => RunError::Cancelled(label.to_path_buf()),
-                e => e,
-            }
-        })?;
+    let acc = series.and_then(|s| fuse_accelerometers(s, p, &mut notes));
     let rows = |a: usize| -> AxisRows { Box::new(axes[a].tables.fused.batches.clone().into_iter().map(Ok)) };
     // (no input_hash: each axis' tables hash that axis' samples, and none is the table's)
     let sinks = ImuSinks { table: Some((&Destination::Memory, meta.as_slice())), bag: None };
