@@ -125,6 +125,14 @@ pub enum FaultKind {
         /// Noise multiplier.
         gain: f64,
     },
+    /// The white noise grows linearly from its own level to `gain` times it over `over_s`
+    /// seconds, then stays there (a sensor degrading, not failing at once).
+    NoiseRamp {
+        /// Final noise multiplier.
+        gain: f64,
+        /// Seconds to reach it.
+        over_s: f64,
+    },
     /// The output freezes at its last value.
     Stuck,
     /// The output is missing (NaN).
@@ -137,7 +145,8 @@ pub enum FaultKind {
 }
 
 impl FaultKind {
-    /// Parses `bias_drift:1e-4`, `noise_burst:3`, `stuck`, `dropout`, `saturation:50`.
+    /// Parses `bias_drift:1e-4`, `noise_burst:3`, `noise_ramp:2.5/300`, `stuck`,
+    /// `dropout`, `saturation:50`.
     pub fn parse(s: &str) -> Result<FaultKind, String> {
         let (name, arg) = s.split_once(':').map_or((s, None), |(a, b)| (a, Some(b)));
         let num = |what: &str| -> Result<f64, String> {
@@ -148,11 +157,24 @@ impl FaultKind {
         Ok(match name {
             "bias_drift" => FaultKind::BiasDrift { rate_dps_per_s: num("DPS_PER_S")? },
             "noise_burst" => FaultKind::NoiseBurst { gain: num("GAIN")? },
+            "noise_ramp" => {
+                let spec = arg.ok_or_else(|| format!("fault '{name}' needs a value: {name}:GAIN/SECONDS"))?;
+                let (gain, over) =
+                    spec.split_once('/').ok_or_else(|| format!("fault '{s}': expected noise_ramp:GAIN/SECONDS"))?;
+                let num = |v: &str| v.parse::<f64>().map_err(|e| format!("fault '{s}': {e}"));
+                let (gain, over_s) = (num(gain)?, num(over)?);
+                if !(over_s > 0.0) {
+                    return Err(format!("fault '{s}': the ramp needs a positive duration"));
+                }
+                FaultKind::NoiseRamp { gain, over_s }
+            }
             "stuck" => FaultKind::Stuck,
             "dropout" => FaultKind::Dropout,
             "saturation" => FaultKind::Saturation { limit_dps: num("LIMIT_DPS")? },
             other => {
-                return Err(format!("unknown fault '{other}' (bias_drift, noise_burst, stuck, dropout, saturation)"))
+                return Err(format!(
+                    "unknown fault '{other}' (bias_drift, noise_burst, noise_ramp, stuck, dropout, saturation)"
+                ))
             }
         })
     }
@@ -508,6 +530,9 @@ impl Simulation {
                     match f.kind {
                         FaultKind::BiasDrift { rate_dps_per_s } => bias += rate_dps_per_s * (t - f.start_s),
                         FaultKind::NoiseBurst { gain } => noise_gain *= gain,
+                        FaultKind::NoiseRamp { gain, over_s } => {
+                            noise_gain *= 1.0 + (gain - 1.0) * ((t - f.start_s) / over_s).min(1.0)
+                        }
                         FaultKind::Stuck => stuck = true,
                         FaultKind::Dropout => dropout = true,
                         FaultKind::Saturation { limit_dps } => limit = limit.min(limit_dps),

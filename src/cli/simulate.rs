@@ -78,7 +78,8 @@ pub struct Args {
     #[arg(long, default_value = "static")]
     profile: String,
     /// Inject a fault: GYRO:KIND[:VALUE]@START_S[+DURATION_S], KIND one of bias_drift:DPS_PER_S,
-    /// noise_burst:GAIN, stuck, dropout, saturation:LIMIT_DPS (gyros numbered from 1).
+    /// noise_burst:GAIN, noise_ramp:GAIN/SECONDS (rising to GAIN), stuck, dropout,
+    /// saturation:LIMIT_DPS (gyros numbered from 1; several faults on one gyro add up).
     #[arg(long, value_name = "SPEC")]
     fault: Vec<String>,
     /// How MCAP output carries the gyros (default array-cdr; imu for a board).
