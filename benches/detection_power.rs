@@ -13,28 +13,19 @@
 //! drift against the gyro's own bias wander (the time at which the drift reaches the
 //! alarm level times the measured spread of the deviation's one-minute level about its
 //! level over the hour before). `GYROFUSE_BENCH_SEEDS` sets the seeds per campaign
-//! (default 100) and `GYROFUSE_BENCH_DAYS` the fault-free days per kind (default 5).
+//! (default 100), `GYROFUSE_BENCH_DAYS` the fault-free days per kind (default 5), and
+//! `GYROFUSE_BENCH_DETECT` other `[detect]` settings (TOML, e.g. `burst_window = 300`).
 
 use gyrofuse::detect::threshold::upcrossing_level;
 use gyrofuse::detect::{DetectOptions, Detection, Detector, FaultKind, Thresholds};
 use gyrofuse::series::ModelSeries;
-use gyrofuse::simulate::{Fault, FaultKind as SimFault, Profile, SimConfig, Simulation};
+use gyrofuse::simulate::{Fault, FaultKind as SimFault, SimConfig, Simulation};
 
 const N: usize = 6;
 const DURATION: f64 = 10_800.0;
 
 fn config(seed: u64, duration_s: f64, faults: Vec<Fault>) -> SimConfig {
-    SimConfig {
-        seed,
-        rate_hz: 10.0,
-        average_s: Some(1.0),
-        duration_s,
-        voltage: false,
-        temperature: false,
-        profile: Profile::Static,
-        faults,
-        ..SimConfig::default()
-    }
+    SimConfig::detection_array(seed, duration_s, faults)
 }
 
 fn series(cfg: SimConfig) -> ModelSeries {
@@ -100,6 +91,9 @@ impl Ideal {
         self.z * self.level_sd / rate
     }
 }
+
+/// A kind of fault-free day: its name and how it departs from the default simulation.
+type FaultFreeDay = (&'static str, fn(&mut SimConfig));
 
 fn drift(gyro: usize, start: f64, rate: f64) -> Fault {
     Fault { gyro, kind: SimFault::BiasDrift { rate_dps_per_s: rate }, start_s: start, duration_s: None }
@@ -179,7 +173,10 @@ fn main() {
     }
     let env = |k: &str, d: u64| std::env::var(k).ok().and_then(|v| v.parse().ok()).unwrap_or(d);
     let (seeds, days) = (env("GYROFUSE_BENCH_SEEDS", 100), env("GYROFUSE_BENCH_DAYS", 5));
-    let opts = DetectOptions::default();
+    let opts: DetectOptions = match std::env::var("GYROFUSE_BENCH_DETECT") {
+        Ok(t) => toml::from_str(&t).expect("GYROFUSE_BENCH_DETECT: [detect] settings as TOML"),
+        Err(_) => DetectOptions::default(),
+    };
     let rate = Thresholds::test_rate(&opts, N, 1.0);
     let ideal = Ideal { log_period: (1.0 / rate).ln(), z: upcrossing_level(rate / 2.0, 60), level_sd: level_sd(10) };
     println!(
@@ -222,7 +219,7 @@ fn main() {
     // fault-free days of several kinds
     println!("\n| fault-free days | days | false alarms | per array-day | gyros' largest statistic (median / max, of the alarm level) |");
     println!("|---|---|---|---|---|");
-    let kinds: [(&str, fn(&mut SimConfig)); 4] = [
+    let kinds: [FaultFreeDay; 4] = [
         ("default simulation (GARCH 0.12 + 0.80, 30 % common mode)", |_| {}),
         ("common-mode bursts (60 % common, GARCH 0.15 + 0.80)", |c| {
             c.common_mode_fraction = 0.6;

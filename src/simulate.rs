@@ -246,6 +246,24 @@ impl Default for SimConfig {
     }
 }
 
+impl SimConfig {
+    /// The arrays the fault detection is measured on (`tests/detection.rs`,
+    /// `benches/detection_power.rs`): six static gyros simulated at 10 Hz and written as
+    /// 1 s block means in deg/s, without temperature channels, with `faults`.
+    pub fn detection_array(seed: u64, duration_s: f64, faults: Vec<Fault>) -> SimConfig {
+        SimConfig {
+            seed,
+            rate_hz: 10.0,
+            average_s: Some(1.0),
+            duration_s,
+            voltage: false,
+            temperature: false,
+            faults,
+            ..SimConfig::default()
+        }
+    }
+}
+
 /// Every parameter a simulation drew, for checks and for the reader of the file.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Truth {

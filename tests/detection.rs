@@ -14,17 +14,7 @@ use gyrofuse::simulate::{Fault, FaultKind as SimFault, Profile, SimConfig, Simul
 
 /// A 1 Hz series (block means of a 10 Hz simulation) in deg/s.
 fn simulate(seed: u64, duration_s: f64, profile: Profile, faults: Vec<Fault>) -> ModelSeries {
-    let cfg = SimConfig {
-        seed,
-        rate_hz: 10.0,
-        average_s: Some(1.0),
-        duration_s,
-        voltage: false,
-        temperature: false,
-        profile,
-        faults,
-        ..SimConfig::default()
-    };
+    let cfg = SimConfig { profile, ..SimConfig::detection_array(seed, duration_s, faults) };
     Simulation::new(cfg).unwrap().into_series()
 }
 
@@ -138,9 +128,9 @@ fn drifts_and_bursts_are_found_on_the_right_gyro() {
     check(&campaign(FaultKind::BiasDrift, 1..=200, drift(3e-4)), "3e-4 deg/s per s", 0.99);
     check(&campaign(FaultKind::NoiseBurst, 1..=200, burst(5.0)), "gain 5", 0.99);
     // weaker faults: the power curve (README), with floors that catch a regression
-    check(&campaign(FaultKind::BiasDrift, 201..=300, drift(1e-4)), "1e-4 deg/s per s", 0.1);
-    check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(4.0)), "gain 4", 0.9);
-    check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(3.0)), "gain 3", 0.5);
+    check(&campaign(FaultKind::BiasDrift, 201..=300, drift(1e-4)), "1e-4 deg/s per s", 0.3);
+    check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(4.0)), "gain 4", 0.95);
+    check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(3.0)), "gain 3", 0.8);
 }
 
 #[test]

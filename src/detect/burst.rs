@@ -30,11 +30,12 @@ pub struct BurstTest {
 
 impl BurstTest {
     /// A test over `window` samples with a reference memory of `reference` samples behind a
-    /// gap of `guard`.
+    /// gap of `guard` (at least `window`).
     pub fn new(window: usize, reference: usize, guard: usize) -> Self {
         BurstTest {
             recent: MedianWindow::new(window),
-            delay: Delay::new(guard),
+            // (each value covers its window: those learned never overlap the current one)
+            delay: Delay::new(guard.max(window)),
             reference: Running::new(reference),
             warmup: reference / 4,
             // the spread of the log of a median of `window` absolute normal differences
@@ -53,7 +54,9 @@ impl BurstTest {
 
     /// Takes the deviation of one sample; returns `L - mean` with its healthy variance once
     /// warmed up.
-    pub fn push(&mut self, e: f64, healthy: bool) -> Option<Raw> {
+    /// (`quiet`: whether the test is far enough from an alarm that the value leaving the
+    /// guard now may teach the reference, see [`super::drift::DriftTest::push`].)
+    pub fn push(&mut self, e: f64, healthy: bool, quiet: bool) -> Option<Raw> {
         // the median absolute first difference: a scale that ignores the slow bias wander
         // and the short volatility spikes of healthy heteroskedastic noise, and follows a
         // sustained rise
@@ -71,7 +74,9 @@ impl BurstTest {
             samples: self.reference.count().min(self.memory),
         });
         if let Some(v) = self.delay.push(l, healthy) {
-            self.reference.push(v);
+            if quiet {
+                self.reference.push(v);
+            }
         }
         raw.filter(|r| r.value.is_finite())
     }

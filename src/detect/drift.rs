@@ -54,11 +54,16 @@ impl DriftTest {
     }
 
     /// Takes the deviation of one sample; `healthy` says whether it may teach the
-    /// reference. Returns `D` with its healthy variance, once warmed up.
-    pub fn push(&mut self, e: f64, healthy: bool) -> Option<Raw> {
+    /// reference, `quiet` whether the test is far enough from an alarm that what leaves
+    /// the guard now may (so that a fault growing too slowly to trip the test yet does not
+    /// drag its own reference along). Returns `D` with its healthy variance, once warmed
+    /// up.
+    pub fn push(&mut self, e: f64, healthy: bool, quiet: bool) -> Option<Raw> {
         if let Some(old) = self.recent.push(e) {
             if let Some(v) = self.delay.push(old, healthy) {
-                self.reference.push(v);
+                if quiet {
+                    self.reference.push(v);
+                }
             }
         }
         if healthy && self.recent.is_full() {
@@ -81,7 +86,7 @@ impl DriftTest {
             var: self.scale.mean().max(floor),
             samples: self.scale.count().min(10 * self.reference_len),
         };
-        if healthy {
+        if healthy && quiet {
             self.scale.push(d * d);
         }
         (d.is_finite() && raw.var > 0.0).then_some(raw)

@@ -30,10 +30,18 @@
 //! degrees of freedom, times `stuck_variance_floor` (how far a healthy gyro's variance may
 //! fall below its running level on its own). Exact repeats need no threshold.
 //!
+//! **Frozen references.** A test's reference (the drift's level and scale, the burst's
+//! noise scale) learns only while the test's statistic stays below [`QUIET`] of its
+//! threshold: a fault growing too slowly to trip the test yet would otherwise drag the
+//! reference along and never be found (a drift of 5e-5 deg/s per s was found in 6 of 100
+//! seeds before, 14 after; 1e-4 in 79 and 100). The burst test's values are learned only
+//! once their windows no longer overlap the current one.
+//!
 //! **Measured** (`tests/detection.rs`, 1 Hz, default settings): stuck, dropout and
 //! saturation found on the right gyro in 100 of 100 seeds each (delays 0-2 s); drifts of
-//! 3e-4 deg/s per s and bursts of gain 5 in 200 of 200 (median delays 334 s and 89 s),
-//! gain 4 in 98 of 100, gain 3 in 78 of 100, drifts of 1e-4 in 29 of 100; the reference's
+//! 3e-4 deg/s per s and bursts of gain 5 in 200 of 200 (median delays 325 s and 89 s),
+//! gain 4 in 100 of 100, gain 3 in 92 of 100, drifts of 1e-4 (900 s) in 42 of 100; the
+//! weak faults of `benches/detection_power.rs` in the README; the reference's
 //! faulty gyro 4 flagged `noise_burst` 277 s after its fault starts; no false alarm in 4
 //! simulated fault-free days, 20 fault-free 10,000 s spans, the real ADIS16405 recordings
 //! or the injection campaigns (66 simulated days). The budget is an upper bound: at
@@ -381,7 +389,15 @@ struct GyroState {
     bias: running::Running,
     /// The largest statistics reached so far.
     health: Health,
+    /// The last drift and burst statistics, in thresholds.
+    last: (f64, f64),
 }
+
+/// A test's statistic below this share of its threshold lets its reference learn: above
+/// it, a fault may be growing, and the reference is frozen. (At 0.5 a healthy excursion
+/// of the bias wander, its reference frozen, went on to a false alarm in a fault-free
+/// span of `tests/detection.rs`.)
+pub const QUIET: f64 = 0.7;
 
 /// How close a gyro came to an alarm: the largest value of each statistical test's
 /// statistic relative to the threshold in force (1 = the alarm level), over every sample
@@ -482,6 +498,7 @@ impl Detector {
             open: None,
             bias: running::Running::new(opts.reference_window),
             health: Health::default(),
+            last: (0.0, 0.0),
         };
         Detector {
             opts: opts.clone(),
@@ -657,8 +674,10 @@ impl Detector {
             }
             let e = centred[g] - consensus(g);
             let ok = self.gyros[g].open.is_none();
-            raw_drift[g] = self.gyros[g].drift.push(e, ok);
-            raw_burst[g] = self.gyros[g].burst.push(e, ok);
+            let st = &mut self.gyros[g];
+            let (quiet_drift, quiet_burst) = (st.last.0 < QUIET, st.last.1 < QUIET);
+            raw_drift[g] = st.drift.push(e, ok, quiet_drift);
+            raw_burst[g] = st.burst.push(e, ok, quiet_burst);
         }
         let (zd_all, nd) = pooled(&raw_drift);
         let (zb_all, nb) = pooled(&raw_burst);
@@ -674,6 +693,7 @@ impl Detector {
             let sd = zd.map_or(0.0, |z| self.drift_threshold.ratio(z, drift_level));
             let sb = zb.map_or(0.0, |z| self.burst_threshold.ratio(z, burst_level));
             self.gyros[g].health.see(t, zd.map(|_| sd), zb.map(|_| sb));
+            self.gyros[g].last = (sd, sb);
             match self.gyros[g].open.as_ref().map(|o| o.kind) {
                 Some(k @ (FaultKind::BiasDrift | FaultKind::NoiseBurst)) => {
                     let (ratio, z) = if k == FaultKind::BiasDrift { (sd, zd) } else { (sb, zb) };

@@ -122,7 +122,7 @@ pub fn ingest_axes(
     let names = axes.header().layout.names();
     let mut rs = Vec::with_capacity(3);
     for _ in axes::Axis::ALL {
-        let r = Resampler::new(names.clone(), resample.clone());
+        let r = Resampler::new(names.clone(), resample);
         rs.push(r.map_err(|source| IngestError::Resample { path: name(), source })?);
     }
     while let Some(b) = axes.next_calibrated()? {

@@ -81,7 +81,7 @@ pub fn split_axes(
     let resampling = |source| IngestError::Resample { path: label.clone(), source };
     let mut acc: Option<Vec<Resampler>> = match axes.accelerometers_header() {
         Some(h) => {
-            let r = Axis::ALL.map(|_| Resampler::new(h.layout.names(), resample.clone()));
+            let r = Axis::ALL.map(|_| Resampler::new(h.layout.names(), *resample));
             Some(r.into_iter().collect::<Result<_, _>>().map_err(resampling)?)
         }
         None => None,
