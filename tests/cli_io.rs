@@ -192,6 +192,19 @@ fn simulate_is_deterministic_and_inspect_reports_it() {
     let o = run(&["simulate", "-o", d.join("x.parquet").to_str().unwrap(), "--fault", "9:stuck@1"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("gyro 9"), "{}", stderr(&o));
+    // --garch as its help gives it (ALPHA,BETA) and as two words, the same data; one number
+    // is a usage error
+    let garch = |p: &Path, args: &[&str]| {
+        let o = run(&[&["simulate", "-o", p.to_str().unwrap(), "--duration", "20", "--seed", "7"][..], args].concat());
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        io::read_all(p, &ReadOptions::default()).unwrap().1
+    };
+    let comma = garch(&d.join("g1.parquet"), &["--garch", "0.1,0.85"]);
+    assert!(same(&comma, &garch(&d.join("g2.parquet"), &["--garch", "0.1", "0.85"])));
+    assert!(!same(&comma, &garch(&d.join("g3.parquet"), &[])), "the default GARCH is another one");
+    let o = run(&["simulate", "-o", d.join("g4.parquet").to_str().unwrap(), "--garch", "0.1"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("ALPHA,BETA"), "{}", stderr(&o));
     std::fs::remove_dir_all(&d).ok();
 }
 

@@ -67,8 +67,9 @@ pub struct Args {
     /// Rate random walk, deg/h/sqrt(h).
     #[arg(long, default_value_t = 3.0)]
     rrw: f64,
-    /// GARCH-like alpha,beta of the noise variance (per second).
-    #[arg(long, value_delimiter = ',', num_args = 2, default_values_t = [0.12, 0.80])]
+    /// GARCH-like alpha,beta of the noise variance (per second), as `0.1,0.85` or
+    /// `0.1 0.85`.
+    #[arg(long, value_name = "ALPHA,BETA", value_delimiter = ',', num_args = 1..=2, default_values_t = [0.12, 0.80])]
     garch: Vec<f64>,
     /// Share of the white-noise variance common to all gyros.
     #[arg(long, default_value_t = 0.3)]
@@ -161,6 +162,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         UsageError(format!("{}: unknown output format (use .parquet, .mcap or .csv)", args.output.display()))
     })?;
     let start_ns = io::csv::parse_timestamp(&args.start).map_err(|e| UsageError(format!("--start: {e}")))?;
+    let &[alpha, beta] = args.garch.as_slice() else {
+        return Err(UsageError(format!("--garch takes ALPHA,BETA (two numbers), got {:?}", args.garch)).into());
+    };
     let cfg = SimConfig {
         seed: args.seed,
         n_gyros: args.gyros,
@@ -173,7 +177,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         arw_deg_sqrt_h: args.arw,
         bias_instability_deg_h: args.bias_instability,
         rrw_deg_h_sqrt_h: args.rrw,
-        garch: (args.garch[0], args.garch[1]),
+        garch: (alpha, beta),
         common_mode_fraction: args.common_mode,
         profile: parse_profile(&args.profile).map_err(UsageError)?,
         faults: args.fault.iter().map(|f| parse_fault(f)).collect::<Result<_, _>>().map_err(UsageError)?,
