@@ -156,8 +156,9 @@ fn level_sd(seeds: u64) -> f64 {
         let s = series(config(900 + seed, DURATION, Vec::new()));
         let y: Vec<Vec<f64>> = s.rates.iter().map(|c| (0..s.len()).map(|t| c[t]).collect()).collect();
         for g in 0..N {
-            let e: Vec<f64> =
-                (0..s.len()).map(|t| y[g][t] - (0..N).filter(|&k| k != g).map(|k| y[k][t]).sum::<f64>() / 5.0).collect();
+            let e: Vec<f64> = (0..s.len())
+                .map(|t| y[g][t] - (0..N).filter(|&k| k != g).map(|k| y[k][t]).sum::<f64>() / 5.0)
+                .collect();
             let mean = |a: usize, b: usize| e[a..b].iter().sum::<f64>() / (b - a) as f64;
             for t in (r + w..e.len()).step_by(w) {
                 d2.push((mean(t - w, t) - mean(t - w - r, t - w)).powi(2));
@@ -184,7 +185,9 @@ fn main() {
          drift: level sd {:.4} deg/s, alarm at {:.2} sd",
         opts.false_alarms_per_day, ideal.log_period, ideal.level_sd, ideal.z
     );
-    println!("| fault | ideal delay | found | within target | delay median / p95 | kinds | wrong gyro | early alarms |");
+    println!(
+        "| fault | ideal delay | found | within target | delay median / p95 | kinds | wrong gyro | early alarms |"
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for case in cases() {
         let (mut found, mut within, mut wrong, mut early) = (0, 0, 0, 0);

@@ -95,7 +95,10 @@ fn main() {
     for threads in [1, 2] {
         let (base, mb) = run(&single, threads, None);
         println!("{:<44} {threads:>8} {base:>9.2} {mb:>9.0} {:>14}", "single-axis, 6 gyros (Parquet)", "1.00");
-        let inputs = [("board, 6 IMUs + accelerometers (Parquet)", Some(&board)), ("the same board as a rosbag2 folder", bag.as_ref())];
+        let inputs = [
+            ("board, 6 IMUs + accelerometers (Parquet)", Some(&board)),
+            ("the same board as a rosbag2 folder", bag.as_ref()),
+        ];
         for (what, input) in inputs.into_iter().filter_map(|(w, i)| Some((w, i?))) {
             let (s, mb) = run(input, threads, Some(&cal));
             println!("{what:<44} {threads:>8} {s:>9.2} {mb:>9.0} {:>14.2}", s / base);

@@ -37,6 +37,8 @@ struct Outcome {
     cases: usize,
     found: usize,
     delays: Vec<f64>,
+    /// How far each found fault's `start` (its estimated onset) is from the true onset, s.
+    onset_errors: Vec<f64>,
     /// Faults on another gyro while the injected one was active (wrong isolation).
     misisolated: usize,
     /// Faults elsewhere: on another gyro outside the fault, or before it starts.
@@ -48,7 +50,16 @@ struct Outcome {
 /// with the right kind, the delays, wrong isolations and false alarms.
 fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn(u64) -> Case) -> Outcome {
     let opts = DetectOptions::default();
-    let mut o = Outcome { kind, cases: 0, found: 0, delays: Vec::new(), misisolated: 0, false_alarms: 0, days: 0.0 };
+    let mut o = Outcome {
+        kind,
+        cases: 0,
+        found: 0,
+        delays: Vec::new(),
+        onset_errors: Vec::new(),
+        misisolated: 0,
+        false_alarms: 0,
+        days: 0.0,
+    };
     for seed in seeds {
         let c = make(seed);
         let d = Detector::run(&opts, &c.series);
@@ -58,6 +69,12 @@ fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn
         if let Some(f) = hit {
             o.found += 1;
             o.delays.push(f.detected_at.saturating_sub(c.start) as f64);
+            o.onset_errors.push((f.start as f64 - c.start as f64).abs());
+            // dated from its onset, excluded causally: from its detection on
+            assert!(f.start <= f.detected_at, "{f:?}");
+            if matches!(kind, FaultKind::BiasDrift | FaultKind::NoiseBurst) && f.excluded {
+                assert_eq!(f.excluded_from, Some(f.detected_at), "{f:?}");
+            }
         }
         for f in &d.faults {
             let during = f.detected_at >= c.start && f.detected_at < c.end + opts.recovery + opts.burst_window;
@@ -75,17 +92,25 @@ fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn
 /// most one false alarm per simulated day.
 fn check(o: &Outcome, what: &str, min_rate: f64) {
     eprintln!(
-        "{} ({what}): found on the right gyro in {} of {}; delay median {} s, p95 {} s; wrong gyro {}; \
-         false alarms {} in {:.1} simulated days",
+        "{} ({what}): found on the right gyro in {} of {}; delay median {} s, p95 {} s; onset error median {} s, \
+         p95 {} s; wrong gyro {}; false alarms {} in {:.1} simulated days",
         o.kind.name(),
         o.found,
         o.cases,
         quantile(o.delays.clone(), 0.5),
         quantile(o.delays.clone(), 0.95),
+        quantile(o.onset_errors.clone(), 0.5),
+        quantile(o.onset_errors.clone(), 0.95),
         o.misisolated,
         o.false_alarms,
         o.days
     );
+    // a slow test's estimated onset is nearer the truth than its detection (measured: 40-48 %
+    // of the median delay)
+    if matches!(o.kind, FaultKind::BiasDrift | FaultKind::NoiseBurst) {
+        let (onset, delay) = (quantile(o.onset_errors.clone(), 0.5), quantile(o.delays.clone(), 0.5));
+        assert!(onset <= 0.6 * delay, "{} ({what}): onset error {onset} s against a delay of {delay} s", o.kind.name());
+    }
     assert!(o.found as f64 >= min_rate * o.cases as f64, "{} ({what}): {} of {}", o.kind.name(), o.found, o.cases);
     assert_eq!(o.misisolated, 0, "{} ({what}): healthy gyros flagged during the fault", o.kind.name());
     assert!(o.false_alarms as f64 <= o.days.max(1.0), "{} ({what}): {} false alarms", o.kind.name(), o.false_alarms);
@@ -268,7 +293,14 @@ fn the_reference_fault_is_found_within_300_s() {
     assert!(d.faults.iter().all(|f| f.gyro == 3), "{:?}", d.faults);
     // the health summary: gyro 4 reached its alarm level, the healthy ones stayed below it
     for (g, h) in d.health.iter().enumerate() {
-        eprintln!("gyro {}: drift {:.2} at {:?}, burst {:.2} at {:?}", g + 1, h.drift, h.drift_row, h.burst, h.burst_row);
+        eprintln!(
+            "gyro {}: drift {:.2} at {:?}, burst {:.2} at {:?}",
+            g + 1,
+            h.drift,
+            h.drift_row,
+            h.burst,
+            h.burst_row
+        );
         let (_, worst) = h.worst();
         assert!(if g == 3 { worst >= 1.0 } else { worst < 1.0 && worst > 0.0 }, "gyro {}: {h:?}", g + 1);
     }

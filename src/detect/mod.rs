@@ -51,6 +51,12 @@
 //! every method leaves the gyro out there and re-weights the rest (`stuck`, `dropout`,
 //! `saturation` always; `bias_drift` and `noise_burst` when their score reaches
 //! `exclude_score`).
+//!
+//! **Onset and detection.** A `bias_drift` or `noise_burst` fault is dated from its
+//! estimated onset, the row after its statistic was last below [`CALM`] of its threshold,
+//! and excluded from its detection on (a decision is never taken back: the rows before it
+//! may already be fused); a stuck run is dated back to its first flat sample and excluded
+//! from there (within the rows not yet final, [`Detector::final_rows`]).
 
 pub mod burst;
 pub mod drift;
@@ -391,7 +397,15 @@ struct GyroState {
     health: Health,
     /// The last drift and burst statistics, in thresholds.
     last: (f64, f64),
+    /// The last rows at which the drift and the burst statistics were calm (below
+    /// [`CALM`] of their thresholds): a fault they raise is dated from the row after.
+    calm: [Option<usize>; 2],
 }
+
+/// A statistic below this share of its threshold shows no fault: the row after the last
+/// such row before an alarm is the fault's estimated onset (its change point), the alarm
+/// itself its detection.
+pub const CALM: f64 = 0.35;
 
 /// A test's statistic below this share of its threshold lets its reference learn: above
 /// it, a fault may be growing, and the reference is frozen. (At 0.5 a healthy excursion
@@ -499,6 +513,7 @@ impl Detector {
             bias: running::Running::new(opts.reference_window),
             health: Health::default(),
             last: (0.0, 0.0),
+            calm: [None; 2],
         };
         Detector {
             opts: opts.clone(),
@@ -575,7 +590,13 @@ impl Detector {
         th.drift_tail = self.drift_threshold.summary();
         th.burst_tail = self.burst_threshold.summary();
         let health = self.gyros.iter().map(|g| g.health).collect();
-        Detection { faults: self.faults, excluded: self.excluded, thresholds: th, degraded_rows: self.degraded_rows, health }
+        Detection {
+            faults: self.faults,
+            excluded: self.excluded,
+            thresholds: th,
+            degraded_rows: self.degraded_rows,
+            health,
+        }
     }
 
     /// Runs the detection over a whole series.
@@ -694,6 +715,11 @@ impl Detector {
             let sb = zb.map_or(0.0, |z| self.burst_threshold.ratio(z, burst_level));
             self.gyros[g].health.see(t, zd.map(|_| sd), zb.map(|_| sb));
             self.gyros[g].last = (sd, sb);
+            for (k, ratio, z) in [(0, sd, zd), (1, sb, zb)] {
+                if z.is_some() && ratio < CALM {
+                    self.gyros[g].calm[k] = Some(t);
+                }
+            }
             match self.gyros[g].open.as_ref().map(|o| o.kind) {
                 Some(k @ (FaultKind::BiasDrift | FaultKind::NoiseBurst)) => {
                     let (ratio, z) = if k == FaultKind::BiasDrift { (sd, zd) } else { (sb, zb) };
@@ -721,7 +747,10 @@ impl Detector {
         if let Some(&(g, kind, ratio, z, threshold)) = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)) {
             let score = (ratio / 2.0).min(1.0);
             let exclude = score >= self.opts.exclude_score;
-            self.open_fault(g, t, t, kind, Evidence { score, z, threshold }, exclude);
+            // dated from its estimated onset, excluded from its detection (causally)
+            let calm = self.gyros[g].calm[usize::from(kind == FaultKind::NoiseBurst)];
+            let onset = calm.map_or(t, |r| (r + 1).min(t));
+            self.open_fault(g, onset, t, kind, Evidence { score, z, threshold }, exclude.then_some(t));
             // the others' statistics saw the faulty gyro in their consensus: their clusters
             // in progress are not healthy behaviour
             for k in 0..n {
@@ -766,11 +795,12 @@ impl Detector {
     /// Opens (or extends) a fault found by an exact test: always excluded, full score.
     fn raise(&mut self, g: usize, since: usize, t: usize, kind: FaultKind) {
         let exact = Evidence { score: 1.0, z: f64::NAN, threshold: f64::NAN };
-        self.open_fault(g, since, t, kind, exact, true);
+        self.open_fault(g, since, t, kind, exact, Some(since));
     }
 
-    /// Opens (or extends) a fault of gyro `g` from row `since`, detected at `t`.
-    fn open_fault(&mut self, g: usize, since: usize, t: usize, kind: FaultKind, ev: Evidence, exclude: bool) {
+    /// Opens (or extends) a fault of gyro `g` from row `since`, detected at row `t`,
+    /// excluding the gyro from row `exclude` if given (`since` or later).
+    fn open_fault(&mut self, g: usize, since: usize, t: usize, kind: FaultKind, ev: Evidence, exclude: Option<usize>) {
         self.drift_threshold.discard(g);
         self.burst_threshold.discard(g);
         if let Some(o) = &self.gyros[g].open {
@@ -790,12 +820,12 @@ impl Detector {
             score: ev.score,
             peak_z: ev.z,
             threshold: ev.threshold,
-            excluded: exclude,
-            excluded_from: exclude.then_some(since),
+            excluded: exclude.is_some(),
+            excluded_from: exclude,
             quiet: 0,
         });
-        if exclude {
-            for r in since..(t + 1).min(self.excluded[g].len()) {
+        if let Some(from) = exclude {
+            for r in from..(t + 1).min(self.excluded[g].len()) {
                 self.excluded[g].set(r);
             }
         }

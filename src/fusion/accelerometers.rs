@@ -36,7 +36,10 @@ pub fn fuse(
     let fusion = match method {
         Method::Average => return (average(series), Vec::new()),
         Method::Ccc | Method::Dcc => {
-            let opts = RollingOptions { correlation: if method == Method::Ccc { Correlation::Constant } else { Correlation::Dynamic }, ..rolling.clone() };
+            let opts = RollingOptions {
+                correlation: if method == Method::Ccc { Correlation::Constant } else { Correlation::Dynamic },
+                ..rolling.clone()
+            };
             let fusion = rolling::run_rolling(series, &opts);
             let notes = fallback_notes(&fusion);
             (fusion, notes)

@@ -162,7 +162,13 @@ impl AxesReader {
 
 /// Body axis `axis` of the rows `rows` of `b`, each IMU's channels `c` rotated by `r` (with
 /// the temperature of its x channel when `temperatures`).
-fn rotated(imus: &[(Rotation, [usize; 3])], b: &Batch, axis: Axis, rows: std::ops::Range<usize>, temperatures: bool) -> Batch {
+fn rotated(
+    imus: &[(Rotation, [usize; 3])],
+    b: &Batch,
+    axis: Axis,
+    rows: std::ops::Range<usize>,
+    temperatures: bool,
+) -> Batch {
     let a = axis.index();
     let mut values = Vec::with_capacity(imus.len());
     let mut temps = Vec::with_capacity(imus.len());

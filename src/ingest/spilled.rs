@@ -272,7 +272,8 @@ mod tests {
         calibration.imus.insert("imu2".into(), ImuMounting { rotation, quaternion: None });
         let dir = std::env::temp_dir();
         let reader = Box::new(Batches(header.clone(), batches.clone().into_iter()));
-        let spills = split_axes(reader, &array, Some(&calibration), &dir, &ResampleOptions::default(), &|| false).unwrap().axes;
+        let spills =
+            split_axes(reader, &array, Some(&calibration), &dir, &ResampleOptions::default(), &|| false).unwrap().axes;
         for (axis, spill) in Axis::ALL.into_iter().zip(&spills) {
             let direct = AxisReader::new(
                 Box::new(Batches(header.clone(), batches.clone().into_iter())),
@@ -319,7 +320,9 @@ mod tests {
         let (header, batches) = board();
         let array = ImuArray::of(&header.layout).unwrap().unwrap();
         let reader = Box::new(Batches(header, batches.into_iter()));
-        let spills = split_axes(reader, &array, None, &std::env::temp_dir(), &ResampleOptions::default(), &|| false).unwrap().axes;
+        let spills = split_axes(reader, &array, None, &std::env::temp_dir(), &ResampleOptions::default(), &|| false)
+            .unwrap()
+            .axes;
         let len = std::fs::metadata(&spills[0].path).unwrap().len();
         std::fs::OpenOptions::new().write(true).open(&spills[0].path).unwrap().set_len(len - 3).unwrap();
         let mut r = spills[0].open().unwrap();

@@ -5,8 +5,8 @@ use nalgebra::DMatrix;
 use super::accuracy::{self, AllanEntry, ComparedRows, Figures, Improvement, MethodEntry};
 use super::digest::{FusionDigest, MethodDigest, Straying};
 use super::{
-    faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry, FirstWindow, GarchEntry, GyroHealth,
-    GarchValues, InputInfo, Reference, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
+    faults, figures, ArchLmEntry, Conventions, DccEntry, DetectionSummary, EngleSheppardEntry, FirstWindow, GarchEntry,
+    GarchValues, GyroHealth, InputInfo, Reference, Report, SegmentInfo, WindowSummary, REPORT_SCHEMA,
 };
 use crate::decimate::Decimated;
 use crate::detect::Detection;

@@ -68,9 +68,11 @@ pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
                 }
             };
             let action = match f.excluded_from {
-                Some(r) if r > f.start => {
-                    format!("excluded from {}", crate::io::csv::format_timestamp(ts(r)))
-                }
+                Some(r) if r > f.start => format!(
+                    "excluded from {} (its first {} samples were not)",
+                    crate::io::csv::format_timestamp(ts(r)),
+                    r - f.start
+                ),
                 Some(_) => "excluded".to_string(),
                 None => "kept (score below detect.exclude_score)".to_string(),
             };
@@ -84,8 +86,13 @@ pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
                 kind: f.kind.name().into(),
                 score: f.score,
                 detail: format!(
-                    "{what}; detected at {}; {action}",
-                    crate::io::csv::format_timestamp(ts(f.detected_at))
+                    "{what}; detected at {}{}; {action}",
+                    crate::io::csv::format_timestamp(ts(f.detected_at)),
+                    match f.detected_at > f.start {
+                        false => String::new(),
+                        true =>
+                            format!(", {:.0} s after its estimated onset", (ts(f.detected_at) - start_ns) as f64 / 1e9),
+                    }
                 ),
             }
         })

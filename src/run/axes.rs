@@ -15,7 +15,6 @@ use crate::ingest::axes::{Axis, ImuArray};
 use crate::ingest::ingest_axes;
 use crate::ingest::spilled::split_axes;
 use crate::ingest::IngestError;
-use crate::series::ModelSeries;
 use crate::io::columns::{ChannelUnit, ColumnMap, GyroColumns};
 use crate::io::{self, ImuField, IoError, IoErrorKind};
 use crate::output::bag::{AxisFault, ImuBag, BAG_DIR};
@@ -23,6 +22,7 @@ use crate::output::imu::{fused_file, write_imu, AxisRows, ImuSinks};
 use crate::output::tables::{Destination, Table};
 use crate::pipeline::{Pipeline, Truth};
 use crate::report;
+use crate::series::ModelSeries;
 
 /// What fails a three-axis job before anything is read: a wrong mounting, a recorded true
 /// rate (one rate, where there are three axes).
