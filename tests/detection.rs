@@ -371,3 +371,23 @@ fn streaming_detection_equals_the_whole_series_pass() {
     held.restore(&mut m);
     assert!((0..s.gyros.len()).all(|g| same(&m.rates[g][..], &s.rates[g][..])));
 }
+
+/// A fault's estimated onset is never dated back across a gap: after two hours without
+/// data, a gyro whose bias steps 100 s into the new segment (before its statistics have
+/// a window again) is dated from its detection there, not from its last calm sample
+/// before the gap.
+#[test]
+fn an_onset_is_not_dated_back_across_a_gap() {
+    let mut s = simulate(8, 7200.0, Profile::Static, Vec::new());
+    let base = s.timestamps.get(0).unwrap();
+    s.timestamps = (0..7200i64).map(|t| base + (t + if t >= 3600 { 7200 } else { 0 }) * 1_000_000_000).collect();
+    s.segments = vec![Segment { start: 0, end: 3600 }, Segment { start: 3600, end: 7200 }];
+    for t in 3700..7200 {
+        s.rates[2][t] += 0.3;
+    }
+    let d = Detector::run(&DetectOptions::default(), &s);
+    let drift = d.faults.iter().find(|f| f.gyro == 2 && f.kind == FaultKind::BiasDrift).expect("the step");
+    eprintln!("drift from {} detected at {}", drift.start, drift.detected_at);
+    // (dated from the gap's first row, 3600, it would start 100 s before the step)
+    assert!(drift.start > 3650 && drift.start <= drift.detected_at, "{drift:?}");
+}

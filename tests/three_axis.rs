@@ -243,6 +243,26 @@ fn a_wrong_mounting_or_a_missing_axis_is_a_clear_error() {
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(!o.status.success() && e.contains("missing.parquet") && e.contains("IMU 'imu3' has no y axis"), "{e}");
     assert!(!dir.join("out/missing").exists());
+    // accelerometers mapped for some IMUs only
+    let (mut columns, mut map) = (Vec::new(), String::from("[input.columns]\ntimestamp = \"timestamp\"\ngyros = [\n"));
+    for g in 1..=3 {
+        for axis in ["x", "y", "z"] {
+            columns.push((format!("imu{g}_{axis}_rate"), vec![0.01; ts.len()]));
+            map += &format!("  {{ name = \"imu{g}_{axis}\", column = \"imu{g}_{axis}_rate\", unit = \"deg/s\" }},\n");
+        }
+    }
+    for axis in ["x", "y", "z"] {
+        columns.push((format!("acc1_{axis}"), vec![9.81; ts.len()]));
+        map += &format!("  {{ name = \"imu1_{axis}\", column = \"acc1_{axis}\", unit = \"m/s^2\" }},\n");
+    }
+    map += "]\n";
+    std::fs::write(dir.join("partial.toml"), map).unwrap();
+    write_parquet(&dir.join("partial.parquet"), &ts, &columns);
+    let o = gyrofuse(&dir, &["run", "partial.parquet", "--pipeline", "partial.toml", "--out", "out", "--quiet"]);
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(e.contains("partial.parquet") && e.contains("IMU 'imu2' has no accelerometers"), "{e}");
+    assert!(!dir.join("out/partial").exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -38,10 +38,11 @@ def board():
     return stamps, rate, acc
 
 
-def write_bag(path, board, rows, silent=None, no_acc=()):
+def write_bag(path, board, rows, silent=None, no_acc=(), zero_acc=False):
     """One rosbag2 folder (MCAP storage) of `rows` of the board: /<imu>/imu per IMU;
     `silent` (imu, rows) publishes nothing then; the IMUs `no_acc` have no accelerometer
-    (zeros with covariance[0] = -1, as REP 145 says)."""
+    (zeros with covariance[0] = -1, as REP 145 says, or with `zero_acc` zeros and a zero
+    covariance, as gyro-only drivers leave them)."""
     stamps, rate, acc = board
     Imu = TYPES.types["sensor_msgs/msg/Imu"]
     Header = TYPES.types["std_msgs/msg/Header"]
@@ -65,7 +66,7 @@ def write_bag(path, board, rows, silent=None, no_acc=()):
                     angular_velocity=Vector3(x=wx, y=wy, z=wz),
                     angular_velocity_covariance=np.zeros(9),
                     linear_acceleration=Vector3(x=0.0, y=0.0, z=0.0) if i in no_acc else Vector3(x=ax, y=ay, z=az),
-                    linear_acceleration_covariance=unknown if i in no_acc else np.zeros(9),
+                    linear_acceleration_covariance=unknown if i in no_acc and not zero_acc else np.zeros(9),
                 )
                 w.write(conns[i], ns, TYPES.serialize_cdr(msg, "sensor_msgs/msg/Imu"))
 
@@ -220,6 +221,11 @@ def test_imus_without_accelerometers_are_left_out_of_the_acceleration(cli, board
     write_bag(tmp_path / "none", board, range(0, n, 3), no_acc=tuple(IMUS))
     gyrofuse_cli(cli, "run", tmp_path / "none", "--out", tmp_path / "out", "--quiet")
     assert "acc_z" not in pq.read_table(tmp_path / "out" / "none" / "imu.parquet").column_names
+    # nor zeros that a gyro-only driver leaves without REP 145's marker: no accelerometer
+    # reads exactly (0, 0, 0)
+    write_bag(tmp_path / "zeros", board, range(0, n, 3), no_acc=tuple(IMUS), zero_acc=True)
+    gyrofuse_cli(cli, "run", tmp_path / "zeros", "--out", tmp_path / "out", "--quiet")
+    assert "acc_z" not in pq.read_table(tmp_path / "out" / "zeros" / "imu.parquet").column_names
     # an output that would be the bag itself is refused, the bag left as it was
     before = sorted(p.name for p in (tmp_path / "none").iterdir())
     p = subprocess.run([str(cli), "run", tmp_path / "none", "--out", tmp_path, "--quiet"], capture_output=True, text=True)

@@ -404,7 +404,10 @@ struct GyroState {
 
 /// A statistic below this share of its threshold shows no fault: the row after the last
 /// such row before an alarm is the fault's estimated onset (its change point), the alarm
-/// itself its detection.
+/// itself its detection. An onset is never dated back across a gap, a span the gyro's
+/// statistics did not see (missing, stuck, fewer than three healthy gyros) or a fault of
+/// its own: after one, a fault is dated from its detection until its statistic has been
+/// calm again.
 pub const CALM: f64 = 0.35;
 
 /// A test's statistic below this share of its threshold lets its reference learn: above
@@ -570,6 +573,8 @@ impl Detector {
                     g.flat.restart();
                     g.drift.restart();
                     g.burst.restart();
+                    // (an onset is never dated back across a gap)
+                    g.calm = [None; 2];
                 }
             }
             self.excluded.iter_mut().for_each(RowFlags::push_clear);
@@ -666,6 +671,7 @@ impl Detector {
         if healthy.len() < 3 {
             // keep the statistics' windows honest: nothing to compare with
             for g in 0..n {
+                self.gyros[g].calm = [None; 2];
                 self.mark(g, t);
             }
             return;
@@ -691,6 +697,8 @@ impl Detector {
                 .as_ref()
                 .is_some_and(|o| matches!(o.kind, FaultKind::Stuck | FaultKind::Saturation | FaultKind::Dropout));
             if !y[g].is_finite() || flat {
+                // (nor into a span its statistics did not see)
+                self.gyros[g].calm = [None; 2];
                 continue;
             }
             let e = centred[g] - consensus(g);
@@ -843,6 +851,8 @@ impl Detector {
     /// rows before [`Detector::final_rows`] never change.
     fn close(&mut self, g: usize, end: usize) {
         let Some(o) = self.gyros[g].open.take() else { return };
+        // (a later fault's onset is not dated into this one)
+        self.gyros[g].calm = [None; 2];
         let end = if o.excluded {
             // the span covers every row it excluded
             let last = self.excluded[g].last_set_from(o.start);

@@ -600,8 +600,11 @@ impl RecordingReader for McapReader {
                     if let Kind::Imu { aligner, axes, .. } = &mut self.kind {
                         let mut values = [f64::NAN; MAX_WIDTH];
                         let rate = |a: &Axis| a.of(&imu.angular_velocity).to_degrees();
-                        // (REP 145: covariance[0] = -1 says there is no measurement)
-                        let measured = imu.linear_acceleration_covariance[0] != -1.0;
+                        // (REP 145: covariance[0] = -1 says there is no measurement; gyro-only
+                        // drivers also leave it exactly 0, which no accelerometer reads)
+                        let a = &imu.linear_acceleration;
+                        let measured =
+                            imu.linear_acceleration_covariance[0] != -1.0 && (a.x != 0.0 || a.y != 0.0 || a.z != 0.0);
                         let acc = |a: &Axis| if measured { a.of(&imu.linear_acceleration) } else { f64::NAN };
                         let n = axes.len();
                         for (j, a) in axes.iter().enumerate() {

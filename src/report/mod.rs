@@ -122,7 +122,9 @@ pub struct GyroHealth {
     pub noise_burst: f64,
     /// When it was reached.
     pub noise_burst_at: Option<String>,
-    /// `ok` (below 0.8 of the alarm level), `near` (0.8 to 1) or `alarm` (tripped).
+    /// `ok` (below 0.8 of the alarm level), `near` (0.8 to 1) or `alarm` (reached it: a
+    /// fault was raised, unless the gyro had another fault open then, or another gyro's
+    /// larger statistic took the alarm).
     pub status: String,
 }
 

@@ -86,9 +86,11 @@ pub(super) fn compute_axes(
                 AccSource::None => {}
             }
             let reader = io::open(input, &read)?;
-            let both = ImuArray::of(&reader.header().layout)
-                .map_err(|e| RunError::Io(IoError::new(input, IoErrorKind::Invalid(e))))?
-                .expect("the gyros of a three-axis array");
+            let bad = |e: String| RunError::Io(IoError::new(input, IoErrorKind::Invalid(e)));
+            let both = ImuArray::of(&reader.header().layout).map_err(bad)?.expect("the gyros of a three-axis array");
+            let with: Vec<&String> =
+                both.imus.iter().zip(both.accelerometers()).filter_map(|(imu, a)| a.map(|_| imu)).collect();
+            every_imu_or_none(&both.imus, &with).map_err(bad)?;
             Ok(split_axes(reader, &both, calibration, tmp, &p.resample_options(), &stop)?)
         },
     );
@@ -263,10 +265,24 @@ fn read_accelerometers(
     if let Some(imu) = array.imus.iter().find(|i| !gyros.imus.contains(i)) {
         return Err(bad(format!("accelerometers of '{imu}', which has no gyros (IMUs: {})", gyros.imus.join(", "))));
     }
+    every_imu_or_none(&gyros.imus, &array.imus.iter().collect::<Vec<_>>()).map_err(bad)?;
     // the mountings of the gyros' IMUs (the volts calibration is the gyros' alone)
     let mountings =
         CalibrationFile { gyros: Default::default(), imus: calibration.map(|c| c.imus.clone()).unwrap_or_default() };
     Ok(Some(ingest_axes(input.open_with(&read)?, &array, Some(&mountings), p.resample_options(), stop)?))
+}
+
+/// Accelerometers for every IMU of `imus` or for none: those of some IMUs alone would fuse
+/// into a body frame the others do not share (an `[input.columns]` map that lists some).
+fn every_imu_or_none(imus: &[String], with_accelerometers: &[&String]) -> Result<(), String> {
+    match imus.iter().find(|i| !with_accelerometers.contains(i)) {
+        Some(imu) if !with_accelerometers.is_empty() => Err(format!(
+            "IMU '{imu}' has no accelerometers, which {} {}: give every IMU's three or none",
+            with_accelerometers.iter().map(|i| format!("'{i}'")).collect::<Vec<_>>().join(", "),
+            if with_accelerometers.len() == 1 { "has" } else { "have" }
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// The accelerometers' body axes fused over the IMUs by `[fusion] accelerometers`
