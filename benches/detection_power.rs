@@ -24,10 +24,6 @@ use gyrofuse::simulate::{Fault, FaultKind as SimFault, SimConfig, Simulation};
 const N: usize = 6;
 const DURATION: f64 = 10_800.0;
 
-fn config(seed: u64, duration_s: f64, faults: Vec<Fault>) -> SimConfig {
-    SimConfig::detection_array(seed, duration_s, faults)
-}
-
 fn series(cfg: SimConfig) -> ModelSeries {
     Simulation::new(cfg).unwrap().into_series()
 }
@@ -153,7 +149,7 @@ fn level_sd(seeds: u64) -> f64 {
     let (w, r) = (60usize, 3600usize);
     let mut d2 = Vec::new();
     for seed in 0..seeds {
-        let s = series(config(900 + seed, DURATION, Vec::new()));
+        let s = series(SimConfig::detection_array(900 + seed, DURATION, Vec::new()));
         let y: Vec<Vec<f64>> = s.rates.iter().map(|c| (0..s.len()).map(|t| c[t]).collect()).collect();
         for g in 0..N {
             let e: Vec<f64> = (0..s.len())
@@ -194,7 +190,7 @@ fn main() {
         let (mut delays, mut kinds) = (Vec::new(), [0usize; 2]);
         for seed in 1..=seeds {
             let (gyro, start) = ((seed % N as u64) as usize, 3000 + (seed * 37 % 1800) as usize);
-            let s = series(config(seed, DURATION, (case.faults)(gyro, start as f64)));
+            let s = series(SimConfig::detection_array(seed, DURATION, (case.faults)(gyro, start as f64)));
             let d: Detection = Detector::run(&opts, &s);
             let statistical = |k: FaultKind| matches!(k, FaultKind::BiasDrift | FaultKind::NoiseBurst);
             let hit = d.faults.iter().find(|f| f.gyro == gyro && statistical(f.kind) && f.detected_at >= start);
@@ -238,7 +234,7 @@ fn main() {
         let mut alarms = 0;
         let mut peaks = Vec::new();
         for day in 0..days {
-            let mut cfg = config(5000 + day, 86_400.0, Vec::new());
+            let mut cfg = SimConfig::detection_array(5000 + day, 86_400.0, Vec::new());
             tweak(&mut cfg);
             let d = Detector::run(&opts, &series(cfg));
             alarms += d.faults.len();

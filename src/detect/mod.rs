@@ -402,6 +402,14 @@ struct GyroState {
     calm: [Option<usize>; 2],
 }
 
+impl GyroState {
+    /// Forgets the last calm rows: a fault raised next is dated from its detection until
+    /// its statistic has been calm again ([`CALM`]).
+    fn forget_onset(&mut self) {
+        self.calm = [None; 2];
+    }
+}
+
 /// A statistic below this share of its threshold shows no fault: the row after the last
 /// such row before an alarm is the fault's estimated onset (its change point), the alarm
 /// itself its detection. An onset is never dated back across a gap, a span the gyro's
@@ -574,7 +582,7 @@ impl Detector {
                     g.drift.restart();
                     g.burst.restart();
                     // (an onset is never dated back across a gap)
-                    g.calm = [None; 2];
+                    g.forget_onset();
                 }
             }
             self.excluded.iter_mut().for_each(RowFlags::push_clear);
@@ -671,7 +679,7 @@ impl Detector {
         if healthy.len() < 3 {
             // keep the statistics' windows honest: nothing to compare with
             for g in 0..n {
-                self.gyros[g].calm = [None; 2];
+                self.gyros[g].forget_onset();
                 self.mark(g, t);
             }
             return;
@@ -698,7 +706,7 @@ impl Detector {
                 .is_some_and(|o| matches!(o.kind, FaultKind::Stuck | FaultKind::Saturation | FaultKind::Dropout));
             if !y[g].is_finite() || flat {
                 // (nor into a span its statistics did not see)
-                self.gyros[g].calm = [None; 2];
+                self.gyros[g].forget_onset();
                 continue;
             }
             let e = centred[g] - consensus(g);
@@ -852,7 +860,7 @@ impl Detector {
     fn close(&mut self, g: usize, end: usize) {
         let Some(o) = self.gyros[g].open.take() else { return };
         // (a later fault's onset is not dated into this one)
-        self.gyros[g].calm = [None; 2];
+        self.gyros[g].forget_onset();
         let end = if o.excluded {
             // the span covers every row it excluded
             let last = self.excluded[g].last_set_from(o.start);
