@@ -34,6 +34,10 @@ pub enum IoErrorKind {
         /// The decoder's message.
         detail: String,
     },
+    /// A Parquet page header declares sizes the page cannot have (checked before the
+    /// parquet crate allocates them, see [`super::parquet_pages`]).
+    #[error("not a readable Parquet file: {0}")]
+    ParquetPage(#[from] super::parquet_pages::PageError),
     /// The file is valid but holds no gyro data we recognise.
     #[error("no gyro data: {0}")]
     NoGyroData(String),

@@ -2,7 +2,8 @@
 //!
 //! - [`source`]: the [`RecordingReader`] interface and [`open`];
 //! - [`writer`]: the [`RecordingWriter`] interface, [`create`] and atomic output paths;
-//! - [`parquet`], [`csv`], [`mcap`]: the formats, [`rosbag2`]: bag folders of MCAP files;
+//! - [`parquet`], [`csv`], [`mcap`]: the formats ([`parquet_pages`]: the guard on Parquet
+//!   page sizes), [`rosbag2`]: bag folders of MCAP files;
 //!   [`arrow`]: Arrow tables in the wide layout
 //!   (Parquet's and in-memory tables'); [`ros2`]: the ROS 2 messages (CDR, JSON);
 //! - [`columns`]: the column naming convention and explicit maps;
@@ -18,6 +19,7 @@ pub mod mcap;
 pub mod mcap_records;
 pub mod order;
 pub mod parquet;
+pub mod parquet_pages;
 pub mod ros2;
 pub mod rosbag2;
 pub mod source;

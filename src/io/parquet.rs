@@ -2,22 +2,24 @@
 //! nanoseconds) and one numeric column per gyro (see [`super::columns`]).
 //!
 //! Reading streams record batches through a column projection, so memory is bounded by a
-//! batch and a row group, not by the file. Writing uses zstd and the same layout.
+//! batch and a row group, not by the file; the page headers of the projected columns are
+//! checked first ([`super::parquet_pages`]). Writing uses zstd and the same layout.
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
 use arrow_schema::{DataType, Schema};
-use parquet::arrow::arrow_reader::{ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
+use parquet::arrow::arrow_reader::{ArrowReaderOptions, ParquetRecordBatchReader, ParquetRecordBatchReaderBuilder};
 use parquet::arrow::{ArrowWriter, ProjectionMask};
 use parquet::basic::{Compression, ZstdLevel};
-use parquet::file::metadata::KeyValue;
+use parquet::file::metadata::{KeyValue, PageIndexPolicy};
 use parquet::file::properties::WriterProperties;
 use parquet::schema::types::ColumnPath;
 
 use super::arrow::{RecordingSchema, WideColumns};
 use super::columns::ColumnMap;
 use super::error::{IoError, IoErrorKind, IoResult};
+use super::parquet_pages;
 use super::source::{Format, Header, RecordingReader, SourceInfo, BATCH_ROWS};
 use super::writer::RecordingWriter;
 use crate::series::{Batch, Layout};
@@ -40,10 +42,8 @@ impl ParquetReader {
     /// Opens a recording; `columns` overrides the naming convention, which does not take
     /// `not_gyros`.
     pub fn open(path: &Path, columns: Option<&ColumnMap>, not_gyros: &[String]) -> IoResult<Self> {
-        let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-        let builder = std::panic::catch_unwind(|| ParquetRecordBatchReaderBuilder::try_new(file))
-            .map_err(|_| corrupt(path, "the Parquet footer could not be decoded (corrupt file)"))?
-            .map_err(|e| corrupt(path, e))?;
+        let file = ParquetFile::open(path)?;
+        let builder = file.builder();
         let (wanted, columns) = WideColumns::resolve(builder.schema(), columns, not_gyros, path)?.projected();
         let metadata = builder
             .metadata()
@@ -59,7 +59,7 @@ impl ParquetReader {
             .unwrap_or_default();
         let rows = builder.metadata().file_metadata().num_rows();
         let mask = ProjectionMask::roots(builder.parquet_schema(), wanted.iter().copied());
-        let reader = builder.with_projection(mask).with_batch_size(BATCH_ROWS).build().map_err(|e| corrupt(path, e))?;
+        let reader = file.reader(mask, BATCH_ROWS)?;
         Ok(ParquetReader {
             header: Header {
                 path: path.to_path_buf(),
@@ -71,6 +71,45 @@ impl ParquetReader {
             reader,
             rows,
         })
+    }
+}
+
+/// A Parquet file whose footer is read, not yet its pages. Every read of Parquet data in
+/// gyrofuse (recordings, and the fused tables a three-axis run reads back) goes through
+/// [`ParquetFile::reader`], so the page guard ([`super::parquet_pages`]) runs before the
+/// parquet crate decodes any column chunk.
+pub struct ParquetFile {
+    path: PathBuf,
+    /// A second handle on the file, for the guard's walk.
+    file: File,
+    builder: ParquetRecordBatchReaderBuilder<File>,
+}
+
+impl ParquetFile {
+    /// Reads the footer of `path`. The page index is not loaded: the crate then finds each
+    /// page after the previous one, the walk the guard checks.
+    pub fn open(path: &Path) -> IoResult<Self> {
+        let file = File::open(path).map_err(|e| IoError::new(path, e))?;
+        let walk = file.try_clone().map_err(|e| IoError::new(path, e))?;
+        let options = ArrowReaderOptions::new().with_page_index_policy(PageIndexPolicy::Skip);
+        let builder = std::panic::catch_unwind(|| ParquetRecordBatchReaderBuilder::try_new_with_options(file, options))
+            .map_err(|_| corrupt(path, "the Parquet footer could not be decoded (corrupt file)"))?
+            .map_err(|e| corrupt(path, e))?;
+        Ok(ParquetFile { path: path.to_path_buf(), file: walk, builder })
+    }
+
+    /// The footer: schema and metadata.
+    pub fn builder(&self) -> &ParquetRecordBatchReaderBuilder<File> {
+        &self.builder
+    }
+
+    /// The reader of the leaf columns `mask` selects, in batches of `batch_rows`, once the
+    /// guard has found every page header of those columns plausible.
+    pub fn reader(self, mask: ProjectionMask, batch_rows: usize) -> IoResult<ParquetRecordBatchReader> {
+        let metadata = self.builder.metadata().clone();
+        parquet_pages::check(&self.file, &metadata, |leaf| mask.leaf_included(leaf))
+            .map_err(|e| IoError::new(&self.path, e))?;
+        self.builder.with_projection(mask).with_batch_size(batch_rows).build().map_err(|e| corrupt(&self.path, e))
     }
 }
 

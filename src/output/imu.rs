@@ -2,15 +2,15 @@
 //! tables, each written by its own run, read back in step and laid side by side, into
 //! `imu.parquet` and the ROS 2 bag ([`super::bag`]).
 
-use std::fs::File;
 use std::path::Path;
 
 use arrow_array::{Array, Float64Array, RecordBatch, TimestampMicrosecondArray};
-use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+use parquet::arrow::ProjectionMask;
 
 use super::bag::ImuBag;
 use super::tables::{Destination, ImuWriter, Table, BATCH_ROWS};
 use crate::fusion::accelerometers::FusedAcceleration;
+use crate::io::parquet::ParquetFile;
 use crate::io::{IoError, IoErrorKind, IoResult};
 
 /// Where the virtual IMU goes: `imu.parquet` (with its footer metadata), the bag, or both.
@@ -26,11 +26,7 @@ pub type AxisRows<'a> = Box<dyn Iterator<Item = IoResult<RecordBatch>> + 'a>;
 
 /// The rows of an axis' `fused.parquet`.
 pub fn fused_file(path: &Path) -> IoResult<AxisRows<'_>> {
-    let bad = |e: String| IoError::new(path, IoErrorKind::Invalid(e));
-    let file = File::open(path).map_err(|e| IoError::new(path, e))?;
-    let reader = ParquetRecordBatchReaderBuilder::try_new(file)
-        .and_then(|b| b.with_batch_size(BATCH_ROWS).build())
-        .map_err(|e| bad(e.to_string()))?;
+    let reader = ParquetFile::open(path)?.reader(ProjectionMask::all(), BATCH_ROWS)?;
     Ok(Box::new(reader.map(move |b| b.map_err(|e| IoError::new(path, IoErrorKind::Invalid(e.to_string()))))))
 }
 
