@@ -77,28 +77,119 @@ fn conformance_files() -> Vec<PathBuf> {
 
 /// Messages listed in a conformance JSON: (topic, log_time, data).
 fn expected_messages(json: &Path) -> Vec<(String, u64, Vec<u8>)> {
+    let r = expected_records(json);
+    r.messages.iter().map(|m| (r.channels[&m.channel_id].topic.clone(), m.log_time, m.data.clone())).collect()
+}
+
+/// A message as a conformance JSON lists it, every field.
+#[derive(Debug, Clone, PartialEq)]
+struct ConfMessage {
+    channel_id: u16,
+    sequence: u32,
+    log_time: u64,
+    publish_time: u64,
+    data: Vec<u8>,
+}
+
+/// A channel record, every field (`schema_id` 0: no schema).
+#[derive(Debug, Clone, PartialEq)]
+struct ConfChannel {
+    topic: String,
+    message_encoding: String,
+    metadata: std::collections::BTreeMap<String, String>,
+    schema_id: u16,
+}
+
+/// A schema record, every field.
+#[derive(Debug, Clone, PartialEq)]
+struct ConfSchema {
+    name: String,
+    encoding: String,
+    data: Vec<u8>,
+}
+
+/// The records a conformance JSON lists that a reader of messages sees: the messages in
+/// order, and the schemas and channels by id (a summary repeating them must repeat them
+/// identically), and how many attachment and metadata records there are.
+#[derive(Debug, Default)]
+struct ConfRecords {
+    messages: Vec<ConfMessage>,
+    channels: std::collections::BTreeMap<u16, ConfChannel>,
+    schemas: std::collections::BTreeMap<u16, ConfSchema>,
+    attachments: usize,
+    metadata: usize,
+}
+
+fn expected_records(json: &Path) -> ConfRecords {
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
     let field = |r: &serde_json::Value, name: &str| -> serde_json::Value {
         r["fields"].as_array().unwrap().iter().find(|f| f[0] == name).map(|f| f[1].clone()).unwrap()
     };
-    let mut topics = std::collections::HashMap::new();
-    let mut out = Vec::new();
+    let text = |r: &serde_json::Value, name: &str| field(r, name).as_str().unwrap().to_string();
+    let num = |r: &serde_json::Value, name: &str| -> u64 { text(r, name).parse().unwrap() };
+    let bytes = |r: &serde_json::Value, name: &str| -> Vec<u8> {
+        field(r, name).as_array().unwrap().iter().map(|b| b.as_str().unwrap().parse().unwrap()).collect()
+    };
+    let mut out = ConfRecords::default();
     for r in v["records"].as_array().unwrap() {
         match r["type"].as_str().unwrap() {
+            "Schema" => {
+                let s = ConfSchema { name: text(r, "name"), encoding: text(r, "encoding"), data: bytes(r, "data") };
+                let old = out.schemas.insert(num(r, "id") as u16, s.clone());
+                assert!(old.is_none_or(|o| o == s), "{}: schema {} redefined", json.display(), num(r, "id"));
+            }
             "Channel" => {
-                topics.insert(
-                    field(r, "id").as_str().unwrap().to_string(),
-                    field(r, "topic").as_str().unwrap().to_string(),
-                );
+                let c = ConfChannel {
+                    topic: text(r, "topic"),
+                    message_encoding: text(r, "message_encoding"),
+                    metadata: serde_json::from_value(field(r, "metadata")).unwrap(),
+                    schema_id: num(r, "schema_id") as u16,
+                };
+                let old = out.channels.insert(num(r, "id") as u16, c.clone());
+                assert!(old.is_none_or(|o| o == c), "{}: channel {} redefined", json.display(), num(r, "id"));
             }
-            "Message" => {
-                let ch = field(r, "channel_id").as_str().unwrap().to_string();
-                let data =
-                    field(r, "data").as_array().unwrap().iter().map(|b| b.as_str().unwrap().parse().unwrap()).collect();
-                out.push((topics[&ch].clone(), field(r, "log_time").as_str().unwrap().parse().unwrap(), data));
-            }
+            "Message" => out.messages.push(ConfMessage {
+                channel_id: num(r, "channel_id") as u16,
+                sequence: num(r, "sequence") as u32,
+                log_time: num(r, "log_time"),
+                publish_time: num(r, "publish_time"),
+                data: bytes(r, "data"),
+            }),
+            "Attachment" => out.attachments += 1,
+            "Metadata" => out.metadata += 1,
             _ => {}
         }
+    }
+    out
+}
+
+/// What our streaming reader ([`McapMessages`], the one path of every MCAP read) gives for
+/// `f`: its messages, and the channels and schemas they point to, by id.
+fn read_records(f: &Path) -> ConfRecords {
+    let mut out = ConfRecords::default();
+    for m in McapMessages::open(f).unwrap_or_else(|e| panic!("{e}")) {
+        let m = m.unwrap_or_else(|e| panic!("{e}"));
+        let c = &m.channel;
+        let channel = ConfChannel {
+            topic: c.topic.clone(),
+            message_encoding: c.message_encoding.clone(),
+            metadata: c.metadata.clone(),
+            schema_id: c.schema.as_ref().map_or(0, |s| s.id),
+        };
+        let old = out.channels.insert(c.id, channel.clone());
+        assert!(old.is_none_or(|o| o == channel), "{}: channel {} changed", f.display(), c.id);
+        if let Some(s) = &c.schema {
+            let schema = ConfSchema { name: s.name.clone(), encoding: s.encoding.clone(), data: s.data.to_vec() };
+            let old = out.schemas.insert(s.id, schema.clone());
+            assert!(old.is_none_or(|o| o == schema), "{}: schema {} changed", f.display(), s.id);
+        }
+        out.messages.push(ConfMessage {
+            channel_id: c.id,
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            data: m.data.into_owned(),
+        });
     }
     out
 }
@@ -111,7 +202,8 @@ fn is_mcap(path: &Path) -> bool {
 fn mcap_conformance_corpus_reads_exactly_and_is_refused_cleanly() {
     let files = conformance_files();
     assert!(files.len() > 400, "{} files", files.len());
-    let (mut real, mut checked_messages) = (0, 0);
+    let (mut real, mut checked_messages, mut checked_records, mut chx_without_channels) = (0, 0, 0, 0);
+    let (mut attachments, mut metadata) = (0, 0);
     for f in &files {
         // none holds gyro data: a clear refusal naming the file, never a panic
         let err = io::open(f, &ReadOptions::default()).err().unwrap_or_else(|| panic!("{} was accepted", f.display()));
@@ -130,12 +222,33 @@ fn mcap_conformance_corpus_reads_exactly_and_is_refused_cleanly() {
             .map(|m| (m.topic, m.log_time, m.data))
             .collect();
         assert_eq!(got, want, "{}", f.display());
-        checked_messages += want.len();
+        // every field of the messages, and the channel and schema records behind them
+        let want = expected_records(&f.with_extension("json"));
+        let got = read_records(f);
+        assert_eq!(got.messages, want.messages, "{}", f.display());
+        assert_eq!(got.channels, want.channels, "{}", f.display());
+        assert_eq!(got.schemas, want.schemas, "{}", f.display());
+        let flags: Vec<String> = f.file_stem().unwrap().to_string_lossy().split('-').map(str::to_string).collect();
+        let has = |flag: &str| flags.iter().any(|x| x == flag);
+        if has("chx") && (!has("rch") || (!has("rsh") && !want.schemas.is_empty())) {
+            // indexed, and the summary does not repeat the channels or the schemas: those
+            // found in the chunks count (the Python indexed reader raises on these files)
+            chx_without_channels += 1;
+        }
+        checked_messages += want.messages.len();
+        checked_records += want.channels.len() + want.schemas.len();
+        (attachments, metadata) = (attachments + want.attachments, metadata + want.metadata);
     }
     eprintln!(
-        "{} conformance files ({real} real MCAP, the rest LFS pointers), {checked_messages} messages checked",
+        "{} conformance files ({real} real MCAP, the rest LFS pointers; {chx_without_channels} chx without \
+         channels or schemas in the summary), {checked_messages} messages (channel id, sequence, log and publish time, data) \
+         and {checked_records} channel and schema records checked; {attachments} attachments and {metadata} \
+         metadata records, which the reader does not expose, read past",
         files.len()
     );
+    if real > 0 {
+        assert_eq!(chx_without_channels, 112, "chx variants whose summary lacks channels or schemas");
+    }
 }
 
 /// Rebuilds every conformance input from its JSON record list (chunked and not), and checks
