@@ -1,5 +1,6 @@
 //! rosbag2 folders: a `metadata.yaml` and the storage files it lists
-//! (`relative_file_paths`), read in that order as one recording. Only MCAP storage is read
+//! (`relative_file_paths`), read in that order as one recording; a listed path leaving the
+//! folder (`..`, absolute, a symbolic link out of it) is refused. Only MCAP storage is read
 //! (`ros2 bag convert` turns a sqlite3 bag into one); compressed bags are refused with the
 //! command that decompresses them. [`BagWriter`] writes such a folder: one MCAP file of
 //! CDR topics with `ros2msg` schemas and the metadata `ros2 bag play` and `rosbags` read.
@@ -66,6 +67,11 @@ pub fn storage_files(dir: &Path) -> IoResult<Vec<PathBuf>> {
     }
     let mut files = Vec::with_capacity(info.relative_file_paths.len());
     for rel in &info.relative_file_paths {
+        if let Some(why) = leaves(rel) {
+            return Err(invalid(format!(
+                "lists {rel}, {why}: refused, not followed (a bag's files are in its folder)"
+            )));
+        }
         // (older rosbag2 versions wrote the paths with the bag folder's name in front)
         let direct = dir.join(rel);
         let file = match (direct.is_file(), Path::new(rel).file_name()) {
@@ -78,9 +84,34 @@ pub fn storage_files(dir: &Path) -> IoResult<Vec<PathBuf>> {
                 )))
             }
         };
+        if !within(dir, &file) {
+            return Err(invalid(format!(
+                "lists {rel}, a symbolic link leading out of {}: refused, not followed",
+                dir.display()
+            )));
+        }
         files.push(file);
     }
     Ok(files)
+}
+
+/// Why the listed path `rel` would leave the bag's folder whatever the folder holds (a
+/// bag's metadata comes from elsewhere): an absolute path or a `..`; `None` if it does not.
+fn leaves(rel: &str) -> Option<&'static str> {
+    use std::path::Component;
+    Path::new(rel).components().find_map(|c| match c {
+        Component::Normal(_) | Component::CurDir => None,
+        Component::ParentDir => Some("which goes up out of the bag's folder (..)"),
+        Component::RootDir | Component::Prefix(_) => Some("an absolute path"),
+    })
+}
+
+/// Whether `file`, symbolic links resolved, is inside `dir` (symbolic links resolved).
+fn within(dir: &Path, file: &Path) -> bool {
+    match (dir.canonicalize(), file.canonicalize()) {
+        (Ok(d), Ok(f)) => f.starts_with(d),
+        _ => false,
+    }
 }
 
 /// The files whose bytes make up the recording at `path`: the file itself, or a bag's
@@ -296,6 +327,34 @@ mod tests {
         assert!(storage_files(&dir).unwrap_err().to_string().contains("ros2 bag convert"));
         write("rosbag2_bagfile_information:\n  storage_identifier: mcap\n  compression_mode: FILE\n  compression_format: zstd\n  relative_file_paths: [b_0.mcap.zstd]\n");
         assert!(storage_files(&dir).unwrap_err().to_string().contains("ros2 bag decompress"));
+        // paths leaving the folder are refused, never followed, even to a file that exists
+        let outside = std::env::temp_dir().join(format!("gyrofuse-bagmeta-outside-{}.mcap", std::process::id()));
+        std::fs::write(&outside, b"x").unwrap();
+        let name = outside.file_name().unwrap().to_string_lossy().to_string();
+        let listing = |p: &str| {
+            format!("rosbag2_bagfile_information:\n  storage_identifier: mcap\n  relative_file_paths: ['{p}']\n")
+        };
+        for (rel, why) in [
+            (format!("../{name}"), "(..)"),
+            (format!("b_0.mcap/../../{name}"), "(..)"),
+            (outside.to_string_lossy().to_string(), "an absolute path"),
+        ] {
+            write(&listing(&rel));
+            let e = storage_files(&dir).unwrap_err().to_string();
+            assert!(e.contains("metadata.yaml") && e.contains(why) && e.contains("refused"), "{rel}: {e}");
+        }
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(&outside, dir.join("b_link.mcap")).unwrap();
+            write(&listing("b_link.mcap"));
+            let e = storage_files(&dir).unwrap_err().to_string();
+            assert!(e.contains("symbolic link") && e.contains("refused"), "{e}");
+            // a link to a file of the bag itself stays inside
+            std::os::unix::fs::symlink(dir.join("b_0.mcap"), dir.join("b_same.mcap")).unwrap();
+            write(&listing("b_same.mcap"));
+            assert_eq!(storage_files(&dir).unwrap(), vec![dir.join("b_same.mcap")]);
+        }
+        std::fs::remove_file(&outside).ok();
         std::fs::remove_dir_all(&dir).ok();
     }
 }
