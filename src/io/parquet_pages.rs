@@ -122,7 +122,8 @@ pub fn check(file: &File, metadata: &ParquetMetaData, wanted: impl Fn(usize) -> 
     })?;
     let mut src = Source { r, pos: 0, end: 0 };
     for (row_group, rg) in metadata.row_groups().iter().enumerate() {
-        for (_, chunk) in rg.columns().iter().enumerate().filter(|(i, _)| wanted(*i)) {
+        let chunks = rg.columns().iter().enumerate().filter(|(leaf, _)| wanted(*leaf));
+        for (_, chunk) in chunks {
             check_chunk(&mut src, chunk).map_err(|(offset, fault)| PageError {
                 column: chunk.column_path().string(),
                 row_group,
@@ -156,17 +157,17 @@ fn check_chunk(src: &mut Source<'_>, chunk: &ColumnChunkMetaData) -> Result<(), 
     if start < 0 || len < 0 {
         return Err((0, PageFault::Header("the footer gives the column chunk a negative offset or length")));
     }
-    let (start, len) = (start as u64, len as u64);
+    let (start, end) = (start as u64, (start as u64).saturating_add(len as u64));
     let snappy = chunk.compression() == Compression::SNAPPY;
-    let codec = chunk.compression() != Compression::UNCOMPRESSED;
-    src.seek(start, start.saturating_add(len)).map_err(|f| (start, f))?;
+    src.seek(start, end).map_err(|f| (start, f))?;
     while src.pos < src.end {
         let at = src.pos;
         let sizes = page_header(src).map_err(|f| (at, f))?;
         let payload = src.pos;
         plausible(&sizes, src.end - payload, chunk.uncompressed_size()).map_err(|f| (at, f))?;
         let expected = i64::from(sizes.uncompressed) - sizes.levels;
-        if snappy && codec && sizes.compressed_data && expected > 0 {
+        // (the crate decompresses nothing when nothing is expected)
+        if snappy && sizes.compressed_data && expected > 0 {
             src.seek(payload + sizes.levels as u64, payload + sizes.compressed as u64).map_err(|f| (at, f))?;
             let preamble = match src.varint() {
                 Ok(n) => n,
@@ -184,7 +185,7 @@ fn check_chunk(src: &mut Source<'_>, chunk: &ColumnChunkMetaData) -> Result<(), 
                 ));
             }
         }
-        src.seek(payload + sizes.compressed as u64, start + len).map_err(|f| (at, f))?;
+        src.seek(payload + sizes.compressed as u64, end).map_err(|f| (at, f))?;
     }
     Ok(())
 }
