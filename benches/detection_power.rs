@@ -13,13 +13,15 @@
 //! drift against the gyro's own bias wander (the time at which the drift reaches the
 //! alarm level times the measured spread of the deviation's one-minute level about its
 //! level over the hour before). `GYROFUSE_BENCH_SEEDS` sets the seeds per campaign
-//! (default 100), `GYROFUSE_BENCH_DAYS` the fault-free days per kind (default 5), and
-//! `GYROFUSE_BENCH_DETECT` other `[detect]` settings (TOML, e.g. `burst_window = 300`).
+//! (default 100), `GYROFUSE_BENCH_DAYS` the fault-free days per kind (default 5),
+//! `GYROFUSE_BENCH_DETECT` other `[detect]` settings (TOML, e.g. `burst_window = 60`), and
+//! `GYROFUSE_BENCH_CASES` which fault campaigns to run (their numbers in the table, from 1,
+//! comma-separated; default all).
 
 use gyrofuse::detect::threshold::upcrossing_level;
 use gyrofuse::detect::{DetectOptions, Detection, Detector, FaultKind, Thresholds};
 use gyrofuse::series::ModelSeries;
-use gyrofuse::simulate::{Fault, FaultKind as SimFault, SimConfig, Simulation};
+use gyrofuse::simulate::{Fault, FaultKind as SimFault, SimConfig, Simulation, FAULT_FREE_DAYS};
 
 const N: usize = 6;
 const DURATION: f64 = 10_800.0;
@@ -87,9 +89,6 @@ impl Ideal {
         self.z * self.level_sd / rate
     }
 }
-
-/// A kind of fault-free day: its name and how it departs from the default simulation.
-type FaultFreeDay = (&'static str, fn(&mut SimConfig));
 
 fn drift(gyro: usize, start: f64, rate: f64) -> Fault {
     Fault { gyro, kind: SimFault::BiasDrift { rate_dps_per_s: rate }, start_s: start, duration_s: None }
@@ -185,7 +184,13 @@ fn main() {
         "| fault | ideal delay | found | within target | delay median / p95 | kinds | wrong gyro | early alarms |"
     );
     println!("|---|---|---|---|---|---|---|---|");
-    for case in cases() {
+    let chosen: Option<Vec<usize>> = std::env::var("GYROFUSE_BENCH_CASES")
+        .ok()
+        .map(|v| v.split(',').filter_map(|c| c.trim().parse().ok()).collect());
+    for (number, case) in cases().into_iter().enumerate() {
+        if chosen.as_ref().is_some_and(|c| !c.contains(&(number + 1))) {
+            continue;
+        }
         let (mut found, mut within, mut wrong, mut early) = (0, 0, 0, 0);
         let (mut delays, mut kinds) = (Vec::new(), [0usize; 2]);
         for seed in 1..=seeds {
@@ -218,26 +223,23 @@ fn main() {
     // fault-free days of several kinds
     println!("\n| fault-free days | days | false alarms | per array-day | gyros' largest statistic (median / max, of the alarm level) |");
     println!("|---|---|---|---|---|");
-    let kinds: [FaultFreeDay; 4] = [
-        ("default simulation (GARCH 0.12 + 0.80, 30 % common mode)", |_| {}),
-        ("common-mode bursts (60 % common, GARCH 0.15 + 0.80)", |c| {
-            c.common_mode_fraction = 0.6;
-            c.garch = (0.15, 0.80);
-        }),
-        ("volatility clustering, alpha + beta = 0.95", |c| c.garch = (0.10, 0.85)),
-        ("temperature transient (20 C self-heating over 2 h, 0.004 deg/s per C)", |c| {
-            c.self_heating = (20.0, 7200.0);
-            c.temp_coeff_dps_per_c = 0.004;
-        }),
-    ];
-    for (what, tweak) in kinds {
+    for (number, (what, tweak)) in FAULT_FREE_DAYS.into_iter().enumerate() {
         let mut alarms = 0;
         let mut peaks = Vec::new();
         for day in 0..days {
-            let mut cfg = SimConfig::detection_array(5000 + day, 86_400.0, Vec::new());
+            // (independent days: each kind its own seeds)
+            let mut cfg = SimConfig::detection_array(5000 + 1000 * number as u64 + day, 86_400.0, Vec::new());
             tweak(&mut cfg);
             let d = Detector::run(&opts, &series(cfg));
             alarms += d.faults.len();
+            for f in &d.faults {
+                eprintln!(
+                    "false alarm ({what}, day {day}): gyro {} {} detected at {} s",
+                    f.gyro + 1,
+                    f.kind.name(),
+                    f.detected_at
+                );
+            }
             peaks.extend(d.health.iter().map(|h| h.worst().1));
         }
         println!(

@@ -264,6 +264,26 @@ impl SimConfig {
     }
 }
 
+/// A kind of fault-free day on which false alarms are counted: its name and how it
+/// departs from [`SimConfig::detection_array`].
+pub type FaultFreeDay = (&'static str, fn(&mut SimConfig));
+
+/// The fault-free days the detection's false-alarm budget is measured on
+/// (`tests/detection.rs`, `benches/detection_power.rs`): the default simulation, strong
+/// common-mode bursts, volatility clustering near integration, a temperature transient.
+pub const FAULT_FREE_DAYS: [FaultFreeDay; 4] = [
+    ("default simulation (GARCH 0.12 + 0.80, 30 % common mode)", |_| {}),
+    ("common-mode bursts (60 % common, GARCH 0.15 + 0.80)", |c| {
+        c.common_mode_fraction = 0.6;
+        c.garch = (0.15, 0.80);
+    }),
+    ("volatility clustering, alpha + beta = 0.95", |c| c.garch = (0.10, 0.85)),
+    ("temperature transient (20 C self-heating over 2 h, 0.004 deg/s per C)", |c| {
+        c.self_heating = (20.0, 7200.0);
+        c.temp_coeff_dps_per_c = 0.004;
+    }),
+];
+
 /// Every parameter a simulation drew, for checks and for the reader of the file.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Truth {

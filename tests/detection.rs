@@ -10,7 +10,7 @@ use gyrofuse::detect::{DetectOptions, Detector, FaultKind};
 use gyrofuse::fusion::rolling::{run_rolling, RollingOptions};
 use gyrofuse::report::accuracy::figures;
 use gyrofuse::series::{ModelSeries, Segment};
-use gyrofuse::simulate::{Fault, FaultKind as SimFault, Profile, SimConfig, Simulation};
+use gyrofuse::simulate::{Fault, FaultKind as SimFault, Profile, SimConfig, Simulation, FAULT_FREE_DAYS};
 
 /// A 1 Hz series (block means of a 10 Hz simulation) in deg/s.
 fn simulate(seed: u64, duration_s: f64, profile: Profile, faults: Vec<Fault>) -> ModelSeries {
@@ -156,6 +156,73 @@ fn drifts_and_bursts_are_found_on_the_right_gyro() {
     check(&campaign(FaultKind::BiasDrift, 201..=300, drift(1e-4)), "1e-4 deg/s per s", 0.3);
     check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(4.0)), "gain 4", 0.95);
     check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(3.0)), "gain 3", 0.8);
+}
+
+/// The weak faults of issue 21 (as `benches/detection_power.rs`, whose README table sets
+/// them beside an ideal detector): 100 seeds each, a 3 h recording, the fault from a random
+/// time between 3000 s and 4800 s to its end. Floors at the issue's figures where they are
+/// met, else a little under what is measured (README), so a regression fails.
+#[test]
+fn weak_faults_are_found_near_the_physical_limit() {
+    let injected = |seed: u64, faults: &dyn Fn(usize, f64) -> Vec<Fault>| {
+        let (gyro, start) = ((seed % 6) as usize, 3000 + (seed * 37 % 1800) as usize);
+        let series = simulate(seed, 10_800.0, Profile::Static, faults(gyro, start as f64));
+        Case { series, gyro, start, end: 10_800 }
+    };
+    let noise = |gain: f64| move |g: usize, s: f64| vec![fault(g, SimFault::NoiseBurst { gain }, s, None)];
+    let drift =
+        |rate: f64| move |g: usize, s: f64| vec![fault(g, SimFault::BiasDrift { rate_dps_per_s: rate }, s, None)];
+    let ramp = |g: usize, s: f64| {
+        let mut f = drift(6e-5)(g, s);
+        f.push(fault(g, SimFault::NoiseRamp { gain: 2.5, over_s: 300.0 }, s, None));
+        f
+    };
+    // (the noise ramp with its drift is found as a noise burst: in all seeds of the bench)
+    let weak = |kind, seeds, make: &dyn Fn(u64) -> Case, what: &str, within_s: f64, share: f64, median_s: f64| {
+        let o = campaign(kind, seeds, make);
+        let found_within = o.delays.iter().filter(|&&d| d <= within_s).count();
+        let median = quantile(o.delays.clone(), 0.5);
+        eprintln!(
+            "{what}: found in {} of {}, {found_within} within {within_s} s, delay median {median} s, p95 {} s; \
+             other gyros flagged {}",
+            o.found,
+            o.cases,
+            quantile(o.delays.clone(), 0.95),
+            o.misisolated + o.false_alarms
+        );
+        assert!(
+            found_within as f64 >= share * o.cases as f64,
+            "{what}: {found_within} of {} within {within_s} s",
+            o.cases
+        );
+        assert!(median < median_s, "{what}: median delay {median} s");
+        // over some 9 array-days of fault time, at most what the budget allows
+        assert!(o.misisolated + o.false_alarms <= 3, "{what}: {} other gyros flagged", o.misisolated + o.false_alarms);
+    };
+    let (burst, bias) = (FaultKind::NoiseBurst, FaultKind::BiasDrift);
+    weak(burst, 1..=100, &|seed| injected(seed, &noise(2.0)), "noise x2", 10_800.0, 0.95, 360.0);
+    weak(burst, 101..=200, &|seed| injected(seed, &ramp), "noise to x2.5 over 300 s + drift 6e-5", 600.0, 0.95, 600.0);
+    // the issue's 95 % within 1200 s and median under 400 s are not met yet (README)
+    weak(bias, 201..=300, &|seed| injected(seed, &drift(1e-4)), "drift 1e-4", 1200.0, 0.5, 1200.0);
+    weak(bias, 301..=400, &|seed| injected(seed, &drift(2e-4)), "drift 2e-4", 10_800.0, 0.99, 560.0);
+}
+
+/// At most the budget of 0.1 false alarms per array-day over 20 fault-free simulated days
+/// of four kinds, other seeds than the bench's.
+#[test]
+fn false_alarms_stay_within_the_budget_on_twenty_fault_free_days() {
+    let opts = DetectOptions::default();
+    let mut alarms = Vec::new();
+    for (number, (what, tweak)) in FAULT_FREE_DAYS.into_iter().enumerate() {
+        for day in 0..5 {
+            let mut cfg = SimConfig::detection_array(20_000 + 1000 * number as u64 + day, 86_400.0, Vec::new());
+            tweak(&mut cfg);
+            let d = Detector::run(&opts, &Simulation::new(cfg).unwrap().into_series());
+            alarms.extend(d.faults.iter().map(|f| format!("{what}, day {day}: {f:?}")));
+        }
+    }
+    eprintln!("{} false alarms in 20 fault-free days: {alarms:#?}", alarms.len());
+    assert!(alarms.len() <= 2, "{alarms:#?}");
 }
 
 #[test]
@@ -390,4 +457,19 @@ fn an_onset_is_not_dated_back_across_a_gap() {
     eprintln!("drift from {} detected at {}", drift.start, drift.detected_at);
     // (dated from the gap's first row, 3600, it would start 100 s before the step)
     assert!(drift.start > 3650 && drift.start <= drift.detected_at, "{drift:?}");
+}
+
+/// A doubled noise is found by the burst test's CUSUM, and its annotation says so (the
+/// statistic and threshold are accumulated excess, not a window's sigma).
+#[test]
+fn a_doubled_noise_is_annotated_as_found_by_the_cusum() {
+    let f = fault(2, SimFault::NoiseBurst { gain: 2.0 }, 3000.0, None);
+    let s = simulate(7, 10_800.0, Profile::Static, vec![f]);
+    let d = Detector::run(&DetectOptions::default(), &s);
+    let hit = d.faults.iter().find(|f| f.gyro == 2 && f.kind == FaultKind::NoiseBurst).expect("found");
+    assert!(hit.cumulative && hit.peak_z >= hit.threshold, "{hit:?}");
+    let notes = gyrofuse::report::faults::from_detection(&s, &d);
+    let detail = &notes.iter().find(|n| n.gyro == "gyro3").expect("annotated").detail;
+    assert!(detail.contains("CUSUM reached"), "{detail}");
+    assert!(d.faults.iter().all(|f| f.gyro == 2), "{:?}", d.faults);
 }

@@ -1,17 +1,30 @@
-//! `noise_burst`: a gyro's noise far above its own history, relative to the others.
+//! `noise_burst`: a gyro's noise far above its own history, relative to the others, or
+//! above it for long enough.
 //!
-//! The statistic is the log of the median absolute first difference of the gyro's parity
-//! deviation over the last `window` samples: a noise scale that ignores the slow bias
-//! wander, in which common-mode vibration cancels (a burst the whole array feels is not
-//! one gyro's fault), and which the short volatility spikes of healthy heteroskedastic
+//! The window statistic is the log of the median absolute first difference of the gyro's
+//! parity deviation over the last `window` samples: a noise scale that ignores the slow
+//! bias wander, in which common-mode vibration cancels (a burst the whole array feels is
+//! not one gyro's fault), and which the short volatility spikes of healthy heteroskedastic
 //! noise hardly move (a mean would follow them: measured, its tail was several times
-//! heavier). It rises once a burst fills half the window. Its reference is the running
-//! mean and spread of the same statistic over healthy samples, `guard` samples behind:
-//! `z = (L - mean) / sd`, an alarm when `z` passes the threshold (one-sided). The spread
-//! never falls below that of the log of a median of `window` absolute normal
-//! differences, `sqrt(1.36 / window)`. The test starts once the reference holds
-//! `reference / 4` values (Student's correction covers so few). The threshold follows the statistic's observed tail
-//! ([`super::threshold`]).
+//! heavier, and a CUSUM of the mean raised false alarms on days the median's did not).
+//! Its reference is the running mean and spread of the same statistic over healthy
+//! samples, `guard` samples behind: `z = (L - mean) / sd`. The spread never falls below
+//! that of the log of a median of `window` absolute normal differences,
+//! `sqrt(1.36 / window)`. The test starts once the reference holds `reference / 4` values
+//! (Student's correction covers so few).
+//!
+//! Two statistics meet the alarm level, as in Lucas's combined Shewhart-CUSUM scheme:
+//! `z` itself over `burst_window` (120 s: quick on strong bursts), and the CUSUM of the
+//! same statistic over `burst_cusum_window` ([`super::cusum`]), for the weak lasting rise a
+//! single window cannot show: a gyro whose noise doubles moves `z` by two or three only,
+//! below any level a rare false-alarm rate allows one window, but on every window from
+//! then on, and the CUSUM adds that up (with the window test alone such a gyro was found
+//! in 8 of 100 seeds; with both, in all). The CUSUM's window is long enough (90 s) that the
+//! volatility clusters of healthy GARCH-like noise, seconds to a minute long, are averaged
+//! within it: with 30 s windows its healthy excursions had a tail much heavier than its
+//! Brownian law and raised false alarms at several times the budget, at 75 s still over
+//! it. Each threshold follows its own observed tail ([`super::threshold`]); the two share
+//! the burst test's false-alarm rate.
 
 use super::running::{Delay, MedianWindow, Running};
 use super::Raw;

@@ -8,8 +8,8 @@
 //! - `stuck` / `saturation`: an output that stops moving ([`stuck`]);
 //! - `bias_drift`: the parity deviation from the other healthy gyros moves away from its
 //!   reference ([`drift`]);
-//! - `noise_burst`: the deviation's noise scale rises far above its own history
-//!   ([`burst`]).
+//! - `noise_burst`: the deviation's noise scale rises far above its own history, or stays
+//!   above it for long enough (the CUSUM of a 90 s window's excess; [`burst`], [`cusum`]).
 //!
 //! **Isolation.** For a co-axial array the parity vector is the deviation from the mean;
 //! the generalized likelihood ratio for a fault in one gyro is largest for the gyro with the
@@ -22,8 +22,9 @@
 //! array may raise on fault-free data (default 0.1: one false alarm per ten array-days, so
 //! that a fleet's night stays quiet). It is split evenly over the gyros and the two
 //! statistical tests ([`Thresholds::test_rate`]). An alarm is an upcrossing of the
-//! threshold by a standardised moving-window statistic; [`threshold`] turns the rate into
-//! a level: the normal law by Rice's formula as the prior, Student's correction for a
+//! threshold by a standardised moving-window statistic, or by the CUSUM of one (the
+//! burst test's second statistic, which shares the burst rate); [`threshold`] turns the rate into a level: the normal law by Rice's formula
+//! (for the CUSUM, its Brownian run length) as the prior, Student's correction for a
 //! spread estimated from few values, and the observed tail of the healthy statistic
 //! (peaks over a base, [`tail`]) once the recording has shown it. The variance collapse
 //! of `stuck` uses the lower chi-square quantile of `rate * window` with `window - 1`
@@ -39,12 +40,12 @@
 //!
 //! **Measured** (`tests/detection.rs`, 1 Hz, default settings): stuck, dropout and
 //! saturation found on the right gyro in 100 of 100 seeds each (delays 0-2 s); drifts of
-//! 3e-4 deg/s per s and bursts of gain 5 in 200 of 200 (median delays 325 s and 89 s),
-//! gain 4 in 100 of 100, gain 3 in 92 of 100, drifts of 1e-4 (900 s) in 42 of 100; the
-//! weak faults of `benches/detection_power.rs` in the README; the reference's
-//! faulty gyro 4 flagged `noise_burst` 277 s after its fault starts; no false alarm in 4
-//! simulated fault-free days, 20 fault-free 10,000 s spans, the real ADIS16405 recordings
-//! or the injection campaigns (66 simulated days). The budget is an upper bound: at
+//! 3e-4 deg/s per s and bursts of gain 5 in 200 of 200 (median delays 325 s and 92 s),
+//! gains 4 and 3 in 100 of 100, drifts of 1e-4 (900 s) in 42 of 100; the weak faults of
+//! issue 21 (noise x2 in 100 of 100, median 322 s; drifts; README); the reference's
+//! faulty gyro 4 flagged `noise_burst` 277 s after its fault starts; no false alarm in 24
+//! simulated fault-free days (four kinds, [`crate::simulate::FAULT_FREE_DAYS`]), 20
+//! fault-free 10,000 s spans, the real ADIS16405 recordings or the injection campaigns. The budget is an upper bound: at
 //! `false_alarms_per_day = 1` the tests raise 0.3-0.4 per simulated day.
 //!
 //! Flagged samples are excluded: the series given to the fusion has them set missing, so
@@ -59,6 +60,7 @@
 //! from there (within the rows not yet final, [`Detector::final_rows`]).
 
 pub mod burst;
+pub mod cusum;
 pub mod drift;
 pub mod flags;
 pub mod running;
@@ -71,6 +73,7 @@ use serde::{Deserialize, Serialize};
 use crate::model::pvalue::chi2_lower_quantile;
 use crate::series::ModelSeries;
 use burst::BurstTest;
+use cusum::Cusum;
 use drift::DriftTest;
 use flags::RowFlags;
 use stuck::{Flat, FlatTest};
@@ -90,8 +93,14 @@ pub struct DetectOptions {
     pub false_alarms_per_day: f64,
     /// Samples of the recent mean of the drift test.
     pub drift_window: usize,
-    /// Samples of the burst test's variance.
+    /// Samples of the burst test's noise scale (the window test, quick on strong bursts).
     pub burst_window: usize,
+    /// Samples of the noise scale whose CUSUM the burst test also follows (slow, for weak
+    /// lasting rises).
+    pub burst_cusum_window: usize,
+    /// That CUSUM's allowance, in standard deviations of its window's noise scale: half the
+    /// smallest lasting rise it is tuned to find soonest.
+    pub burst_allowance: f64,
     /// Memory of the references, samples.
     pub reference_window: usize,
     /// Samples between the recent window and what the reference learns from.
@@ -120,6 +129,8 @@ impl Default for DetectOptions {
             false_alarms_per_day: 0.1,
             drift_window: 120,
             burst_window: 120,
+            burst_cusum_window: 90,
+            burst_allowance: 1.25,
             reference_window: 1800,
             guard: 120,
             stuck_window: 10,
@@ -141,6 +152,7 @@ impl DetectOptions {
         for (k, v, min) in [
             ("drift_window", self.drift_window, 5),
             ("burst_window", self.burst_window, 5),
+            ("burst_cusum_window", self.burst_cusum_window, 5),
             ("reference_window", self.reference_window, 20),
             ("stuck_window", self.stuck_window, 3),
             ("stuck_repeats", self.stuck_repeats, 2),
@@ -155,6 +167,9 @@ impl DetectOptions {
         }
         if !(self.range_dps >= 0.0) {
             return Err(format!("detect.range_dps must not be negative, got {}", self.range_dps));
+        }
+        if !(self.burst_allowance > 0.0 && self.burst_allowance.is_finite()) {
+            return Err(format!("detect.burst_allowance must be positive, got {}", self.burst_allowance));
         }
         if !(self.exclude_score >= 0.0) {
             return Err(format!("detect.exclude_score must not be negative, got {}", self.exclude_score));
@@ -207,10 +222,13 @@ pub struct Detected {
     pub detected_at: usize,
     /// Largest score in [0, 1] over the span.
     pub score: f64,
-    /// Largest standardised statistic (drift, burst).
+    /// The standardised statistic at the largest score (drift, burst).
     pub peak_z: f64,
-    /// The threshold it passed (drift, burst; NaN for the exact tests).
+    /// The threshold it was measured against (drift, burst; NaN for the exact tests).
     pub threshold: f64,
+    /// Whether `peak_z` and `threshold` are the burst test's CUSUM (its accumulated excess,
+    /// in standard deviations of its window statistic) rather than a window statistic.
+    pub cumulative: bool,
     /// Whether the gyro was left out of the fusion (from `excluded_from` to the end).
     pub excluded: bool,
     /// First excluded row (later than `start` when the score reached
@@ -224,7 +242,8 @@ pub struct Thresholds {
     /// Tail probability of the drift threshold (one side).
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub alpha_drift: f64,
-    /// Of the burst threshold.
+    /// Of the burst window test's threshold (it has half the burst test's rate, its CUSUM
+    /// the other half).
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub alpha_burst: f64,
     /// Of one independent stuck test.
@@ -243,9 +262,20 @@ pub struct Thresholds {
     /// The drift test's threshold: what it was set for and where it ended.
     #[serde(default)]
     pub drift_tail: TailSummary,
-    /// The burst test's.
+    /// The burst test's window threshold.
     #[serde(default)]
     pub burst_tail: TailSummary,
+    /// The level of the burst test's CUSUM on normal window statistics (its Brownian
+    /// approximation; `burst_cusum_tail` has the one in force).
+    #[serde(default = "f64_nan", deserialize_with = "crate::report::json::nan_if_null")]
+    pub burst_cusum_h: f64,
+    /// The burst CUSUM's threshold.
+    #[serde(default)]
+    pub burst_cusum_tail: TailSummary,
+}
+
+fn f64_nan() -> f64 {
+    f64::NAN
 }
 
 impl Thresholds {
@@ -262,7 +292,7 @@ impl Thresholds {
         let df = (o.stuck_window - 1) as f64;
         let astuck = (rate * o.stuck_window as f64).min(0.5);
         let drift_z = upcrossing_level(rate / 2.0, o.drift_window);
-        let burst_z = upcrossing_level(rate, o.burst_window);
+        let burst_z = upcrossing_level(rate / 2.0, o.burst_window);
         Thresholds {
             alpha_drift: normal_tail(drift_z),
             alpha_burst: normal_tail(burst_z),
@@ -272,6 +302,8 @@ impl Thresholds {
             stuck_ratio: o.stuck_variance_floor * chi2_lower_quantile(astuck, df) / df,
             drift_tail: TailSummary::default(),
             burst_tail: TailSummary::default(),
+            burst_cusum_h: cusum::level(rate / 2.0, o.burst_allowance, o.burst_cusum_window),
+            burst_cusum_tail: TailSummary::default(),
         }
     }
 }
@@ -368,6 +400,8 @@ struct Evidence {
     z: f64,
     /// The threshold it passed.
     threshold: f64,
+    /// `z` is the burst CUSUM.
+    cumulative: bool,
 }
 
 /// A fault being followed.
@@ -379,6 +413,7 @@ struct Open {
     score: f64,
     peak_z: f64,
     threshold: f64,
+    cumulative: bool,
     excluded: bool,
     excluded_from: Option<usize>,
     quiet: usize,
@@ -390,6 +425,10 @@ struct GyroState {
     flat: FlatTest,
     drift: DriftTest,
     burst: BurstTest,
+    /// The noise scale over the CUSUM's window.
+    burst_slow: BurstTest,
+    /// Its accumulated excess.
+    burst_cusum: Cusum,
     open: Option<Open>,
     /// Relative bias against the array mean.
     bias: running::Running,
@@ -397,9 +436,12 @@ struct GyroState {
     health: Health,
     /// The last drift and burst statistics, in thresholds.
     last: (f64, f64),
-    /// The last rows at which the drift and the burst statistics were calm (below
-    /// [`CALM`] of their thresholds): a fault they raise is dated from the row after.
-    calm: [Option<usize>; 2],
+    /// The first and the last rows at which the drift and the burst statistics were calm
+    /// (below [`CALM`] of their thresholds) since the gyro's statistics last lost sight
+    /// of it: a fault they raise is dated from the row after the last (for the burst,
+    /// half its window earlier: its median moves once half the window is in the fault),
+    /// never before the first.
+    calm: [Option<(usize, usize)>; 2],
 }
 
 impl GyroState {
@@ -510,16 +552,20 @@ pub struct Detector {
     degraded_rows: usize,
     drift_threshold: AdaptiveThreshold,
     burst_threshold: AdaptiveThreshold,
+    burst_cusum_threshold: AdaptiveThreshold,
 }
 
 impl Detector {
     /// A detector for `n` gyros at `rate_hz`.
     pub fn new(opts: &DetectOptions, n: usize, rate_hz: f64) -> Self {
         let th = Thresholds::new(opts, n, rate_hz);
+        let rate = Thresholds::test_rate(opts, n, rate_hz);
         let state = || GyroState {
             flat: FlatTest::new(opts.stuck_window, opts.stuck_repeats, th.stuck_ratio, opts.reference_window),
             drift: DriftTest::new(opts.drift_window, opts.reference_window, opts.guard),
             burst: BurstTest::new(opts.burst_window, opts.reference_window, opts.guard),
+            burst_slow: BurstTest::new(opts.burst_cusum_window, opts.reference_window, opts.guard),
+            burst_cusum: Cusum::new(opts.burst_allowance, opts.burst_cusum_window),
             open: None,
             bias: running::Running::new(opts.reference_window),
             health: Health::default(),
@@ -535,17 +581,14 @@ impl Detector {
             faults: Vec::new(),
             excluded: vec![RowFlags::default(); n],
             degraded_rows: 0,
-            drift_threshold: AdaptiveThreshold::new(
-                Thresholds::test_rate(opts, n, rate_hz),
-                opts.drift_window,
+            drift_threshold: AdaptiveThreshold::new(rate, opts.drift_window, n, true),
+            // (the burst test's rate split between its window test and its CUSUM)
+            burst_threshold: AdaptiveThreshold::new(rate / 2.0, opts.burst_window, n, false),
+            burst_cusum_threshold: AdaptiveThreshold::cusum(
+                rate / 2.0,
+                opts.burst_cusum_window,
                 n,
-                true,
-            ),
-            burst_threshold: AdaptiveThreshold::new(
-                Thresholds::test_rate(opts, n, rate_hz),
-                opts.burst_window,
-                n,
-                false,
+                opts.burst_allowance,
             ),
         }
     }
@@ -581,6 +624,8 @@ impl Detector {
                     g.flat.restart();
                     g.drift.restart();
                     g.burst.restart();
+                    g.burst_cusum.reset();
+                    g.burst_slow.restart();
                     // (an onset is never dated back across a gap)
                     g.forget_onset();
                 }
@@ -602,6 +647,7 @@ impl Detector {
         let mut th = self.th;
         th.drift_tail = self.drift_threshold.summary();
         th.burst_tail = self.burst_threshold.summary();
+        th.burst_cusum_tail = self.burst_cusum_threshold.summary();
         let health = self.gyros.iter().map(|g| g.health).collect();
         Detection {
             faults: self.faults,
@@ -699,6 +745,7 @@ impl Detector {
         };
         let mut raw_drift = vec![None; n];
         let mut raw_burst = vec![None; n];
+        let mut raw_slow = vec![None; n];
         for g in 0..n {
             let flat = self.gyros[g]
                 .open
@@ -715,63 +762,96 @@ impl Detector {
             let (quiet_drift, quiet_burst) = (st.last.0 < QUIET, st.last.1 < QUIET);
             raw_drift[g] = st.drift.push(e, ok, quiet_drift);
             raw_burst[g] = st.burst.push(e, ok, quiet_burst);
+            raw_slow[g] = st.burst_slow.push(e, ok, quiet_burst);
         }
         let (zd_all, nd) = pooled(&raw_drift);
         let (zb_all, nb) = pooled(&raw_burst);
+        let (zs_all, ns) = pooled(&raw_slow);
         // the levels from the healthy tails so far
         let (drift_level, burst_level) = (self.drift_threshold.level(), self.burst_threshold.level());
-        let mut alarms: Vec<(usize, FaultKind, f64, f64, f64)> = Vec::new();
+        let cusum_level = self.burst_cusum_threshold.level();
+        let mut alarms: Vec<(usize, FaultKind, f64, f64, f64, bool)> = Vec::new();
         for g in 0..n {
-            if raw_drift[g].is_none() && raw_burst[g].is_none() {
+            if raw_drift[g].is_none() && raw_burst[g].is_none() && raw_slow[g].is_none() {
                 continue;
             }
             let zd = zd_all[g].map(|z| self.drift_threshold.standardise(z, nd));
-            let zb = zb_all[g].map(|z| self.burst_threshold.standardise(z, nb));
+            let zw = zb_all[g].map(|z| self.burst_threshold.standardise(z, nb));
+            let cusum = zs_all[g].map(|z| {
+                let c = &mut self.gyros[g].burst_cusum;
+                let s = c.push(self.burst_cusum_threshold.standardise(z, ns));
+                // (a fault that ends is seen to end within a bounded time)
+                c.cap(2.0 * cusum_level);
+                s
+            });
             let sd = zd.map_or(0.0, |z| self.drift_threshold.ratio(z, drift_level));
-            let sb = zb.map_or(0.0, |z| self.burst_threshold.ratio(z, burst_level));
+            // the burst test: its window statistic or its CUSUM, whichever is nearer its alarm
+            let sw = zw.map_or(0.0, |z| self.burst_threshold.ratio(z, burst_level));
+            let sc = cusum.map_or(0.0, |s| self.burst_cusum_threshold.ratio(s, cusum_level));
+            let cumulative = sc > sw || zw.is_none();
+            let (sb, zb, b_level) = match cumulative {
+                true => (sc, cusum, cusum_level),
+                false => (sw, zw, burst_level),
+            };
             self.gyros[g].health.see(t, zd.map(|_| sd), zb.map(|_| sb));
             self.gyros[g].last = (sd, sb);
             for (k, ratio, z) in [(0, sd, zd), (1, sb, zb)] {
                 if z.is_some() && ratio < CALM {
-                    self.gyros[g].calm[k] = Some(t);
+                    let c = &mut self.gyros[g].calm[k];
+                    *c = Some((c.map_or(t, |c| c.0), t));
                 }
             }
             match self.gyros[g].open.as_ref().map(|o| o.kind) {
                 Some(k @ (FaultKind::BiasDrift | FaultKind::NoiseBurst)) => {
-                    let (ratio, z) = if k == FaultKind::BiasDrift { (sd, zd) } else { (sb, zb) };
-                    self.follow(g, t, ratio, z.unwrap_or(0.0));
+                    let (ratio, ev) = match k {
+                        FaultKind::BiasDrift => (sd, (zd, drift_level, false)),
+                        _ => (sb, (zb, b_level, cumulative)),
+                    };
+                    let ev = Evidence {
+                        score: (ratio / 2.0).min(1.0),
+                        z: ev.0.unwrap_or(0.0),
+                        threshold: ev.1,
+                        cumulative: ev.2,
+                    };
+                    self.follow(g, t, ratio, ev);
                 }
                 Some(_) => {}
                 None => {
                     let (drift_alarm, burst_alarm) = (sd >= 1.0, sb >= 1.0);
                     if drift_alarm && (sd >= sb || !burst_alarm) {
-                        alarms.push((g, FaultKind::BiasDrift, sd, zd.unwrap_or(0.0), drift_level));
+                        alarms.push((g, FaultKind::BiasDrift, sd, zd.unwrap_or(0.0), drift_level, false));
                     } else if burst_alarm {
-                        alarms.push((g, FaultKind::NoiseBurst, sb, zb.unwrap_or(0.0), burst_level));
+                        alarms.push((g, FaultKind::NoiseBurst, sb, zb.unwrap_or(0.0), b_level, cumulative));
                     }
                     // a healthy gyro's statistics teach the tails
                     if let Some(z) = zd {
                         self.drift_threshold.learn(g, z);
                     }
-                    if let Some(z) = zb {
+                    if let Some(z) = zw {
                         self.burst_threshold.learn(g, z);
+                    }
+                    if let Some(s) = cusum {
+                        self.burst_cusum_threshold.learn(g, s);
                     }
                 }
             }
         }
         // isolation: the largest standardised statistic is the faulty gyro
-        if let Some(&(g, kind, ratio, z, threshold)) = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)) {
+        if let Some(&(g, kind, ratio, z, threshold, cumulative)) = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)) {
             let score = (ratio / 2.0).min(1.0);
             let exclude = score >= self.opts.exclude_score;
             // dated from its estimated onset, excluded from its detection (causally)
-            let calm = self.gyros[g].calm[usize::from(kind == FaultKind::NoiseBurst)];
-            let onset = calm.map_or(t, |r| (r + 1).min(t));
-            self.open_fault(g, onset, t, kind, Evidence { score, z, threshold }, exclude.then_some(t));
+            let burst = kind == FaultKind::NoiseBurst;
+            let lag = if burst { self.opts.burst_cusum_window.min(self.opts.burst_window) / 2 } else { 0 };
+            let onset = self.gyros[g].calm[usize::from(burst)]
+                .map_or(t, |(first, last)| (last + 1).saturating_sub(lag).max(first).min(t));
+            self.open_fault(g, onset, t, kind, Evidence { score, z, threshold, cumulative }, exclude.then_some(t));
             // the others' statistics saw the faulty gyro in their consensus: their clusters
             // in progress are not healthy behaviour
             for k in 0..n {
                 self.drift_threshold.discard(k);
                 self.burst_threshold.discard(k);
+                self.burst_cusum_threshold.discard(k);
             }
         }
         for g in 0..n {
@@ -779,17 +859,16 @@ impl Detector {
         }
     }
 
-    /// Updates an open drift or burst fault with its statistic `ratio` (in thresholds).
-    fn follow(&mut self, g: usize, t: usize, ratio: f64, z: f64) {
+    /// Updates an open drift or burst fault with its statistic `ratio` (in thresholds) and
+    /// what it is (`ev`).
+    fn follow(&mut self, g: usize, t: usize, ratio: f64, ev: Evidence) {
         let recovery = self.opts.recovery;
         let exclude_score = self.opts.exclude_score;
         let Some(o) = self.gyros[g].open.as_mut() else { return };
         if ratio >= 1.0 {
             o.quiet = 0;
-            let score = (ratio / 2.0).min(1.0);
-            if score > o.score {
-                o.score = score;
-                o.peak_z = z;
+            if ev.score > o.score {
+                (o.score, o.peak_z, o.threshold, o.cumulative) = (ev.score, ev.z, ev.threshold, ev.cumulative);
             }
             if !o.excluded && o.score >= exclude_score {
                 o.excluded = true;
@@ -810,7 +889,7 @@ impl Detector {
 
     /// Opens (or extends) a fault found by an exact test: always excluded, full score.
     fn raise(&mut self, g: usize, since: usize, t: usize, kind: FaultKind) {
-        let exact = Evidence { score: 1.0, z: f64::NAN, threshold: f64::NAN };
+        let exact = Evidence { score: 1.0, z: f64::NAN, threshold: f64::NAN, cumulative: false };
         self.open_fault(g, since, t, kind, exact, Some(since));
     }
 
@@ -819,6 +898,7 @@ impl Detector {
     fn open_fault(&mut self, g: usize, since: usize, t: usize, kind: FaultKind, ev: Evidence, exclude: Option<usize>) {
         self.drift_threshold.discard(g);
         self.burst_threshold.discard(g);
+        self.burst_cusum_threshold.discard(g);
         if let Some(o) = &self.gyros[g].open {
             if o.kind == kind {
                 if let Some(o) = self.gyros[g].open.as_mut() {
@@ -835,6 +915,7 @@ impl Detector {
             detected_at: t,
             score: ev.score,
             peak_z: ev.z,
+            cumulative: ev.cumulative,
             threshold: ev.threshold,
             excluded: exclude.is_some(),
             excluded_from: exclude,
@@ -876,6 +957,7 @@ impl Detector {
             detected_at: o.detected_at,
             score: o.score,
             peak_z: o.peak_z,
+            cumulative: o.cumulative,
             threshold: o.threshold,
             excluded: o.excluded,
             excluded_from: o.excluded_from,

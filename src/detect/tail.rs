@@ -43,10 +43,11 @@ pub struct Prior {
 }
 
 impl Prior {
-    /// The exponential tail through the two points a normal statistic gives: its cluster
-    /// rate at `base` (`rate_at_base`) and the `level` it passes at `rate`. Without data,
-    /// the threshold is then the normal law's (widened for the few peaks it stands for).
-    pub fn normal(peaks: f64, base: f64, rate_at_base: f64, level: f64, rate: f64) -> Self {
+    /// The exponential tail through the two points a model of the statistic gives (the
+    /// normal law, a CUSUM's Brownian approximation): its cluster rate at `base`
+    /// (`rate_at_base`) and the `level` it passes at `rate`. Without data, the threshold is
+    /// then the model's (widened for the few peaks it stands for).
+    pub fn through(peaks: f64, base: f64, rate_at_base: f64, level: f64, rate: f64) -> Self {
         let decades = (rate_at_base / rate).max(std::f64::consts::E).ln();
         Prior { peaks, rate: rate_at_base, mean_excess: ((level - base) / decades).max(1e-6) }
     }
@@ -198,7 +199,7 @@ mod tests {
     /// raised for the few peaks it stands for; with data the data take over.
     #[test]
     fn the_prior_gives_the_normal_level_and_yields_to_data() {
-        let prior = Prior::normal(1e6, 1.5, 1e-3, 4.5, 1e-7);
+        let prior = Prior::through(1e6, 1.5, 1e-3, 4.5, 1e-7);
         let t = ClusterTail::new(1, 1.5, 1, 10, prior);
         assert!((t.level(1e-7) - 4.5).abs() < 1e-4, "{}", t.level(1e-7));
         let weak = ClusterTail::new(1, 1.5, 1, 10, Prior { peaks: 20.0, ..prior });

@@ -17,9 +17,15 @@
 //!    is heavier or lighter than the normal; the level follows the peaks of the healthy
 //!    statistic above a base, starting from the normal law's tail as a prior worth
 //!    [`PRIOR_PEAKS`] peaks ([`super::tail`]).
+//!
+//! A CUSUM of such a statistic ([`super::cusum`]) takes the same three steps with the
+//! Brownian run length of the CUSUM in place of Rice's formula ([`AdaptiveThreshold::cusum`]): its
+//! healthy excursions have an exponential tail, which the peaks over a base describe
+//! exactly.
 
 use serde::{Deserialize, Serialize};
 
+use super::cusum;
 use super::tail::{ClusterTail, Prior};
 use crate::model::pvalue::{normal_upper_quantile, student_upper_quantile};
 
@@ -87,6 +93,10 @@ impl EstimatedSpread {
     }
 }
 
+/// Base of a CUSUM's observed tail, as a share of its prior level: many healthy
+/// excursions pass it (one per few windows), all of them in the exponential tail.
+pub const CUSUM_TAIL_BASE: f64 = 0.25;
+
 /// The threshold of one statistical test, pooled over the gyros of the array.
 #[derive(Debug, Clone)]
 pub struct AdaptiveThreshold {
@@ -104,7 +114,8 @@ pub struct TailSummary {
     /// Alarms per gyro and sample the test may raise.
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub rate: f64,
-    /// The level the normal law gives for that rate (the prior).
+    /// The level the normal law gives for that rate (the prior; for a CUSUM, the level of
+    /// its Brownian approximation).
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub normal_level: f64,
     /// The level in force at the end of the run.
@@ -130,7 +141,7 @@ impl AdaptiveThreshold {
         let sides = if two_sided { 2.0 } else { 1.0 };
         let normal_level = upcrossing_level(rate / sides, window);
         let prior =
-            Prior::normal(PRIOR_PEAKS, TAIL_BASE, sides * upcrossing_rate(TAIL_BASE, window), normal_level, rate);
+            Prior::through(PRIOR_PEAKS, TAIL_BASE, sides * upcrossing_rate(TAIL_BASE, window), normal_level, rate);
         AdaptiveThreshold {
             rate,
             window,
@@ -138,6 +149,23 @@ impl AdaptiveThreshold {
             normal_level,
             spread: EstimatedSpread::new(normal_tail(normal_level)),
             tail: ClusterTail::new(gyros, TAIL_BASE, window, TAIL_PEAKS, prior),
+        }
+    }
+
+    /// A threshold for `rate` alarms per gyro and sample of the CUSUM, with allowance `k`,
+    /// of a standardised statistic over `window` samples, for `gyros` gyros.
+    pub fn cusum(rate: f64, window: usize, gyros: usize, k: f64) -> Self {
+        let normal_level = cusum::level(rate, k, window);
+        let base = CUSUM_TAIL_BASE * normal_level;
+        let prior = Prior::through(PRIOR_PEAKS, base, 1.0 / cusum::run_length(base, k, window), normal_level, rate);
+        AdaptiveThreshold {
+            rate,
+            window,
+            two_sided: false,
+            normal_level,
+            // (the window values that matter are those a little above the allowance)
+            spread: EstimatedSpread::new(normal_tail(2.0 * k)),
+            tail: ClusterTail::new(gyros, base, window, TAIL_PEAKS, prior),
         }
     }
 

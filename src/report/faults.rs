@@ -63,6 +63,11 @@ pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
                     "deviation from the other gyros {:.1} sigma from its reference (threshold {:.1})",
                     f.peak_z, f.threshold
                 ),
+                FaultKind::NoiseBurst if f.cumulative => format!(
+                    "noise scale above its history for long: its CUSUM reached {:.1} (threshold {:.1}; window standard \
+                     deviations)",
+                    f.peak_z, f.threshold
+                ),
                 FaultKind::NoiseBurst => {
                     format!("noise scale {:.1} sigma above its history (threshold {:.1})", f.peak_z, f.threshold)
                 }
