@@ -39,6 +39,8 @@ struct Outcome {
     delays: Vec<f64>,
     /// How far each found fault's `start` (its estimated onset) is from the true onset, s.
     onset_errors: Vec<f64>,
+    /// How long after the true end each found fault ended, s (negative: before).
+    end_errors: Vec<f64>,
     /// Faults on another gyro while the injected one was active (wrong isolation).
     misisolated: usize,
     /// Faults elsewhere: on another gyro outside the fault, or before it starts.
@@ -56,6 +58,7 @@ fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn
         found: 0,
         delays: Vec::new(),
         onset_errors: Vec::new(),
+        end_errors: Vec::new(),
         misisolated: 0,
         false_alarms: 0,
         days: 0.0,
@@ -70,6 +73,7 @@ fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn
             o.found += 1;
             o.delays.push(f.detected_at.saturating_sub(c.start) as f64);
             o.onset_errors.push((f.start as f64 - c.start as f64).abs());
+            o.end_errors.push(f.end as f64 - c.end as f64);
             // dated from its onset, excluded causally: from its detection on
             assert!(f.start <= f.detected_at, "{f:?}");
             if matches!(kind, FaultKind::BiasDrift | FaultKind::NoiseBurst) && f.excluded {
@@ -93,7 +97,7 @@ fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn
 fn check(o: &Outcome, what: &str, min_rate: f64) {
     eprintln!(
         "{} ({what}): found on the right gyro in {} of {}; delay median {} s, p95 {} s; onset error median {} s, \
-         p95 {} s; wrong gyro {}; false alarms {} in {:.1} simulated days",
+         p95 {} s; end error median {} s, p95 {} s; wrong gyro {}; false alarms {} in {:.1} simulated days",
         o.kind.name(),
         o.found,
         o.cases,
@@ -101,6 +105,8 @@ fn check(o: &Outcome, what: &str, min_rate: f64) {
         quantile(o.delays.clone(), 0.95),
         quantile(o.onset_errors.clone(), 0.5),
         quantile(o.onset_errors.clone(), 0.95),
+        quantile(o.end_errors.clone(), 0.5),
+        quantile(o.end_errors.clone(), 0.95),
         o.misisolated,
         o.false_alarms,
         o.days
@@ -110,6 +116,12 @@ fn check(o: &Outcome, what: &str, min_rate: f64) {
     if matches!(o.kind, FaultKind::BiasDrift | FaultKind::NoiseBurst) {
         let (onset, delay) = (quantile(o.onset_errors.clone(), 0.5), quantile(o.delays.clone(), 0.5));
         assert!(onset <= 0.6 * delay, "{} ({what}): onset error {onset} s against a delay of {delay} s", o.kind.name());
+    }
+    // a burst is seen to end soon after it does, not once its CUSUM has drained (measured
+    // 124-131 s median; 480 s before the end followed the CUSUM's excess)
+    if o.kind == FaultKind::NoiseBurst {
+        let end = quantile(o.end_errors.clone(), 0.5);
+        assert!(end <= 240.0, "{} ({what}): ended a median {end} s after the fault", o.kind.name());
     }
     assert!(o.found as f64 >= min_rate * o.cases as f64, "{} ({what}): {} of {}", o.kind.name(), o.found, o.cases);
     assert_eq!(o.misisolated, 0, "{} ({what}): healthy gyros flagged during the fault", o.kind.name());

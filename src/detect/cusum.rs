@@ -6,9 +6,9 @@
 //! rare false-alarm rate puts near five, but on every window from then on. Page's CUSUM
 //! adds up that excess, `S = max(0, S + (z - k) / w)` per sample for a statistic `z` over
 //! `w` samples (so that each window's worth of samples adds one independent `z - k`), and
-//! passes a level `h` after about `w h / (shift - k)` samples: for a shift of 2.5, half of it
-//! as the allowance `k` and a false alarm per ten array-days, two minutes of a 30 s window
-//! rather than never. Its healthy excursions are those of a Brownian motion with drift
+//! passes a level `h` after about `w h / (shift - k)` samples: for a shift of 2.5 with half
+//! of it as the allowance `k` and a false alarm per ten array-days (`h` near 5), some four
+//! windows, rather than never. Its healthy excursions are those of a Brownian motion with drift
 //! `-k` and unit variance per window, whose run length to `h` is
 //! `w (exp(2 k h) - 2 k h - 1) / (2 k^2)` (the Brownian approximation of Siegmund's
 //! formula): the prior of its threshold, which then follows the observed tail of the
@@ -84,8 +84,8 @@ mod tests {
     }
 
     /// On independent unit normals (`window` 1) the mean run length to a moderate level
-    /// is near the approximation (which ignores the overshoot of discrete steps: the
-    /// measured one is longer, by about `exp(2 k 0.583)` by Siegmund's correction).
+    /// is longer than the Brownian approximation, by the overshoot of discrete steps:
+    /// near it at `h + 1.166` (Siegmund's correction), about three times longer here.
     #[test]
     fn the_run_length_matches_simulated_cusums() {
         let (k, h) = (0.5, 4.0);
@@ -109,7 +109,8 @@ mod tests {
     #[test]
     fn a_shift_is_found_in_about_h_over_its_excess_windows() {
         let mut c = Cusum::new(1.0, 30);
-        let n = (0..).take_while(|_| c.push(3.0) < 5.0).count() + 1;
+        // (2 / 30 per sample: 5 is reached at the 75th, within rounding)
+        let n = (0..).take_while(|_| c.push(3.0) < 5.0 - 1e-9).count() + 1;
         assert_eq!(n, 75);
         c.cap(2.0);
         assert_eq!(c.push(1.0), 2.0);

@@ -43,10 +43,12 @@
 //! 3e-4 deg/s per s and bursts of gain 5 in 200 of 200 (median delays 325 s and 92 s),
 //! gains 4 and 3 in 100 of 100, drifts of 1e-4 (900 s) in 42 of 100; the weak faults of
 //! issue 21 (noise x2 in 100 of 100, median 322 s; drifts; README); the reference's
-//! faulty gyro 4 flagged `noise_burst` 277 s after its fault starts; no false alarm in 24
-//! simulated fault-free days (four kinds, [`crate::simulate::FAULT_FREE_DAYS`]), 20
-//! fault-free 10,000 s spans, the real ADIS16405 recordings or the injection campaigns. The budget is an upper bound: at
-//! `false_alarms_per_day = 1` the tests raise 0.3-0.4 per simulated day.
+//! faulty gyro 4 flagged `noise_burst` 277 s after its fault starts; bursts seen to end a
+//! median 124-131 s after they do; one false alarm in 40 simulated fault-free days of four
+//! kinds ([`crate::simulate::FAULT_FREE_DAYS`]; the bench's 20 and the tests' 20), none in
+//! 4 default days, 20 fault-free 10,000 s spans, the real ADIS16405 recordings or the
+//! injection campaigns. The budget is an upper bound: at `false_alarms_per_day = 1` the
+//! tests raise 0.3-0.4 per simulated day.
 //!
 //! Flagged samples are excluded: the series given to the fusion has them set missing, so
 //! every method leaves the gyro out there and re-weights the rest (`stuck`, `dropout`,
@@ -54,7 +56,8 @@
 //! `exclude_score`).
 //!
 //! **Onset and detection.** A `bias_drift` or `noise_burst` fault is dated from its
-//! estimated onset, the row after its statistic was last below [`CALM`] of its threshold,
+//! estimated onset, the row after its statistic was last below [`CALM`] of its threshold
+//! (a burst half its window earlier: a median moves once half its window is in the fault),
 //! and excluded from its detection on (a decision is never taken back: the rows before it
 //! may already be fused); a stuck run is dated back to its first flat sample and excluded
 //! from there (within the rows not yet final, [`Detector::final_rows`]).
@@ -446,9 +449,11 @@ struct GyroState {
 
 impl GyroState {
     /// Forgets the last calm rows: a fault raised next is dated from its detection until
-    /// its statistic has been calm again ([`CALM`]).
+    /// its statistic has been calm again ([`CALM`]); and the burst CUSUM's evidence, which
+    /// must not carry across a span the statistics did not see, nor past a fault's end.
     fn forget_onset(&mut self) {
         self.calm = [None; 2];
+        self.burst_cusum.reset();
     }
 }
 
@@ -459,6 +464,11 @@ impl GyroState {
 /// its own: after one, a fault is dated from its detection until its statistic has been
 /// calm again.
 pub const CALM: f64 = 0.35;
+
+/// The burst CUSUM is held at most this many times its threshold, so that it drains
+/// soon after a fault (scores reach 0.625 at most from the CUSUM alone, so an
+/// `exclude_score` above that leaves such a fault in the fusion).
+pub const CUSUM_CAP: f64 = 1.25;
 
 /// A test's statistic below this share of its threshold lets its reference learn: above
 /// it, a fault may be growing, and the reference is frozen. (At 0.5 a healthy excursion
@@ -777,11 +787,11 @@ impl Detector {
             }
             let zd = zd_all[g].map(|z| self.drift_threshold.standardise(z, nd));
             let zw = zb_all[g].map(|z| self.burst_threshold.standardise(z, nb));
-            let cusum = zs_all[g].map(|z| {
+            let zs = zs_all[g].map(|z| self.burst_cusum_threshold.standardise(z, ns));
+            let cusum = zs.map(|z| {
                 let c = &mut self.gyros[g].burst_cusum;
-                let s = c.push(self.burst_cusum_threshold.standardise(z, ns));
-                // (a fault that ends is seen to end within a bounded time)
-                c.cap(2.0 * cusum_level);
+                let s = c.push(z);
+                c.cap(CUSUM_CAP * cusum_level);
                 s
             });
             let sd = zd.map_or(0.0, |z| self.drift_threshold.ratio(z, drift_level));
@@ -805,7 +815,14 @@ impl Detector {
                 Some(k @ (FaultKind::BiasDrift | FaultKind::NoiseBurst)) => {
                     let (ratio, ev) = match k {
                         FaultKind::BiasDrift => (sd, (zd, drift_level, false)),
-                        _ => (sb, (zb, b_level, cumulative)),
+                        // a burst lasts while its window is far above its history, or its
+                        // CUSUM is high and still gaining (the excess above the allowance:
+                        // half the threshold at the allowance), so that its end is seen as
+                        // soon as the noise is back rather than once the CUSUM has drained
+                        _ => {
+                            let gaining = zs.map_or(0.0, |z| z / (2.0 * self.opts.burst_allowance));
+                            (sw.max(sc.min(gaining)), (zb, b_level, cumulative))
+                        }
                     };
                     let ev = Evidence {
                         score: (ratio / 2.0).min(1.0),
@@ -842,7 +859,11 @@ impl Detector {
             let exclude = score >= self.opts.exclude_score;
             // dated from its estimated onset, excluded from its detection (causally)
             let burst = kind == FaultKind::NoiseBurst;
-            let lag = if burst { self.opts.burst_cusum_window.min(self.opts.burst_window) / 2 } else { 0 };
+            let lag = match (burst, cumulative) {
+                (false, _) => 0,
+                (true, true) => self.opts.burst_cusum_window / 2,
+                (true, false) => self.opts.burst_window / 2,
+            };
             let onset = self.gyros[g].calm[usize::from(burst)]
                 .map_or(t, |(first, last)| (last + 1).saturating_sub(lag).max(first).min(t));
             self.open_fault(g, onset, t, kind, Evidence { score, z, threshold, cumulative }, exclude.then_some(t));

@@ -19,9 +19,10 @@
 //!    [`PRIOR_PEAKS`] peaks ([`super::tail`]).
 //!
 //! A CUSUM of such a statistic ([`super::cusum`]) takes the same three steps with the
-//! Brownian run length of the CUSUM in place of Rice's formula ([`AdaptiveThreshold::cusum`]): its
-//! healthy excursions have an exponential tail, which the peaks over a base describe
-//! exactly.
+//! Brownian run length of the CUSUM in place of Rice's formula
+//! ([`AdaptiveThreshold::cusum`]): its healthy excursions have an exponential tail, the form
+//! the peaks over a base assume; their observed mean excess replaces the Brownian one
+//! (measured on GARCH-like noise with 30 s windows: 1.3 to 2.5 times the Brownian one).
 
 use serde::{Deserialize, Serialize};
 
