@@ -118,7 +118,7 @@ fn check(o: &Outcome, what: &str, min_rate: f64) {
         assert!(onset <= 0.6 * delay, "{} ({what}): onset error {onset} s against a delay of {delay} s", o.kind.name());
     }
     // a burst is seen to end soon after it does, not once its CUSUM has drained (measured
-    // 124-131 s median; 480 s before the end followed the CUSUM's excess)
+    // 141-151 s median; 480 s before the end followed the CUSUM's excess)
     if o.kind == FaultKind::NoiseBurst {
         let end = quantile(o.end_errors.clone(), 0.5);
         assert!(end <= 240.0, "{} ({what}): ended a median {end} s after the fault", o.kind.name());

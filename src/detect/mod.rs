@@ -44,7 +44,7 @@
 //! gains 4 and 3 in 100 of 100, drifts of 1e-4 (900 s) in 42 of 100; the weak faults of
 //! issue 21 (noise x2 in 100 of 100, median 322 s; drifts; README); the reference's
 //! faulty gyro 4 flagged `noise_burst` 277 s after its fault starts; bursts seen to end a
-//! median 124-131 s after they do; one false alarm in 40 simulated fault-free days of four
+//! median 141-151 s after they do; one false alarm in 40 simulated fault-free days of four
 //! kinds ([`crate::simulate::FAULT_FREE_DAYS`]; the bench's 20 and the tests' 20), none in
 //! 4 default days, 20 fault-free 10,000 s spans, the real ADIS16405 recordings or the
 //! injection campaigns. The budget is an upper bound: at `false_alarms_per_day = 1` the
@@ -816,11 +816,12 @@ impl Detector {
                     let (ratio, ev) = match k {
                         FaultKind::BiasDrift => (sd, (zd, drift_level, false)),
                         // a burst lasts while its window is far above its history, or its
-                        // CUSUM is high and still gaining (the excess above the allowance:
-                        // half the threshold at the allowance), so that its end is seen as
-                        // soon as the noise is back rather than once the CUSUM has drained
+                        // CUSUM is high and its window still above half the allowance (half
+                        // the threshold there), so that its end is seen soon after the noise
+                        // is back rather than once the CUSUM has drained (with the allowance
+                        // itself, a weak lasting fault on four gyros ended and was found again)
                         _ => {
-                            let gaining = zs.map_or(0.0, |z| z / (2.0 * self.opts.burst_allowance));
+                            let gaining = zs.map_or(0.0, |z| z / self.opts.burst_allowance);
                             (sw.max(sc.min(gaining)), (zb, b_level, cumulative))
                         }
                     };
