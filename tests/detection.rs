@@ -68,7 +68,12 @@ fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn
         let d = Detector::run(&opts, &c.series);
         o.cases += 1;
         o.days += c.series.len() as f64 / c.series.rate_hz / 86_400.0;
-        let hit = d.faults.iter().find(|f| f.gyro == c.gyro && f.kind == kind && f.end > c.start && f.start < c.end);
+        // found: reported on the faulty gyro, of this kind, detected after the injection (a
+        // fault already open at the injection's start is a false alarm that happens to
+        // overlap it, not a detection of it)
+        let hit = d.faults.iter().find(|f| {
+            f.gyro == c.gyro && f.kind == kind && f.detected_at >= c.start && f.start < c.end && f.end > c.start
+        });
         if let Some(f) = hit {
             o.found += 1;
             o.delays.push(f.detected_at.saturating_sub(c.start) as f64);
@@ -84,7 +89,7 @@ fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn
             let during = f.detected_at >= c.start && f.detected_at < c.end + opts.recovery + opts.burst_window;
             if f.gyro != c.gyro && during {
                 o.misisolated += 1;
-            } else if f.end <= c.start || (f.gyro != c.gyro && !during) {
+            } else if f.detected_at < c.start || (f.gyro != c.gyro && !during) {
                 o.false_alarms += 1;
             }
         }
@@ -208,8 +213,8 @@ fn weak_faults_are_found_near_the_physical_limit() {
             o.cases
         );
         assert!(median < median_s, "{what}: median delay {median} s");
-        // over some 9 array-days of fault time, at most what the budget allows
-        assert!(o.misisolated + o.false_alarms <= 3, "{what}: {} other gyros flagged", o.misisolated + o.false_alarms);
+        // some 9 array-days at 0.1 false alarms per day: at most one (measured: none)
+        assert!(o.misisolated + o.false_alarms <= 1, "{what}: {} other gyros flagged", o.misisolated + o.false_alarms);
     };
     let (burst, bias) = (FaultKind::NoiseBurst, FaultKind::BiasDrift);
     weak(burst, 1..=100, &|seed| injected(seed, &noise(2.0)), "noise x2", 10_800.0, 0.95, 360.0);
@@ -217,6 +222,9 @@ fn weak_faults_are_found_near_the_physical_limit() {
     // the issue's 95 % within 1200 s and median under 400 s are not met yet (README)
     weak(bias, 201..=300, &|seed| injected(seed, &drift(1e-4)), "drift 1e-4", 1200.0, 0.5, 1200.0);
     weak(bias, 301..=400, &|seed| injected(seed, &drift(2e-4)), "drift 2e-4", 10_800.0, 0.99, 560.0);
+    // the issue asks 90 % within 2000 s: measured 2 of 100 (7 found at all, after the
+    // injection; the window test forgets a drift this slow, README)
+    weak(bias, 401..=500, &|seed| injected(seed, &drift(5e-5)), "drift 5e-5", 2000.0, 0.01, 10_800.0);
 }
 
 /// At most the budget of 0.1 false alarms per array-day over 20 fault-free simulated days

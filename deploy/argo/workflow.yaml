@@ -3,6 +3,12 @@
 # `withParam`. Resubmitting after a failed night lists only the missing units. Argo keeps
 # a step's output up to 256 KB: split a very large archive into several workflows (one
 # per device=, say).
+#
+# The image is the one ./Containerfile builds (its default target); build and push it to
+# a registry the cluster pulls from, and name it here in place of registry.example.com:
+#
+#   podman build -t registry.example.com/gyrofuse:0.1.0 .     # or docker build -f Containerfile
+#   podman push registry.example.com/gyrofuse:0.1.0
 apiVersion: argoproj.io/v1alpha1
 kind: Workflow
 metadata:
@@ -29,7 +35,7 @@ spec:
             withParam: "{{steps.plan.outputs.result}}"
     - name: plan
       container:
-        image: ghcr.io/example/gyrofuse:0.1
+        image: registry.example.com/gyrofuse:0.1.0
         command: [gyrofuse, plan, /archive, --out, /results, --todo, --json]
         volumeMounts:
           - { name: archive, mountPath: /archive, readOnly: true }
@@ -41,7 +47,7 @@ spec:
           - name: out
       retryStrategy: { limit: 2 }
       container:
-        image: ghcr.io/example/gyrofuse:0.1
+        image: registry.example.com/gyrofuse:0.1.0
         command: [gyrofuse, run, "{{inputs.parameters.input}}", --out, "{{inputs.parameters.out}}", --quiet]
         resources:
           requests: { cpu: "2", memory: 256Mi }

@@ -11,6 +11,15 @@
 # and exits at once, so re-applying the Job after a failed night redoes only the missing
 # units. Outputs are written to a hidden temporary folder and renamed when complete; a
 # killed pod leaves nothing that looks complete.
+#
+# The image is the one ./Containerfile builds (its default target, Debian slim with the
+# binary: the script below needs /bin/sh, sed and cut). Build and push it to a registry
+# the cluster pulls from, and name it here in place of registry.example.com:
+#
+#   podman build -t registry.example.com/gyrofuse:0.1.0 .     # or docker build -f Containerfile
+#   podman push registry.example.com/gyrofuse:0.1.0
+#
+# .ci/image runs this script, as written here, inside an image of the same binary.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -25,7 +34,7 @@ spec:
       restartPolicy: Never
       containers:
         - name: gyrofuse
-          image: ghcr.io/example/gyrofuse:0.1   # an image with the gyrofuse binary
+          image: registry.example.com/gyrofuse:0.1.0   # ./Containerfile's image, pushed (above)
           resources:
             requests: { cpu: "2", memory: 256Mi }
             limits: { memory: 512Mi }
