@@ -60,6 +60,8 @@ fn make(path: &Path, hours: f64) {
 
 /// The child: one measurement, printed as `rows seconds peak_mb`.
 fn child(mode: &str, path: &Path) {
+    // (the allocator as the command line sets it)
+    gyrofuse::allocator::tune();
     let t = Instant::now();
     let rows = match mode {
         "scan" => {

@@ -73,7 +73,9 @@ pub struct GyroStats {
     pub temperature_mean_c: Option<f64>,
 }
 
-/// Running mean and variance (Welford).
+/// Running mean and variance over batches: each batch's own moments in two passes, then
+/// merged (Chan et al.), one division per batch rather than one per value as Welford's
+/// update takes (which was a quarter of a scan's time).
 #[derive(Debug, Clone, Copy, Default)]
 struct Moments {
     n: u64,
@@ -84,17 +86,52 @@ struct Moments {
 }
 
 impl Moments {
-    fn add(&mut self, x: f64) {
-        if self.n == 0 {
-            self.min = x;
-            self.max = x;
+    /// Adds the finite values of a batch's column; returns how many were not.
+    fn add_column(&mut self, xs: &[f64]) -> u64 {
+        // four lanes of accumulators (the compiler keeps them in one vector register), the
+        // values that are not finite counted out by selects rather than branches
+        let (mut n, mut sum) = ([0u64; 4], [0.0f64; 4]);
+        let (mut min, mut max) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
+        let lanes = |xs: &[f64], f: &mut dyn FnMut(usize, f64)| {
+            let chunks = xs.chunks_exact(4);
+            let rest = chunks.remainder();
+            for c in chunks {
+                (0..4).for_each(|j| f(j, c[j]));
+            }
+            rest.iter().for_each(|&x| f(0, x));
+        };
+        lanes(xs, &mut |j, x| {
+            let ok = x.is_finite();
+            n[j] += u64::from(ok);
+            sum[j] += if ok { x } else { 0.0 };
+            min[j] = if ok && x < min[j] { x } else { min[j] };
+            max[j] = if ok && x > max[j] { x } else { max[j] };
+        });
+        let n_all: u64 = n.iter().sum();
+        if n_all == 0 {
+            return xs.len() as u64;
         }
-        self.n += 1;
-        let d = x - self.mean;
-        self.mean += d / self.n as f64;
-        self.m2 += d * (x - self.mean);
-        self.min = self.min.min(x);
-        self.max = self.max.max(x);
+        let mean = sum.iter().sum::<f64>() / n_all as f64;
+        let mut m2 = [0.0f64; 4];
+        lanes(xs, &mut |j, x| {
+            let d = if x.is_finite() { x - mean } else { 0.0 };
+            m2[j] += d * d;
+        });
+        let (n, m2) = (n_all, m2.iter().sum::<f64>());
+        let (min, max) =
+            (min.iter().copied().fold(f64::INFINITY, f64::min), max.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        if self.n == 0 {
+            *self = Moments { n, mean, m2, min, max };
+        } else {
+            let total = self.n + n;
+            let delta = mean - self.mean;
+            self.mean += delta * n as f64 / total as f64;
+            self.m2 += m2 + delta * delta * (self.n as f64 * n as f64 / total as f64);
+            self.n = total;
+            self.min = self.min.min(min);
+            self.max = self.max.max(max);
+        }
+        xs.len() as u64 - n
     }
     fn std(&self) -> f64 {
         if self.n > 1 {
@@ -128,7 +165,7 @@ pub fn inspect(path: &Path, opts: &ReadOptions) -> IoResult<Inspection> {
             d.sort_unstable();
             nominal = d.get(d.len() / 2).copied().filter(|m| *m > 0);
         }
-        for (i, &t) in b.timestamps.iter().enumerate() {
+        for &t in &b.timestamps {
             if let (Some(p), Some(m)) = (last, nominal) {
                 let d = t - p;
                 if d as f64 > 1.5 * m as f64 {
@@ -141,19 +178,11 @@ pub fn inspect(path: &Path, opts: &ReadOptions) -> IoResult<Inspection> {
             }
             first.get_or_insert(t);
             last = Some(t);
-            for k in 0..n {
-                let v = b.values[k][i];
-                if v.is_finite() {
-                    vals[k].add(v);
-                } else {
-                    missing[k] += 1;
-                }
-                if let Some(tc) = b.temperatures[k].get(i) {
-                    if tc.is_finite() {
-                        temps[k].add(*tc);
-                    }
-                }
-            }
+        }
+        for k in 0..n {
+            missing[k] += vals[k].add_column(&b.values[k]);
+            // (empty without a temperature channel)
+            temps[k].add_column(&b.temperatures[k]);
         }
         rows += b.len() as u64;
     }
@@ -203,4 +232,36 @@ pub fn inspect(path: &Path, opts: &ReadOptions) -> IoResult<Inspection> {
         notes: info.notes,
         topics: info.topics,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Moments;
+
+    /// Batches merged give the moments of the whole, the values that are not finite left out.
+    #[test]
+    fn moments_over_batches_equal_the_whole() {
+        let xs: Vec<f64> = (0..1003)
+            .map(|i| match i % 97 {
+                3 => f64::NAN,
+                50 => f64::INFINITY,
+                51 => f64::NEG_INFINITY,
+                _ => 2.5 + ((i * 7919) % 1000) as f64 * 1e-4,
+            })
+            .collect();
+        let ok: Vec<f64> = xs.iter().copied().filter(|x| x.is_finite()).collect();
+        let mean = ok.iter().sum::<f64>() / ok.len() as f64;
+        let var = ok.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (ok.len() - 1) as f64;
+        let mut m = Moments::default();
+        let mut missing = 0;
+        for batch in [&xs[..0], &xs[..1], &xs[1..7], &xs[7..500], &xs[500..]] {
+            missing += m.add_column(batch);
+        }
+        assert_eq!((m.n as usize, missing as usize), (ok.len(), xs.len() - ok.len()));
+        assert!((m.mean - mean).abs() < 1e-14, "{} {mean}", m.mean);
+        assert!((m.std() - var.sqrt()).abs() < 1e-14 * var.sqrt().max(1.0));
+        assert_eq!(m.min, ok.iter().copied().fold(f64::INFINITY, f64::min));
+        assert_eq!(m.max, ok.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        assert_eq!(Moments::default().add_column(&[f64::NAN, 1.0 / 0.0]), 2);
+    }
 }

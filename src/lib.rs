@@ -20,7 +20,8 @@
 //!   report's long columns kept on disk by [`spill`]); [`noise`]: the Allan analysis on
 //!   its own (`gyrofuse allan`);
 //! - [`pipeline`]: the TOML configuration; [`simulate`]: the recording generator;
-//!   [`archive`]: an archive's recordings as units of work (`gyrofuse plan`).
+//!   [`archive`]: an archive's recordings as units of work (`gyrofuse plan`);
+//!   [`allocator`]: the process's allocator settings.
 //!
 //! See `METHOD.md` in the project's shared documents for the equations.
 
@@ -31,6 +32,7 @@
 /// The version of gyrofuse, as its outputs and manifests record it.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 
+pub mod allocator;
 pub mod archive;
 pub mod calibrate;
 pub mod decimate;

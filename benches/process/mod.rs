@@ -1,12 +1,27 @@
-//! Timing a whole `gyrofuse` process, as a user runs it: its wall time and its own peak
-//! memory (`wait4`'s rusage of that child alone; `RUSAGE_CHILDREN` would give the largest
-//! of every child so far).
+//! Timing a whole `gyrofuse` process, as a user runs it: its wall time, its CPU time and
+//! its own peak memory (`wait4`'s rusage of that child alone; `RUSAGE_CHILDREN` would give
+//! the largest of every child so far).
+
+#![allow(dead_code)] // (each bench uses its part)
 
 use std::process::Command;
 use std::time::Instant;
 
-/// Runs `cmd` (it must succeed); returns (seconds, peak RSS of that process in MB).
-pub fn timed(cmd: &mut Command) -> (f64, f64) {
+/// What one process cost.
+#[derive(Debug, Clone, Copy)]
+pub struct Usage {
+    /// Wall time, seconds.
+    pub wall: f64,
+    /// User CPU time, seconds.
+    pub user: f64,
+    /// System CPU time, seconds.
+    pub sys: f64,
+    /// Peak resident memory, MB (2^20 bytes).
+    pub peak_mb: f64,
+}
+
+/// Runs `cmd` (it must succeed) and measures it.
+pub fn usage(cmd: &mut Command) -> Usage {
     let t = Instant::now();
     let child = cmd.stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
     let pid = child.id() as libc::pid_t;
@@ -15,9 +30,16 @@ pub fn timed(cmd: &mut Command) -> (f64, f64) {
     // SAFETY: waits for our own child and fills structs we own; the Child is not waited on
     // again (it is forgotten below)
     let r = unsafe { libc::wait4(pid, &mut status, 0, &mut usage) };
-    let secs = t.elapsed().as_secs_f64();
+    let wall = t.elapsed().as_secs_f64();
     assert_eq!(r, pid, "wait4");
     assert!(libc::WIFEXITED(status) && libc::WEXITSTATUS(status) == 0, "{cmd:?} failed");
     std::mem::forget(child);
-    (secs, usage.ru_maxrss as f64 / 1024.0)
+    let secs = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    Usage { wall, user: secs(usage.ru_utime), sys: secs(usage.ru_stime), peak_mb: usage.ru_maxrss as f64 / 1024.0 }
+}
+
+/// Runs `cmd` (it must succeed); returns (seconds, peak RSS of that process in MB).
+pub fn timed(cmd: &mut Command) -> (f64, f64) {
+    let u = usage(cmd);
+    (u.wall, u.peak_mb)
 }

@@ -131,7 +131,7 @@ pub fn split_axes(
 }
 
 /// Rows per batch read back: a column of them (64 KiB) stays under the allocator's mmap
-/// threshold (`src/main.rs`), so that the buffers of one batch are those of the last, not
+/// threshold (`src/allocator.rs`), so that the buffers of one batch are those of the last, not
 /// pages mapped afresh and faulted in every time.
 const SPILLED_ROWS: usize = 8192;
 
