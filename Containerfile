@@ -24,9 +24,8 @@ WORKDIR /src
 # layer of their own, reused while only gyrofuse's sources change
 COPY Cargo.toml Cargo.lock ./
 COPY python/Cargo.toml python/
-RUN mkdir -p src python/src benches \
-    && echo 'fn main() {}' > src/main.rs && touch src/lib.rs python/src/lib.rs \
-    && for b in core ingest rolling scale three_axis detection_power; do echo 'fn main() {}' > benches/$b.rs; done \
+COPY deploy/container/stub-sources.sh /usr/local/bin/
+RUN stub-sources.sh \
     && cargo build --release --locked --bin gyrofuse \
     && rm -rf src python/src benches
 COPY . .
