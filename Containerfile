@@ -25,14 +25,15 @@ WORKDIR /src
 COPY Cargo.toml Cargo.lock ./
 COPY python/Cargo.toml python/
 COPY deploy/container/stub-sources.sh /usr/local/bin/
-RUN stub-sources.sh \
+RUN sh /usr/local/bin/stub-sources.sh \
     && cargo build --release --locked --bin gyrofuse \
     && rm -rf src python/src benches
 COPY . .
-# touch: the real sources must be newer than the placeholders' build
+# touch: the real sources must be newer than the placeholders' build (whose binary
+# prints nothing: the version check tells them apart)
 RUN touch src/main.rs src/lib.rs \
     && cargo build --release --locked --bin gyrofuse \
-    && ./target/release/gyrofuse --version
+    && ./target/release/gyrofuse --version | grep '^gyrofuse '
 
 # --- build: the Python wheel (abi3: one wheel for CPython 3.9+) ---------------------
 FROM builder AS wheel-builder

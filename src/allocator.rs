@@ -14,7 +14,7 @@
 /// 1 MiB (here until 2026-12-24) a 2^17-row group's decompressed column chunks (1 MiB of
 /// `f64` each, a few bytes more with their headers) were mapped afresh and faulted in page
 /// by page: 460,000 minor faults and 1.0 s of system time in a scan of a day at 200 Hz
-/// (3.5 s in all), 7,000 and 0.17 s at 32 MiB. The trim threshold, twice that, keeps
+/// (3.5 s in all); 5,400 and 0.2 s at 32 MiB. The trim threshold, twice that, keeps
 /// the top of the heap from going back to the system between two row groups. Measured:
 /// a day at 10 Hz peaks at 84 MB (80 MB at 1 MiB), a day at 1 Hz at 56 MB (55 MB).
 /// Other platforms' allocators are left as they are.

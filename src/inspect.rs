@@ -111,7 +111,11 @@ impl Moments {
         if n_all == 0 {
             return xs.len() as u64;
         }
-        let mean = sum.iter().sum::<f64>() / n_all as f64;
+        let mean = match sum.iter().sum::<f64>() {
+            s if s.is_finite() => s / n_all as f64,
+            // (values near f64::MAX: the sum overflows, the mean of the scaled values not)
+            _ => xs.iter().filter(|x| x.is_finite()).map(|&x| x / n_all as f64).sum(),
+        };
         let mut m2 = [0.0f64; 4];
         lanes(xs, &mut |j, x| {
             let d = if x.is_finite() { x - mean } else { 0.0 };
@@ -263,5 +267,8 @@ mod tests {
         assert_eq!(m.min, ok.iter().copied().fold(f64::INFINITY, f64::min));
         assert_eq!(m.max, ok.iter().copied().fold(f64::NEG_INFINITY, f64::max));
         assert_eq!(Moments::default().add_column(&[f64::NAN, 1.0 / 0.0]), 2);
+        let mut big = Moments::default();
+        big.add_column(&[f64::MAX, f64::MAX / 2.0]);
+        assert!((big.mean / f64::MAX - 0.75).abs() < 1e-15, "{}", big.mean);
     }
 }

@@ -18,7 +18,11 @@ fn simulate(seed: u64, duration_s: f64, profile: Profile, faults: Vec<Fault>) ->
     Simulation::new(cfg).unwrap().into_series()
 }
 
+/// NaN for no values (so that an assertion on it fails with its message).
 fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     v.sort_by(f64::total_cmp);
     v[((v.len() - 1) as f64 * q).round() as usize]
 }
@@ -223,8 +227,8 @@ fn weak_faults_are_found_near_the_physical_limit() {
     weak(bias, 201..=300, &|seed| injected(seed, &drift(1e-4)), "drift 1e-4", 1200.0, 0.5, 1200.0);
     weak(bias, 301..=400, &|seed| injected(seed, &drift(2e-4)), "drift 2e-4", 10_800.0, 0.99, 560.0);
     // the issue asks 90 % within 2000 s: measured 2 of 100 (7 found at all, after the
-    // injection; the window test forgets a drift this slow, README)
-    weak(bias, 401..=500, &|seed| injected(seed, &drift(5e-5)), "drift 5e-5", 2000.0, 0.01, 10_800.0);
+    // injection, median 2458 s; the window test forgets a drift this slow, README)
+    weak(bias, 401..=500, &|seed| injected(seed, &drift(5e-5)), "drift 5e-5", 2000.0, 0.01, 3600.0);
 }
 
 /// At most the budget of 0.1 false alarms per array-day over 20 fault-free simulated days
