@@ -21,9 +21,7 @@ mod process;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use process::{usage, Usage};
-
-const BIN: &str = env!("CARGO_BIN_EXE_gyrofuse");
+use process::{run_command, ten_hz_pipeline, usage, Usage, BIN};
 
 const PYARROW_SCAN: &str = r#"
 import sys
@@ -68,8 +66,7 @@ fn main() {
     let path = file.to_str().unwrap();
     let tmp = std::env::temp_dir().join(format!("gyrofuse-bench-floor-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).unwrap();
-    let ten_hz = tmp.join("10hz.toml");
-    std::fs::write(&ten_hz, "[resample]\nmodel_rate_hz = 10.0\n").unwrap();
+    let ten_hz = ten_hz_pipeline(&tmp);
     let out = tmp.join("out");
 
     let has_pyarrow = Command::new(&python).args(["-c", "import pyarrow"]).output().is_ok_and(|o| o.status.success());
@@ -107,11 +104,9 @@ fn main() {
         }
         for threads in [1, 2] {
             let u = best(repeats, || {
-                let mut c = Command::new(BIN);
-                c.args(["run", path, "--out", out.to_str().unwrap(), "--force", "--quiet"]);
-                c.args(["--threads", &threads.to_string()]);
+                let mut c = run_command(&[path], &out, threads);
                 if let Some(p) = pipeline {
-                    c.args(["--pipeline", p.to_str().unwrap()]);
+                    c.arg("--pipeline").arg(p);
                 }
                 c
             });

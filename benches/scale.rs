@@ -11,25 +11,11 @@
 #[path = "process/mod.rs"]
 mod process;
 
+use process::{run_command, ten_hz_pipeline, timed};
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-use process::timed;
-
-const BIN: &str = env!("CARGO_BIN_EXE_gyrofuse");
 
 fn data(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("target/bench-data").join(name)
-}
-
-fn run_args<'a>(input: &'a [String], out: &'a Path, threads: usize, pipeline: Option<&'a Path>) -> Command {
-    let mut c = Command::new(BIN);
-    c.arg("run").args(input).args(["--out", out.to_str().unwrap(), "--force", "--quiet"]);
-    c.args(["--threads", &threads.to_string()]);
-    if let Some(p) = pipeline {
-        c.args(["--pipeline", p.to_str().unwrap()]);
-    }
-    c
 }
 
 fn main() {
@@ -39,8 +25,7 @@ fn main() {
     let parts = std::env::var("GYROFUSE_BENCH_PARTS").unwrap_or_else(|_| "1,2".into());
     let tmp = std::env::temp_dir().join(format!("gyrofuse-bench-scale-{}", std::process::id()));
     std::fs::create_dir_all(&tmp).unwrap();
-    let ten_hz = tmp.join("10hz.toml");
-    std::fs::write(&ten_hz, "[resample]\nmodel_rate_hz = 10.0\n").unwrap();
+    let ten_hz = ten_hz_pipeline(&tmp);
     let out = tmp.join("out");
     if parts.contains('1') {
         println!("{:<30} {:>6} {:>8} {:>9} {:>9}", "recording", "model", "threads", "wall s", "peak MB");
@@ -62,7 +47,11 @@ fn main() {
             let input = vec![path.to_str().unwrap().to_string()];
             for (rate, pipeline) in [("1 Hz", None), ("10 Hz", Some(ten_hz.as_path()))] {
                 for threads in [1, 2] {
-                    let (s, mb) = timed(&mut run_args(&input, &out, threads, pipeline));
+                    let mut c = run_command(&input, &out, threads);
+                    if let Some(p) = pipeline {
+                        c.arg("--pipeline").arg(p);
+                    }
+                    let (s, mb) = timed(&mut c);
                     println!("{file:<30} {rate:>6} {threads:>8} {s:>9.2} {mb:>9.0}");
                 }
             }
@@ -82,7 +71,7 @@ fn main() {
         let input = vec![night.to_str().unwrap().to_string()];
         let mut one = 0.0;
         for threads in [1, 2] {
-            let (s, mb) = timed(&mut run_args(&input, &out, threads, None));
+            let (s, mb) = timed(&mut run_command(&input, &out, threads));
             if threads == 1 {
                 one = s;
             }

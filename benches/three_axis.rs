@@ -15,9 +15,7 @@ mod process;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use process::timed;
-
-const BIN: &str = env!("CARGO_BIN_EXE_gyrofuse");
+use process::{run_command, timed, BIN};
 
 fn gyrofuse(args: &[&str]) {
     let o = Command::new(BIN).args(args).output().unwrap();
@@ -82,9 +80,7 @@ fn main() {
     let (board, bag, cal, single) = recordings(hours);
     let out = std::env::temp_dir().join(format!("gyrofuse-bench-3axis-{}", std::process::id()));
     let run = |input: &Path, threads: usize, calibration: Option<&Path>| {
-        let mut c = Command::new(BIN);
-        c.args(["run", input.to_str().unwrap(), "--out", out.to_str().unwrap(), "--force", "--quiet"]);
-        c.args(["--threads", &threads.to_string()]);
+        let mut c = run_command(&[input], &out, threads);
         if let Some(cal) = calibration {
             c.args(["--calibration", cal.to_str().unwrap()]);
         }

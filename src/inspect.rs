@@ -73,6 +73,17 @@ pub struct GyroStats {
     pub temperature_mean_c: Option<f64>,
 }
 
+/// Calls `f(lane, x)` for every value of `xs`, the lanes taking consecutive values in turn
+/// (the remainder in lane 0): a generic, so that the compiler sees the whole loop.
+fn lanes(xs: &[f64], mut f: impl FnMut(usize, f64)) {
+    let chunks = xs.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        (0..4).for_each(|j| f(j, c[j]));
+    }
+    rest.iter().for_each(|&x| f(0, x));
+}
+
 /// Running mean and variance over batches: each batch's own moments in two passes, then
 /// merged (Chan et al.), one division per batch rather than one per value as Welford's
 /// update takes (which was a quarter of a scan's time).
@@ -92,15 +103,7 @@ impl Moments {
         // values that are not finite counted out by selects rather than branches
         let (mut n, mut sum) = ([0u64; 4], [0.0f64; 4]);
         let (mut min, mut max) = ([f64::INFINITY; 4], [f64::NEG_INFINITY; 4]);
-        let lanes = |xs: &[f64], f: &mut dyn FnMut(usize, f64)| {
-            let chunks = xs.chunks_exact(4);
-            let rest = chunks.remainder();
-            for c in chunks {
-                (0..4).for_each(|j| f(j, c[j]));
-            }
-            rest.iter().for_each(|&x| f(0, x));
-        };
-        lanes(xs, &mut |j, x| {
+        lanes(xs, |j, x| {
             let ok = x.is_finite();
             n[j] += u64::from(ok);
             sum[j] += if ok { x } else { 0.0 };
@@ -117,7 +120,7 @@ impl Moments {
             _ => xs.iter().filter(|x| x.is_finite()).map(|&x| x / n_all as f64).sum(),
         };
         let mut m2 = [0.0f64; 4];
-        lanes(xs, &mut |j, x| {
+        lanes(xs, |j, x| {
             let d = if x.is_finite() { x - mean } else { 0.0 };
             m2[j] += d * d;
         });

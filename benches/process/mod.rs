@@ -4,8 +4,29 @@
 
 #![allow(dead_code)] // (each bench uses its part)
 
+use std::ffi::OsStr;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
+
+/// The command line the benches measure.
+pub const BIN: &str = env!("CARGO_BIN_EXE_gyrofuse");
+
+/// `gyrofuse run INPUT... --out OUT --force --quiet --threads N`, as the benches run it
+/// (add options to it).
+pub fn run_command(inputs: &[impl AsRef<OsStr>], out: &Path, threads: usize) -> Command {
+    let mut c = Command::new(BIN);
+    c.arg("run").args(inputs).arg("--out").arg(out).args(["--force", "--quiet"]);
+    c.args(["--threads", &threads.to_string()]);
+    c
+}
+
+/// A pipeline at the 10 Hz model rate, written into `dir`.
+pub fn ten_hz_pipeline(dir: &Path) -> PathBuf {
+    let p = dir.join("10hz.toml");
+    std::fs::write(&p, "[resample]\nmodel_rate_hz = 10.0\n").unwrap();
+    p
+}
 
 /// What one process cost.
 #[derive(Debug, Clone, Copy)]
