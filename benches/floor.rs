@@ -21,7 +21,7 @@ mod process;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use process::{run_command, ten_hz_pipeline, usage, Usage, BIN};
+use process::{best, repeats, run_command, ten_hz_pipeline, usage, Usage, BIN};
 
 const PYARROW_SCAN: &str = r#"
 import sys
@@ -50,16 +50,11 @@ fn day() -> PathBuf {
     file
 }
 
-/// The best of `repeats` runs by wall time.
-fn best(repeats: usize, mut make: impl FnMut() -> Command) -> Usage {
-    (0..repeats).map(|_| usage(&mut make())).min_by(|a, b| a.wall.total_cmp(&b.wall)).unwrap()
-}
-
 fn main() {
     if std::env::args().any(|a| a == "--list" || a == "--test") {
         return;
     }
-    let repeats: usize = std::env::var("GYROFUSE_BENCH_REPEATS").ok().and_then(|v| v.parse().ok()).unwrap_or(3);
+    let repeats = repeats();
     let python = std::env::var("GYROFUSE_BENCH_PYTHON")
         .unwrap_or_else(|_| concat!(env!("CARGO_MANIFEST_DIR"), "/target/python-venv/bin/python").into());
     let file = day();

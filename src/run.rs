@@ -211,7 +211,9 @@ fn stat(path: &Path) -> Result<(u64, i128), IoError> {
 /// one after the other (`metadata.yaml` first).
 pub fn content_hash(path: &Path) -> Result<String, IoError> {
     let mut h = xxhash_rust::xxh3::Xxh3::new();
-    let mut buf = vec![0u8; 1 << 20];
+    // (a buffer that stays in the core's cache between the copy out of the page cache and
+    // the hash: 1 MiB took half as long again)
+    let mut buf = vec![0u8; 128 << 10];
     for file in crate::io::rosbag2::recording_files(path)? {
         let mut f = File::open(&file).map_err(|e| IoError::new(&file, e))?;
         loop {

@@ -59,6 +59,17 @@ pub fn usage(cmd: &mut Command) -> Usage {
     Usage { wall, user: secs(usage.ru_utime), sys: secs(usage.ru_stime), peak_mb: usage.ru_maxrss as f64 / 1024.0 }
 }
 
+/// How many times each process is run (`GYROFUSE_BENCH_REPEATS`, default 3): the machine
+/// is shared, and the best of a few is what the code costs.
+pub fn repeats() -> usize {
+    std::env::var("GYROFUSE_BENCH_REPEATS").ok().and_then(|v| v.parse().ok()).unwrap_or(3)
+}
+
+/// The best of `repeats` runs of the command `make` gives, by wall time.
+pub fn best(repeats: usize, mut make: impl FnMut() -> Command) -> Usage {
+    (0..repeats.max(1)).map(|_| usage(&mut make())).min_by(|a, b| a.wall.total_cmp(&b.wall)).unwrap()
+}
+
 /// Runs `cmd` (it must succeed); returns (seconds, peak RSS of that process in MB).
 pub fn timed(cmd: &mut Command) -> (f64, f64) {
     let u = usage(cmd);

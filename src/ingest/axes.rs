@@ -173,8 +173,8 @@ fn rotated(
     let mut values = Vec::with_capacity(imus.len());
     let mut temps = Vec::with_capacity(imus.len());
     for (r, c) in imus {
-        let [x, y, z] = c.map(|k| &b.values[k]);
-        values.push(rows.clone().map(|i| r.body_axis(a, [x[i], y[i], z[i]])).collect());
+        let [x, y, z] = c.map(|k| &b.values[k][rows.clone()]);
+        values.push(x.iter().zip(y).zip(z).map(|((&x, &y), &z)| r.body_axis(a, [x, y, z])).collect());
         let t = b.temperatures[c[0]].get(rows.clone()).filter(|_| temperatures);
         temps.push(t.map_or(Vec::new(), <[f64]>::to_vec));
     }

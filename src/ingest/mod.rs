@@ -2,9 +2,10 @@
 //!
 //! Memory stays at one input batch plus the model-rate series (86,400 samples a day at
 //! 1 Hz), whatever the recording's length. A three-axis recording's body axes ([`axes`])
-//! are each a co-axial array from here on: decoded once into files
-//! ([`spilled::split_axes`]) that each axis' job reads, or resampled together
-//! ([`ingest_axes`]); a table in memory is read one axis at a time ([`axes::AxisReader`]).
+//! are each a co-axial array from here on: read once and resampled together, into files
+//! that each axis' job ingests from ([`spilled::split_axes`]), or held whole where only
+//! the model-rate series is needed ([`ingest_axes`]); a table in memory is read one axis
+//! at a time ([`axes::AxisReader`]).
 
 pub mod axes;
 pub mod spilled;

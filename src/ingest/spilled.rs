@@ -1,33 +1,40 @@
-//! A three-axis recording read once: each batch calibrated and turned into the body frame,
-//! and each body axis' co-axial array appended to a file of its own ([`split_axes`]), from
-//! which every pass of that axis' job reads it back ([`SpilledRecording::open`]) at the
-//! cost of a copy, not of decoding the recording again.
+//! A three-axis recording read once: each batch calibrated, turned into the body frame and
+//! resampled per body axis ([`split_axes`]); each axis' model-rate rates go to a file of
+//! their own, from which the axis' job takes its series back ([`SpilledRecording::ingest`])
+//! exactly as it would have ingested the axis itself, without decoding the recording again.
 //!
-//! The files hold the batches as the [`AxisReader`] would give them, in the machine's
-//! native layout (they never leave the job): per batch its row count, which gyros have
-//! temperatures, the timestamps, the values and those temperatures. They live in the job's temporary folder and are removed when dropped.
+//! A file holds an axis' rates row after row, a value per gyro, in the machine's native
+//! layout (the files never leave the job): a few MB a day at a 1 Hz model rate. The rest of
+//! the axis' series (its times, segments and temperature traces) and its resampling
+//! statistics are small and stay in memory. The files live in the job's temporary folder
+//! and are removed when dropped.
 //!
-//! [`AxisReader`]: super::axes::AxisReader
+//! The input-rate samples are not kept: what needs them again (the input-rate output) reads
+//! the axis from the recording ([`super::axes::AxisReader`]).
 
 use std::fs::File;
 use std::io::{BufReader, BufWriter, Read, Write};
+use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 
 use super::axes::{AxesReader, ImuArray};
-use super::IngestError;
+use super::{IngestError, Ingested};
 use crate::calibrate::CalibrationFile;
 use crate::io::ros2::Axis;
-use crate::io::{Header, IoError, IoResult, RecordingReader};
-use crate::resample::{ResampleOptions, Resampler};
-use crate::series::{Batch, ModelSeries};
+use crate::io::{Header, IoError, IoErrorKind, RecordingReader};
+use crate::resample::{ResampleOptions, ResampleStats, Resampler};
+use crate::series::{Column, ModelSeries, Segment, Timestamps};
 
-/// One body axis of a recording, kept in a temporary file.
+/// One body axis of a recording, resampled, its rates kept in a temporary file.
 #[derive(Debug)]
 pub struct SpilledRecording {
     path: PathBuf,
     header: Header,
+    /// The axis' series without its rates: times, segments, temperatures.
+    series: ModelSeries,
+    stats: ResampleStats,
 }
 
 impl Drop for SpilledRecording {
@@ -37,36 +44,123 @@ impl Drop for SpilledRecording {
 }
 
 impl SpilledRecording {
-    /// A reader of the axis from its first batch (a pass of its own, as often as needed).
-    pub fn open(self: &Arc<Self>) -> IoResult<Box<dyn RecordingReader>> {
-        let file = File::open(&self.path).map_err(|e| IoError::new(&self.path, e))?;
-        Ok(Box::new(SpilledReader {
-            spill: self.clone(),
-            file: BufReader::with_capacity(1 << 20, file),
-            bytes: Vec::new(),
-        }))
-    }
-
     /// The recording's header as the axis' reader gives it.
     pub fn header(&self) -> &Header {
         &self.header
     }
+
+    /// The axis as [`super::ingest_from`] gives it from the axis' reader, the same series
+    /// shown to `progress` as it grows (in pieces of [`REPLAY_ROWS`] rows; it may set
+    /// samples missing), as often as needed. `progress` may stop it
+    /// ([`IngestError::Stopped`]).
+    pub fn ingest(
+        self: &Arc<Self>,
+        progress: &mut dyn FnMut(&mut ModelSeries) -> ControlFlow<()>,
+    ) -> Result<Ingested, IngestError> {
+        let fail = |e: std::io::Error| {
+            let what = format!("its body axis, kept in {}: {e}", self.path.display());
+            IngestError::Io(IoError::new(&self.header.path, IoErrorKind::Invalid(what)))
+        };
+        let mut file = BufReader::with_capacity(1 << 16, File::open(&self.path).map_err(fail)?);
+        let all = &self.series;
+        let n = all.gyros.len();
+        let mut s = ModelSeries {
+            gyros: all.gyros.clone(),
+            rate_hz: all.rate_hz,
+            timestamps: Timestamps::new(),
+            rates: vec![Column::default(); n],
+            segments: Vec::new(),
+            temperatures: None,
+        };
+        let mut bytes = vec![0u8; REPLAY_ROWS * n * 8];
+        for start in (0..all.len()).step_by(REPLAY_ROWS) {
+            let end = (start + REPLAY_ROWS).min(all.len());
+            let piece = &mut bytes[..(end - start) * n * 8];
+            file.read_exact(piece).map_err(fail)?;
+            all.timestamps.range(start..end).for_each(|t| s.timestamps.push(t));
+            for (k, v) in piece.chunks_exact(8).enumerate() {
+                s.rates[k % n].push(f64::from_ne_bytes(v.try_into().expect("8 bytes")));
+            }
+            // the segments as the resampler had them: the last one still growing
+            let open = s.segments.len().saturating_sub(1);
+            while let Some(g) = all.segments.get(s.segments.len()).filter(|g| g.start < end) {
+                s.segments.push(*g);
+            }
+            for (i, g) in s.segments.iter_mut().enumerate().skip(open) {
+                *g = Segment { start: g.start, end: all.segments[i].end.min(end) };
+            }
+            if progress(&mut s).is_break() {
+                return Err(IngestError::Stopped(self.header.path.display().to_string()));
+            }
+        }
+        if file.read(&mut [0u8]).map_err(fail)? != 0 {
+            return Err(fail(std::io::Error::other("longer than the series it was written from")));
+        }
+        s.temperatures = all.temperatures.clone();
+        Ok(Ingested {
+            series: s,
+            layout: self.header.layout.clone(),
+            stats: self.stats.clone(),
+            info: self.header.info.clone(),
+        })
+    }
 }
+
+/// Rows per piece of [`SpilledRecording::ingest`] (a batch of the recording at a 200 Hz
+/// input and a 1 Hz model rate gives about 650).
+pub const REPLAY_ROWS: usize = 4096;
 
 /// What [`split_axes`] makes of a recording.
 #[derive(Debug)]
 pub struct Split {
-    /// The gyros' body axes x, y, z, each in its file.
+    /// The gyros' body axes x, y, z, each resampled, its rates in a file.
     pub axes: [Arc<SpilledRecording>; 3],
     /// The accelerometers' body axes resampled to the model rate, when the recording's
-    /// channels held every IMU's (read in the same pass: no file needed at the model rate).
+    /// channels held every IMU's (read in the same pass).
     pub accelerometers: Option<[ModelSeries; 3]>,
 }
 
+/// One body axis being split off: its resampler and its file.
+struct AxisSpill {
+    path: PathBuf,
+    file: BufWriter<File>,
+    resampler: Resampler,
+    /// The series' rows written so far.
+    written: usize,
+}
+
+impl AxisSpill {
+    /// Appends the rows of `s` not yet written to the file, and drops them from `s`.
+    fn write_new_rows(file: &mut BufWriter<File>, written: &mut usize, s: &mut ModelSeries) -> std::io::Result<()> {
+        let mut bytes = Vec::with_capacity((s.len() - *written) * s.rates.len() * 8);
+        for row in *written..s.len() {
+            for c in &s.rates {
+                bytes.extend_from_slice(&c[row].to_ne_bytes());
+            }
+        }
+        file.write_all(&bytes)?;
+        *written = s.len();
+        s.trim_before(s.len());
+        Ok(())
+    }
+}
+
+/// Files removed when dropped, unless taken out first.
+struct Unclaimed(Vec<PathBuf>);
+
+impl Drop for Unclaimed {
+    fn drop(&mut self) {
+        for path in &self.0 {
+            let _ = std::fs::remove_file(path);
+        }
+    }
+}
+
 /// Reads `reader` (the three-axis recording `array` was made from) once, into its three
-/// body axes under `dir`, the channels calibrated and rotated by `calibration`, and its
-/// accelerometers' axes (if `array` has them) resampled by `resample`. `stop` is asked
-/// after every batch; when it says so the reading ends with [`IngestError::Stopped`].
+/// body axes, the channels calibrated and rotated by `calibration` and resampled by
+/// `resample`, their rates in files under `dir`, and its accelerometers' axes (if `array`
+/// has them) resampled alike. `stop` is asked after every batch; when it says so the
+/// reading ends with [`IngestError::Stopped`].
 pub fn split_axes(
     reader: Box<dyn RecordingReader>,
     array: &ImuArray,
@@ -75,10 +169,11 @@ pub fn split_axes(
     resample: &ResampleOptions,
     stop: &dyn Fn() -> bool,
 ) -> Result<Split, IngestError> {
-    let label = reader.path().display().to_string();
+    let label = reader.path().to_path_buf();
+    let name = || label.display().to_string();
     let mut axes = AxesReader::new(reader, array, calibration)
-        .map_err(|source| IngestError::Calibration { path: label.clone(), source })?;
-    let resampling = |source| IngestError::Resample { path: label.clone(), source };
+        .map_err(|source| IngestError::Calibration { path: name(), source })?;
+    let resampling = |source| IngestError::Resample { path: name(), source };
     let mut acc: Option<Vec<Resampler>> = match axes.accelerometers_header() {
         Some(h) => {
             let r = Axis::ALL.map(|_| Resampler::new(h.layout.names(), *resample));
@@ -87,141 +182,65 @@ pub fn split_axes(
         None => None,
     };
     static NEXT: AtomicU64 = AtomicU64::new(0);
-    let mut files = Vec::with_capacity(3);
+    let mut spills = Vec::with_capacity(3);
+    // (the files are removed on the way out unless they are handed over)
+    let mut unclaimed = Unclaimed(Vec::with_capacity(3));
     for axis in Axis::ALL {
         let n = NEXT.fetch_add(1, Ordering::Relaxed);
         let path = dir.join(format!(".axis-{}-{}-{n}", axis.name(), std::process::id()));
         let file = File::create(&path).map_err(|e| IoError::new(&path, e))?;
-        files.push((path, BufWriter::with_capacity(1 << 20, file)));
+        unclaimed.0.push(path.clone());
+        let resampler = Resampler::new(axes.header().layout.names(), *resample).map_err(resampling)?;
+        spills.push(AxisSpill { path, file: BufWriter::with_capacity(1 << 16, file), resampler, written: 0 });
     }
-    // (each file removed on the way out unless it is handed over)
-    let spills: Vec<SpilledRecording> =
-        files.iter().map(|(path, _)| SpilledRecording { path: path.clone(), header: axes.header().clone() }).collect();
     while let Some(b) = axes.next_calibrated()? {
         if stop() {
-            return Err(IngestError::Stopped(label));
+            return Err(IngestError::Stopped(name()));
         }
         for (r, axis) in acc.iter_mut().flatten().zip(Axis::ALL) {
             let body = axes.body_accelerometers(&b, axis).expect("the reader has accelerometers");
             r.push(&body).map_err(resampling)?;
         }
-        // (in pieces of SPILLED_ROWS: the body axes' buffers are reused, not mapped afresh)
-        for start in (0..b.len()).step_by(SPILLED_ROWS) {
-            let rows = start..(start + SPILLED_ROWS).min(b.len());
-            for ((path, w), axis) in files.iter_mut().zip(Axis::ALL) {
-                let body = axes.body_rows(&b, axis, rows.clone());
-                write_batch(w, &body).map_err(|e| IoError::new(path.as_path(), e))?;
-            }
+        for (spill, axis) in spills.iter_mut().zip(Axis::ALL) {
+            spill.resampler.push(&axes.body(&b, axis)).map_err(resampling)?;
+            let AxisSpill { path, file, resampler, written } = spill;
+            AxisSpill::write_new_rows(file, written, resampler.partial_mut()).map_err(|e| IoError::new(&*path, e))?;
         }
     }
-    for (path, mut w) in files {
-        w.flush().map_err(|e| IoError::new(&path, e))?;
-    }
     // the notes of the whole reading (an MCAP reader's alignment, the mountings assumed)
-    let info = axes.info().clone();
-    let mut spills = spills.into_iter().map(|mut s| {
-        s.header.info = info.clone();
-        Arc::new(s)
-    });
+    let mut header = axes.header().clone();
+    header.info = axes.info().clone();
+    let mut kept = Vec::with_capacity(3);
+    for spill in spills {
+        let AxisSpill { path, mut file, resampler, mut written } = spill;
+        let (mut series, stats) = resampler.finish();
+        AxisSpill::write_new_rows(&mut file, &mut written, &mut series).map_err(|e| IoError::new(&path, e))?;
+        file.flush().map_err(|e| IoError::new(&path, e))?;
+        if series.is_empty() {
+            return Err(IngestError::Io(IoError::new(
+                &label,
+                IoErrorKind::Invalid("no complete sample at the model rate".into()),
+            )));
+        }
+        kept.push(SpilledRecording { path, header: header.clone(), series, stats });
+    }
+    unclaimed.0.clear();
+    let mut kept = kept.into_iter().map(Arc::new);
     let accelerometers = acc.map(|rs| {
         let mut series = rs.into_iter().map(|r| r.finish().0);
         std::array::from_fn(|_| series.next().expect("three axes"))
     });
-    Ok(Split { axes: std::array::from_fn(|_| spills.next().expect("three axes")), accelerometers })
-}
-
-/// Rows per batch read back: a column of them (64 KiB) stays under the allocator's mmap
-/// threshold (`src/allocator.rs`), so that the buffers of one batch are those of the last, not
-/// pages mapped afresh and faulted in every time.
-const SPILLED_ROWS: usize = 8192;
-
-fn write_batch(w: &mut impl Write, b: &Batch) -> std::io::Result<()> {
-    w.write_all(&(b.len() as u64).to_ne_bytes())?;
-    for t in &b.temperatures {
-        w.write_all(&[u8::from(!t.is_empty())])?;
-    }
-    for t in &b.timestamps {
-        w.write_all(&t.to_ne_bytes())?;
-    }
-    let temps = b.temperatures.iter().filter(|t| !t.is_empty());
-    for column in b.values.iter().chain(temps) {
-        for v in column {
-            w.write_all(&v.to_ne_bytes())?;
-        }
-    }
-    Ok(())
-}
-
-/// A pass over a [`SpilledRecording`].
-struct SpilledReader {
-    spill: Arc<SpilledRecording>,
-    file: BufReader<File>,
-    /// The bytes of one column, read.
-    bytes: Vec<u8>,
-}
-
-impl SpilledReader {
-    /// The next batch's row count; `None` at the end of the file (a partial count is an
-    /// error: the file was cut).
-    fn rows(&mut self) -> std::io::Result<Option<usize>> {
-        let mut buf = [0u8; 8];
-        let mut got = 0;
-        while got < 8 {
-            match self.file.read(&mut buf[got..])? {
-                0 if got == 0 => return Ok(None),
-                0 => return Err(std::io::ErrorKind::UnexpectedEof.into()),
-                n => got += n,
-            }
-        }
-        Ok(Some(u64::from_ne_bytes(buf) as usize))
-    }
-
-    fn column(&mut self, rows: usize) -> std::io::Result<Vec<f64>> {
-        self.bytes.resize(rows * 8, 0);
-        self.file.read_exact(&mut self.bytes)?;
-        Ok(self.bytes.chunks_exact(8).map(|c| f64::from_ne_bytes(c.try_into().expect("8 bytes"))).collect())
-    }
-
-    fn batch(&mut self) -> std::io::Result<Option<Batch>> {
-        let Some(rows) = self.rows()? else { return Ok(None) };
-        let n = self.spill.header.layout.gyros.len();
-        let mut has_temperature = vec![0u8; n];
-        self.file.read_exact(&mut has_temperature)?;
-        self.bytes.resize(rows * 8, 0);
-        self.file.read_exact(&mut self.bytes)?;
-        let timestamps =
-            self.bytes.chunks_exact(8).map(|c| i64::from_ne_bytes(c.try_into().expect("8 bytes"))).collect();
-        let values = (0..n).map(|_| self.column(rows)).collect::<std::io::Result<Vec<_>>>()?;
-        let mut temperatures = vec![Vec::new(); n];
-        for (t, has) in temperatures.iter_mut().zip(has_temperature) {
-            if has == 1 {
-                *t = self.column(rows)?;
-            }
-        }
-        Ok(Some(Batch { timestamps, values, temperatures }))
-    }
-}
-
-impl RecordingReader for SpilledReader {
-    fn header(&self) -> &Header {
-        &self.spill.header
-    }
-
-    fn next_batch(&mut self) -> IoResult<Option<Batch>> {
-        self.batch().map_err(|e| {
-            let what = format!("its body axis, kept in {}: {e}", self.spill.path.display());
-            IoError::new(&self.spill.header.path, crate::io::IoErrorKind::Invalid(what))
-        })
-    }
+    Ok(Split { axes: std::array::from_fn(|_| kept.next().expect("three axes")), accelerometers })
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::axes::AxisReader;
+    use super::super::ingest_from;
     use super::*;
     use crate::calibrate::mounting::ImuMounting;
-    use crate::io::{Format, SourceInfo};
-    use crate::series::{GyroInfo, Layout, Quantity};
+    use crate::io::{Format, IoResult, SourceInfo};
+    use crate::series::{Batch, GyroInfo, Layout, Quantity};
 
     /// Batches handed out one after the other.
     struct Batches(Header, std::vec::IntoIter<Batch>);
@@ -235,7 +254,8 @@ mod tests {
         }
     }
 
-    /// Two IMUs, imu1 with temperatures, in batches of 20,000 and 7 rows.
+    /// Two IMUs at 200 Hz, imu1 with temperatures, in batches of 20,000 and 3,000 rows with
+    /// a gap of 25 s between them.
     fn board() -> (Header, Vec<Batch>) {
         let gyros = ["imu1", "imu2"]
             .iter()
@@ -260,59 +280,55 @@ mod tests {
                 .map(|k| if k < 3 { (start..start + n).map(|t| 20.0 + t as f64 * 1e-3).collect() } else { Vec::new() })
                 .collect(),
         };
-        (header, vec![batch(0, 20_000), batch(20_000, 7)])
+        (header, vec![batch(0, 20_000), batch(25_000, 3_000)])
+    }
+
+    /// What `ingest` shows and gives: the series' length at every call, and the result.
+    fn shown(
+        ingest: impl FnOnce(&mut dyn FnMut(&mut ModelSeries) -> ControlFlow<()>) -> Ingested,
+    ) -> (Vec<usize>, Ingested) {
+        let mut lens = Vec::new();
+        let got = ingest(&mut |s| {
+            lens.push(s.len());
+            ControlFlow::Continue(())
+        });
+        (lens, got)
     }
 
     #[test]
-    fn the_spilled_axes_are_the_axis_readers_batches() {
+    fn a_spilled_axis_ingests_as_its_axis_reader() {
         let (header, batches) = board();
         let array = ImuArray::of(&header.layout).unwrap().unwrap();
         let rotation = Some([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
         let mut calibration = CalibrationFile::default();
         calibration.imus.insert("imu2".into(), ImuMounting { rotation, quaternion: None });
-        let dir = std::env::temp_dir();
-        let reader = Box::new(Batches(header.clone(), batches.clone().into_iter()));
-        let spills =
-            split_axes(reader, &array, Some(&calibration), &dir, &ResampleOptions::default(), &|| false).unwrap().axes;
-        for (axis, spill) in Axis::ALL.into_iter().zip(&spills) {
-            let direct = AxisReader::new(
-                Box::new(Batches(header.clone(), batches.clone().into_iter())),
-                &array,
-                axis,
-                Some(&calibration),
-            )
-            .unwrap();
-            let mut want = Batch::with_gyros(2);
-            let mut direct: Box<dyn RecordingReader> = Box::new(direct);
-            while let Some(b) = direct.next_batch().unwrap() {
-                want.timestamps.extend(b.timestamps);
-                for k in 0..2 {
-                    want.values[k].extend(&b.values[k]);
-                    want.temperatures[k].extend(&b.temperatures[k]);
+        // at the input rate: pieces of REPLAY_ROWS, a gap, and a last segment in the middle of one
+        for rate in [1.0, 200.0] {
+            let resample = ResampleOptions { model_rate_hz: rate, ..Default::default() };
+            let reader = Box::new(Batches(header.clone(), batches.clone().into_iter()));
+            let split = split_axes(reader, &array, Some(&calibration), &std::env::temp_dir(), &resample, &|| false);
+            let spills = split.unwrap().axes;
+            for (axis, spill) in Axis::ALL.into_iter().zip(&spills) {
+                let direct = Box::new(Batches(header.clone(), batches.clone().into_iter()));
+                let direct = AxisReader::new(direct, &array, axis, Some(&calibration)).unwrap();
+                let (_, want) = shown(|p| ingest_from(Box::new(direct), None, resample, p).unwrap());
+                assert_eq!(want.series.segments.len(), 2);
+                assert!(want.series.temperatures.is_some());
+                // twice: every ingest starts from the beginning
+                for _ in 0..2 {
+                    let (lens, got) = shown(|p| spill.ingest(p).unwrap());
+                    assert_eq!(got, want, "axis {} at {rate} Hz", axis.name());
+                    let pieces: Vec<usize> = (1..=want.series.len().div_ceil(REPLAY_ROWS))
+                        .map(|k| (k * REPLAY_ROWS).min(want.series.len()))
+                        .collect();
+                    assert_eq!(lens, pieces);
                 }
+                assert_eq!(spill.header().layout.names(), vec!["imu1", "imu2"]);
             }
-            // twice: every open reads from the start
-            for _ in 0..2 {
-                let mut got = Batch::with_gyros(2);
-                let mut r = spill.open().unwrap();
-                while let Some(b) = r.next_batch().unwrap() {
-                    assert!(b.len() <= SPILLED_ROWS);
-                    got.timestamps.extend(b.timestamps);
-                    for k in 0..2 {
-                        got.values[k].extend(&b.values[k]);
-                        got.temperatures[k].extend(&b.temperatures[k]);
-                    }
-                }
-                assert_eq!(got, want, "axis {}", axis.name());
-            }
-            let got = &want;
-            assert_eq!(got.temperatures[0].len(), 20_007);
-            assert!(got.temperatures[1].is_empty());
-            assert_eq!(spill.header().layout.names(), vec!["imu1", "imu2"]);
+            let paths: Vec<PathBuf> = spills.iter().map(|s| s.path.clone()).collect();
+            drop(spills);
+            assert!(paths.iter().all(|p| !p.exists()), "the files go with the spills");
         }
-        let paths: Vec<PathBuf> = spills.iter().map(|s| s.path.clone()).collect();
-        drop(spills);
-        assert!(paths.iter().all(|p| !p.exists()), "the files go with the spills");
     }
 
     #[test]
@@ -324,15 +340,22 @@ mod tests {
             .unwrap()
             .axes;
         let len = std::fs::metadata(&spills[0].path).unwrap().len();
-        std::fs::OpenOptions::new().write(true).open(&spills[0].path).unwrap().set_len(len - 3).unwrap();
-        let mut r = spills[0].open().unwrap();
-        let e = loop {
-            match r.next_batch() {
-                Ok(Some(_)) => continue,
-                Ok(None) => panic!("a cut file read as complete"),
-                Err(e) => break e.to_string(),
-            }
-        };
-        assert!(e.contains("board.parquet"), "{e}");
+        for cut in [len - 3, len + 8] {
+            std::fs::OpenOptions::new().write(true).open(&spills[0].path).unwrap().set_len(cut).unwrap();
+            let e = spills[0].ingest(&mut |_| ControlFlow::Continue(())).unwrap_err().to_string();
+            assert!(e.contains("board.parquet") && e.contains(".axis-x"), "{e}");
+        }
+    }
+
+    #[test]
+    fn a_stopped_ingest_says_so() {
+        let (header, batches) = board();
+        let array = ImuArray::of(&header.layout).unwrap().unwrap();
+        let reader = Box::new(Batches(header, batches.into_iter()));
+        let spills = split_axes(reader, &array, None, &std::env::temp_dir(), &ResampleOptions::default(), &|| false)
+            .unwrap()
+            .axes;
+        let e = spills[1].ingest(&mut |_| ControlFlow::Break(())).unwrap_err();
+        assert!(matches!(e, IngestError::Stopped(ref p) if p == "board.parquet"), "{e}");
     }
 }

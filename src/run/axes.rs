@@ -1,6 +1,7 @@
-//! The job of a three-axis recording: the recording is decoded once into its body axes
-//! ([`split_axes`]: its channels calibrated and turned into the body frame), then each axis
-//! is computed exactly as a co-axial recording's job into `axis=<a>/`, so that every axis keeps the single-axis contract and a dataset reader sees
+//! The job of a three-axis recording: the recording is read once into its body axes
+//! ([`split_axes`]: its channels calibrated, turned into the body frame and resampled),
+//! then each axis is computed exactly as a co-axial recording's job into `axis=<a>/`, so
+//! that every axis keeps the single-axis contract and a dataset reader sees
 //! `<stem>/*/fused.parquet` partitioned by `axis`; then the virtual IMU (`imu.parquet`) and
 //! the stem's page are assembled from the three, with the ROS 2 bag (`bag/`) when MCAP
 //! outputs are asked for.
@@ -60,8 +61,9 @@ pub(super) fn compute_axes(
     let mut done: Option<JobFiles> = None;
     let mut reports = Vec::with_capacity(3);
     let mut notes: Vec<(Axis, String)> = Vec::new();
-    // the recording is decoded once: its body axes go to temporary files that each axis'
-    // job reads back (the reader applies the channels' calibration before rotating them)
+    // the recording is read once: its body axes, resampled, go to temporary files that
+    // each axis' job ingests from (the reader applies the channels' calibration before
+    // rotating them)
     let stop = || opts.cancel.is_some_and(|c| c.load(std::sync::atomic::Ordering::Relaxed));
     // (the content hash on another thread, as a co-axial job has it)
     // (the accelerometers are read in the same pass: a table's columns, the Imu topics'
@@ -105,7 +107,8 @@ pub(super) fn compute_axes(
         let dir = tmp.join(&folder);
         let mut axis_job = Job { meta: job.meta.clone(), opts: if tables { opts } else { &axis_opts }, ..*job };
         axis_job.meta.push(("axis".into(), axis.name().into()));
-        let recording = Recording::Spilled { source: input, spill: &spill, identity: &identity };
+        let body = BodyAxis { array, axis, calibration };
+        let recording = Recording::Spilled { source: input, axis: body, spill: &spill, identity: &identity };
         let (c, written) = compute_into(recording, &dir, None, &axis_job)?;
         drop(spill);
         files.extend(written.into_iter().map(|f| format!("{folder}/{f}")));

@@ -178,13 +178,16 @@ pub(super) fn compute(
             ControlFlow::Continue(())
         };
         let hashed = |r| match input {
-            Recording::File { .. } | Recording::Spilled { .. } => r,
             Recording::Memory { .. } => Box::new(Hashed::new(r, sample_hash.clone())),
+            _ => r,
         };
-        let mut got = input
-            .open(p)
-            .map_err(IngestError::from)
-            .and_then(|r| ingest_from(hashed(r), calibration, p.resample_options(), on_batch));
+        let mut got = match input {
+            Recording::Spilled { spill, .. } => spill.ingest(on_batch),
+            _ => input
+                .open(p)
+                .map_err(IngestError::from)
+                .and_then(|r| ingest_from(hashed(r), calibration, p.resample_options(), on_batch)),
+        };
         if let Ok(g) = &mut got {
             if g.series.gyros.len() >= 2 {
                 detection = reader.end_reading(&mut g.series);

@@ -47,13 +47,15 @@ pub(crate) enum Recording<'a> {
     File { path: &'a Path, size: u64 },
     /// A table in memory, or one body axis of it.
     Memory { table: &'a MemoryRecording, axis: Option<BodyAxis<'a>> },
-    /// One body axis of the file `source`, read once into a temporary file
-    /// ([`crate::ingest::spilled::split_axes`]); the file's identity as computed once.
-    Spilled { source: &'a Path, spill: &'a Arc<SpilledRecording>, identity: &'a Identity },
+    /// One body axis `axis` of the file `source`, resampled in the one reading of the file
+    /// ([`crate::ingest::spilled::split_axes`]); the file's identity as computed then.
+    /// Its input-rate samples are the file's axis read again ([`Recording::open`]).
+    Spilled { source: &'a Path, axis: BodyAxis<'a>, spill: &'a Arc<SpilledRecording>, identity: &'a Identity },
 }
 
 impl Recording<'_> {
-    /// Opens the recording for one pass (timestamp order checked, or sorted if asked).
+    /// Opens the recording for one pass over its input-rate samples (timestamp order
+    /// checked, or sorted if asked).
     pub fn open(&self, p: &Pipeline) -> Result<Box<dyn RecordingReader>, IoError> {
         self.open_with(&p.read_options())
     }
@@ -62,8 +64,7 @@ impl Recording<'_> {
     pub fn open_with(&self, read: &io::ReadOptions) -> Result<Box<dyn RecordingReader>, IoError> {
         match self {
             Recording::File { path, .. } => io::open(path, read),
-            // (the axis as it was read, whatever `read`)
-            Recording::Spilled { spill, .. } => spill.open(),
+            Recording::Spilled { source, axis, .. } => body_axis(io::open(source, read)?, Some(axis), source),
             Recording::Memory { table: m, axis } => {
                 let reader =
                     TableReader::new(&m.name, &m.schema, m.batches.clone(), read.columns.as_ref(), &read.not_gyros)?;
