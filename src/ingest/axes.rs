@@ -139,44 +139,46 @@ impl AxesReader {
     /// Body axis `axis` of the calibrated batch `b`: a gyro per IMU (with the temperature
     /// of its x channel).
     pub fn body(&self, b: &Batch, axis: Axis) -> Batch {
-        self.body_rows(b, axis, 0..b.len())
+        let mut out = Batch::with_gyros(self.rows.len());
+        self.body_into(b, axis, &mut out);
+        out
     }
 
-    /// [`Self::body`] of the rows `rows` of `b` alone.
-    pub fn body_rows(&self, b: &Batch, axis: Axis, rows: std::ops::Range<usize>) -> Batch {
-        rotated(&self.rows, b, axis, rows, true)
+    /// [`Self::body`] into `out`, whose buffers are reused (a batch of a long recording is
+    /// then no fresh allocation per axis).
+    pub fn body_into(&self, b: &Batch, axis: Axis, out: &mut Batch) {
+        rotated_into(&self.rows, b, axis, true, out)
     }
 
     /// The header of each body axis' accelerometers, when the recording's channels hold
-    /// every IMU's ([`Self::body_accelerometers`]).
+    /// every IMU's ([`Self::body_accelerometers_into`]).
     pub fn accelerometers_header(&self) -> Option<&Header> {
         self.accelerometers.as_ref().map(|_| &self.acc_header)
     }
 
     /// Body axis `axis` of the accelerometers of the calibrated batch `b` (an
-    /// accelerometer per IMU, m/s^2), when the recording's channels hold every IMU's.
-    pub fn body_accelerometers(&self, b: &Batch, axis: Axis) -> Option<Batch> {
-        self.accelerometers.as_ref().map(|acc| rotated(acc, b, axis, 0..b.len(), false))
+    /// accelerometer per IMU, m/s^2) into `out`, when the recording's channels hold every
+    /// IMU's; `false` when they do not.
+    pub fn body_accelerometers_into(&self, b: &Batch, axis: Axis, out: &mut Batch) -> bool {
+        self.accelerometers.as_ref().map(|acc| rotated_into(acc, b, axis, false, out)).is_some()
     }
 }
 
-/// Body axis `axis` of the rows `rows` of `b`, each IMU's channels `c` rotated by `r` (with
-/// the temperature of its x channel when `temperatures`).
-fn rotated(
-    imus: &[(Rotation, [usize; 3])],
-    b: &Batch,
-    axis: Axis,
-    rows: std::ops::Range<usize>,
-    temperatures: bool,
-) -> Batch {
+/// Body axis `axis` of `b` into `out` (its buffers reused), each IMU's channels `c`
+/// rotated by `r` (with the temperature of its x channel when `temperatures`).
+fn rotated_into(imus: &[(Rotation, [usize; 3])], b: &Batch, axis: Axis, temperatures: bool, out: &mut Batch) {
     let a = axis.index();
-    let mut values = Vec::with_capacity(imus.len());
-    let mut temps = Vec::with_capacity(imus.len());
-    for (r, c) in imus {
-        let [x, y, z] = c.map(|k| &b.values[k][rows.clone()]);
-        values.push(x.iter().zip(y).zip(z).map(|((&x, &y), &z)| r.body_axis(a, [x, y, z])).collect());
-        let t = b.temperatures[c[0]].get(rows.clone()).filter(|_| temperatures);
-        temps.push(t.map_or(Vec::new(), <[f64]>::to_vec));
+    out.values.resize_with(imus.len(), Vec::new);
+    out.temperatures.resize_with(imus.len(), Vec::new);
+    for (((r, c), values), temps) in imus.iter().zip(&mut out.values).zip(&mut out.temperatures) {
+        let [x, y, z] = c.map(|k| b.values[k].as_slice());
+        values.clear();
+        values.extend(x.iter().zip(y).zip(z).map(|((&x, &y), &z)| r.body_axis(a, [x, y, z])));
+        temps.clear();
+        if temperatures {
+            temps.extend_from_slice(&b.temperatures[c[0]]);
+        }
     }
-    Batch { timestamps: b.timestamps[rows].to_vec(), values, temperatures: temps }
+    out.timestamps.clear();
+    out.timestamps.extend_from_slice(&b.timestamps);
 }

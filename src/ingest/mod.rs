@@ -126,12 +126,14 @@ pub fn ingest_axes(
         let r = Resampler::new(names.clone(), resample);
         rs.push(r.map_err(|source| IngestError::Resample { path: name(), source })?);
     }
+    let mut body = crate::series::Batch::default();
     while let Some(b) = axes.next_calibrated()? {
         if stop() {
             return Err(IngestError::Stopped(name()));
         }
         for (r, axis) in rs.iter_mut().zip(axes::Axis::ALL) {
-            r.push(&axes.body(&b, axis)).map_err(|source| IngestError::Resample { path: name(), source })?;
+            axes.body_into(&b, axis, &mut body);
+            r.push(&body).map_err(|source| IngestError::Resample { path: name(), source })?;
         }
     }
     let mut series = rs.into_iter().map(|r| r.finish().0);

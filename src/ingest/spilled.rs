@@ -25,7 +25,7 @@ use crate::calibrate::CalibrationFile;
 use crate::io::ros2::Axis;
 use crate::io::{Header, IoError, IoErrorKind, RecordingReader};
 use crate::resample::{ResampleOptions, ResampleStats, Resampler};
-use crate::series::{Column, ModelSeries, Segment, Timestamps};
+use crate::series::{Batch, Column, ModelSeries, Segment, Timestamps};
 
 /// One body axis of a recording, resampled, its rates kept in a temporary file.
 #[derive(Debug)]
@@ -193,16 +193,18 @@ pub fn split_axes(
         let resampler = Resampler::new(axes.header().layout.names(), *resample).map_err(resampling)?;
         spills.push(AxisSpill { path, file: BufWriter::with_capacity(1 << 16, file), resampler, written: 0 });
     }
+    let mut body = Batch::default();
     while let Some(b) = axes.next_calibrated()? {
         if stop() {
             return Err(IngestError::Stopped(name()));
         }
         for (r, axis) in acc.iter_mut().flatten().zip(Axis::ALL) {
-            let body = axes.body_accelerometers(&b, axis).expect("the reader has accelerometers");
+            assert!(axes.body_accelerometers_into(&b, axis, &mut body), "the reader has accelerometers");
             r.push(&body).map_err(resampling)?;
         }
         for (spill, axis) in spills.iter_mut().zip(Axis::ALL) {
-            spill.resampler.push(&axes.body(&b, axis)).map_err(resampling)?;
+            axes.body_into(&b, axis, &mut body);
+            spill.resampler.push(&body).map_err(resampling)?;
             let AxisSpill { path, file, resampler, written } = spill;
             AxisSpill::write_new_rows(file, written, resampler.partial_mut()).map_err(|e| IoError::new(&*path, e))?;
         }
@@ -240,7 +242,7 @@ mod tests {
     use super::*;
     use crate::calibrate::mounting::ImuMounting;
     use crate::io::{Format, IoResult, SourceInfo};
-    use crate::series::{Batch, GyroInfo, Layout, Quantity};
+    use crate::series::{GyroInfo, Layout, Quantity};
 
     /// Batches handed out one after the other.
     struct Batches(Header, std::vec::IntoIter<Batch>);
