@@ -11,8 +11,17 @@
 //!    (made there, under `target/bench-data/`), against `gyrofuse inspect` of the same file
 //!    (reading alone), with the peak memory of each.
 //!
+//! 3. Every optimum kept: the log-likelihood of every GARCH and DCC fit of the reference's
+//!    windows (as part 0) and of a simulated day at 1 Hz (2,868 windows, the default
+//!    settings), window by window, against the baselines in `benches/optima/` (what the
+//!    estimation reached when they were recorded). A fit below its baseline by more than
+//!    1e-9 fails the bench; fits above it are counted (a better optimum found). With the
+//!    day's windows per second on one thread (best of 3). `GYROFUSE_OPTIMA_RECORD=1`
+//!    writes the baselines from this build instead: only when the estimation is meant to
+//!    find other optima, with the reason in the commit.
+//!
 //! Set `GYROFUSE_BENCH_HOURS=1` to use the 1-hour file for part 2, and
-//! `GYROFUSE_BENCH_PARTS=0` (or `1`, `2`, `0,1`) to run some parts only.
+//! `GYROFUSE_BENCH_PARTS=0` (or `1`, `2`, `3`, `0,1`) to run some parts only.
 
 use std::path::Path;
 use std::process::Command;
@@ -24,7 +33,7 @@ mod common;
 mod process;
 
 use gyrofuse::fusion::errors::ErrorModel;
-use gyrofuse::fusion::rolling::{estimate_windows, fuse, RollingOptions};
+use gyrofuse::fusion::rolling::{estimate_windows, fuse, RollingOptions, WindowEstimate};
 use gyrofuse::series::{ModelSeries, Segment};
 use gyrofuse::simulate::{SimConfig, Simulation};
 use process::timed;
@@ -33,6 +42,7 @@ use process::timed;
 /// (`../shared/reference/README.md`).
 const PYTHON_WINDOWS_PER_S: f64 = 2.36;
 
+/// The simulated array of parts 1 and 3 (6 gyros at 1 Hz, rates, seed 21), `hours` long.
 fn series(hours: f64) -> ModelSeries {
     let cfg = SimConfig {
         seed: 21,
@@ -45,20 +55,25 @@ fn series(hours: f64) -> ModelSeries {
     Simulation::new(cfg).unwrap().into_series()
 }
 
-/// Part 0: the reference's windows, timed (best of five, one thread) and checked.
-fn reference_windows() {
-    if !std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference").is_dir() {
-        println!("reference windows: ../shared/reference is missing, skipped");
-        return;
-    }
-    let series = ModelSeries {
+/// The reference's hour of 6 gyros at 1 Hz (`../shared/reference/paper_like_seed1`).
+fn reference_series() -> ModelSeries {
+    ModelSeries {
         gyros: (1..=6).map(|i| format!("gyro{i}")).collect(),
         rate_hz: 1.0,
         timestamps: (0..3600).map(|k| k * 1_000_000_000).collect(),
         rates: common::paper_rates().into_iter().map(Into::into).collect(),
         segments: vec![Segment { start: 0, end: 3600 }],
         temperatures: None,
-    };
+    }
+}
+
+/// Part 0: the reference's windows, timed (best of five, one thread) and checked.
+fn reference_windows() {
+    if !std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference").is_dir() {
+        println!("reference windows: ../shared/reference is missing, skipped");
+        return;
+    }
+    let series = reference_series();
     let opts = RollingOptions { errors: ErrorModel::Outputs, ..RollingOptions::default() };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let timed_fusion = |opts: &RollingOptions| {
@@ -114,7 +129,7 @@ fn main() {
     if std::env::args().any(|a| a == "--list" || a == "--test") {
         return;
     }
-    let parts = std::env::var("GYROFUSE_BENCH_PARTS").unwrap_or_else(|_| "0,1,2".into());
+    let parts = std::env::var("GYROFUSE_BENCH_PARTS").unwrap_or_else(|_| "0,1,2,3".into());
     if parts.contains('0') {
         reference_windows();
     }
@@ -123,6 +138,9 @@ fn main() {
     }
     if parts.contains('2') {
         whole_run();
+    }
+    if parts.contains('3') {
+        optima();
     }
 }
 
@@ -180,4 +198,103 @@ fn whole_run() {
         run_s / read_s
     );
     let _ = std::fs::remove_dir_all(&out);
+}
+
+/// Part 3: every fit's log-likelihood against the baselines.
+fn optima() {
+    let record = std::env::var("GYROFUSE_OPTIMA_RECORD").is_ok_and(|v| v == "1");
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let mut failed = Vec::new();
+    let mut cases = vec![("day", series(24.0), RollingOptions::default())];
+    if Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/reference").is_dir() {
+        let outputs = RollingOptions { errors: ErrorModel::Outputs, ..RollingOptions::default() };
+        cases.insert(0, ("reference", reference_series(), outputs));
+    } else {
+        println!("optima: ../shared/reference is missing, its windows skipped");
+    }
+    for (name, series, opts) in cases {
+        let (mut secs, mut est) = (f64::INFINITY, Vec::new());
+        for _ in 0..3 {
+            let t = Instant::now();
+            est = pool.install(|| estimate_windows(&series, &opts));
+            secs = secs.min(t.elapsed().as_secs_f64());
+        }
+        let got = logliks(&est);
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("benches/optima/{name}.csv"));
+        let rate = format!("{} windows, {:.0} windows/s on one thread (best of 3)", est.len(), est.len() as f64 / secs);
+        if record {
+            std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+            std::fs::write(&path, to_csv(&got)).unwrap();
+            println!("optima, {name}: {rate}; baseline written to {}", path.display());
+            continue;
+        }
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{}: {e} (GYROFUSE_OPTIMA_RECORD=1 writes it)", path.display()));
+        let want = from_csv(&text);
+        assert_eq!(want.len(), got.len(), "{name}: the baseline's windows are not this plan's");
+        let (mut fits, mut worse, mut better, mut worst) = (0, Vec::new(), 0, f64::INFINITY);
+        for (w, (g, b)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(g.0, b.0, "{name}: window {w} starts elsewhere than in the baseline");
+            for (k, (x, y)) in g.1.iter().zip(&b.1).enumerate() {
+                // (a fit that was absent, NaN, must stay so or become a fit)
+                if y.is_nan() {
+                    continue;
+                }
+                fits += 1;
+                let d = if x.is_nan() { f64::NEG_INFINITY } else { x - y };
+                worst = worst.min(d);
+                if d < -1e-9 {
+                    let what = if k + 1 == g.1.len() { "DCC".to_string() } else { format!("GARCH of gyro {}", k + 1) };
+                    worse.push(format!("window {w} (row {}): {what} {x} < {y}", g.0));
+                }
+                better += (d > 1e-9) as usize;
+            }
+        }
+        println!(
+            "optima, {name}: {rate}; of {fits} fits, {} below the baseline by > 1e-9, {better} above it (better \
+             optima), smallest difference {worst:+.2e}",
+            worse.len()
+        );
+        for w in worse.iter().take(10) {
+            println!("  {w}");
+        }
+        failed.extend(worse.into_iter().map(|w| format!("{name}: {w}")));
+    }
+    assert!(failed.is_empty(), "{} fits lost their optimum (above)", failed.len());
+}
+
+/// Per window: its first row, and the log-likelihood of each gyro's GARCH fit (NaN when
+/// left out) then of the DCC fit (NaN when not fitted).
+fn logliks(est: &[WindowEstimate]) -> Vec<(usize, Vec<f64>)> {
+    est.iter()
+        .map(|e| {
+            let r = &e.record;
+            let dcc = if r.dcc.is_some() { r.dcc_loglik } else { f64::NAN };
+            (r.start, r.gyros.iter().map(|g| g.loglik).chain([dcc]).collect())
+        })
+        .collect()
+}
+
+/// One line per window: its first row, then the log-likelihoods (shortest round-trip text).
+fn to_csv(rows: &[(usize, Vec<f64>)]) -> String {
+    let mut out = String::from("# start, GARCH log-likelihood per gyro, DCC log-likelihood (cargo bench --bench rolling, part 3)\n");
+    for (start, ll) in rows {
+        out.push_str(&start.to_string());
+        for v in ll {
+            out.push_str(&format!(",{v:?}"));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+fn from_csv(text: &str) -> Vec<(usize, Vec<f64>)> {
+    text.lines()
+        .filter(|l| !l.starts_with('#') && !l.is_empty())
+        .map(|l| {
+            let mut f = l.split(',');
+            let start = f.next().unwrap().parse().unwrap();
+            (start, f.map(|v| v.parse().unwrap()).collect())
+        })
+        .collect()
 }
