@@ -277,7 +277,9 @@ fn logliks(est: &[WindowEstimate]) -> Vec<(usize, Vec<f64>)> {
 
 /// One line per window: its first row, then the log-likelihoods (shortest round-trip text).
 fn to_csv(rows: &[(usize, Vec<f64>)]) -> String {
-    let mut out = String::from("# start, GARCH log-likelihood per gyro, DCC log-likelihood (cargo bench --bench rolling, part 3)\n");
+    let mut out = String::from(
+        "# start, GARCH log-likelihood per gyro, DCC log-likelihood (cargo bench --bench rolling, part 3)\n",
+    );
     for (start, ll) in rows {
         out.push_str(&start.to_string());
         for v in ll {

@@ -20,11 +20,27 @@ use parquet::arrow::ArrowWriter;
 
 const BIN: &str = env!("CARGO_BIN_EXE_gyrofuse");
 
-fn tmpdir(tag: &str) -> PathBuf {
+/// A test's own temporary folder, removed with everything in it when the test ends.
+struct TempDir(PathBuf);
+
+impl std::ops::Deref for TempDir {
+    type Target = PathBuf;
+    fn deref(&self) -> &PathBuf {
+        &self.0
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn tmpdir(tag: &str) -> TempDir {
     let d = std::env::temp_dir().join(format!("gyrofuse-bad-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    TempDir(d)
 }
 
 fn gyrofuse(args: &[&str]) -> Output {

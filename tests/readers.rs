@@ -352,6 +352,9 @@ fn parquet_testing_corpus_is_refused_cleanly() {
                 f.clone()
             };
             let res = io::read_all(&target, &ReadOptions::default());
+            if target != f {
+                let _ = std::fs::remove_file(&target);
+            }
             let err = res.err().unwrap_or_else(|| panic!("{name} was read as a gyro recording"));
             let msg = err.to_string();
             assert!(msg.contains(&*target.to_string_lossy()), "{msg}");

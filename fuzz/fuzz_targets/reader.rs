@@ -16,4 +16,5 @@ pub fn read_as(ext: &str, data: &[u8]) {
     if std::fs::write(&path, data).is_ok() {
         let _ = gyrofuse::io::read_all(&path, &gyrofuse::io::ReadOptions::default());
     }
+    let _ = std::fs::remove_file(&path);
 }
