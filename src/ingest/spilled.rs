@@ -54,7 +54,7 @@ impl SpilledRecording {
     /// samples missing), as often as needed. `progress` may stop it
     /// ([`IngestError::Stopped`]).
     pub fn ingest(
-        self: &Arc<Self>,
+        &self,
         progress: &mut dyn FnMut(&mut ModelSeries) -> ControlFlow<()>,
     ) -> Result<Ingested, IngestError> {
         let fail = |e: std::io::Error| {
@@ -129,20 +129,19 @@ struct AxisSpill {
     written: usize,
 }
 
-impl AxisSpill {
-    /// Appends the rows of `s` not yet written to the file, and drops them from `s`.
-    fn write_new_rows(file: &mut BufWriter<File>, written: &mut usize, s: &mut ModelSeries) -> std::io::Result<()> {
-        let mut bytes = Vec::with_capacity((s.len() - *written) * s.rates.len() * 8);
-        for row in *written..s.len() {
-            for c in &s.rates {
-                bytes.extend_from_slice(&c[row].to_ne_bytes());
-            }
+/// Appends the rows of `s` after its first `written` to `file` (a value per gyro, row
+/// after row), counts them in `written`, and drops them from `s`.
+fn append_rows(file: &mut BufWriter<File>, written: &mut usize, s: &mut ModelSeries) -> std::io::Result<()> {
+    let mut bytes = Vec::with_capacity((s.len() - *written) * s.rates.len() * 8);
+    for row in *written..s.len() {
+        for c in &s.rates {
+            bytes.extend_from_slice(&c[row].to_ne_bytes());
         }
-        file.write_all(&bytes)?;
-        *written = s.len();
-        s.trim_before(s.len());
-        Ok(())
     }
+    file.write_all(&bytes)?;
+    *written = s.len();
+    s.trim_before(s.len());
+    Ok(())
 }
 
 /// Files removed when dropped, unless taken out first.
@@ -206,7 +205,7 @@ pub fn split_axes(
             axes.body_into(&b, axis, &mut body);
             spill.resampler.push(&body).map_err(resampling)?;
             let AxisSpill { path, file, resampler, written } = spill;
-            AxisSpill::write_new_rows(file, written, resampler.partial_mut()).map_err(|e| IoError::new(&*path, e))?;
+            append_rows(file, written, resampler.partial_mut()).map_err(|e| IoError::new(&*path, e))?;
         }
     }
     // the notes of the whole reading (an MCAP reader's alignment, the mountings assumed)
@@ -216,7 +215,7 @@ pub fn split_axes(
     for spill in spills {
         let AxisSpill { path, mut file, resampler, mut written } = spill;
         let (mut series, stats) = resampler.finish();
-        AxisSpill::write_new_rows(&mut file, &mut written, &mut series).map_err(|e| IoError::new(&path, e))?;
+        append_rows(&mut file, &mut written, &mut series).map_err(|e| IoError::new(&path, e))?;
         file.flush().map_err(|e| IoError::new(&path, e))?;
         if series.is_empty() {
             return Err(IngestError::Io(IoError::new(
@@ -333,14 +332,17 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_cut_file_is_an_error_naming_the_recording() {
+    /// The board's axes split at 1 Hz, aligned.
+    fn spilled_board() -> [Arc<SpilledRecording>; 3] {
         let (header, batches) = board();
         let array = ImuArray::of(&header.layout).unwrap().unwrap();
         let reader = Box::new(Batches(header, batches.into_iter()));
-        let spills = split_axes(reader, &array, None, &std::env::temp_dir(), &ResampleOptions::default(), &|| false)
-            .unwrap()
-            .axes;
+        split_axes(reader, &array, None, &std::env::temp_dir(), &ResampleOptions::default(), &|| false).unwrap().axes
+    }
+
+    #[test]
+    fn a_cut_file_is_an_error_naming_the_recording() {
+        let spills = spilled_board();
         let len = std::fs::metadata(&spills[0].path).unwrap().len();
         for cut in [len - 3, len + 8] {
             std::fs::OpenOptions::new().write(true).open(&spills[0].path).unwrap().set_len(cut).unwrap();
@@ -351,12 +353,7 @@ mod tests {
 
     #[test]
     fn a_stopped_ingest_says_so() {
-        let (header, batches) = board();
-        let array = ImuArray::of(&header.layout).unwrap().unwrap();
-        let reader = Box::new(Batches(header, batches.into_iter()));
-        let spills = split_axes(reader, &array, None, &std::env::temp_dir(), &ResampleOptions::default(), &|| false)
-            .unwrap()
-            .axes;
+        let spills = spilled_board();
         let e = spills[1].ingest(&mut |_| ControlFlow::Break(())).unwrap_err();
         assert!(matches!(e, IngestError::Stopped(ref p) if p == "board.parquet"), "{e}");
     }
