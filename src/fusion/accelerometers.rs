@@ -70,16 +70,22 @@ pub fn average(series: &ModelSeries) -> FusedAcceleration {
     let (mut mean, mut variance) = (Vec::with_capacity(n), Vec::with_capacity(n));
     let mut row = Vec::with_capacity(series.rates.len());
     for t in 0..n {
-        row.clear();
-        row.extend(series.rates.iter().map(|c| c[t]).filter(|v| v.is_finite()));
-        let k = row.len() as f64;
-        let m = row.iter().sum::<f64>() / k;
-        mean.push(if row.is_empty() { f64::NAN } else { m });
-        variance.push(if row.len() < 2 {
-            f64::NAN
-        } else {
-            row.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (k - 1.0) / k
-        });
+        let (m, v) = average_row(series.rates.iter().map(|c| c[t]), &mut row);
+        mean.push(m);
+        variance.push(v);
     }
     FusedAcceleration { timestamps_ns: series.timestamps.iter().collect(), mean, variance }
+}
+
+/// [`average`] of one sample, its IMUs' `values`: the mean of those with a value (NaN if
+/// none has) and the variance of that mean (NaN with fewer than two). `row` is work space.
+pub fn average_row(values: impl Iterator<Item = f64>, row: &mut Vec<f64>) -> (f64, f64) {
+    row.clear();
+    row.extend(values.filter(|v| v.is_finite()));
+    let k = row.len() as f64;
+    let m = row.iter().sum::<f64>() / k;
+    let mean = if row.is_empty() { f64::NAN } else { m };
+    let variance =
+        if row.len() < 2 { f64::NAN } else { row.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (k - 1.0) / k };
+    (mean, variance)
 }

@@ -69,6 +69,34 @@ impl InStep<'_> {
     }
 }
 
+/// The fused accelerometers of the virtual IMU, asked for at the times of its rows in
+/// order (held whole, [`HeldAccelerations`], or computed as they are asked for).
+pub trait Accelerations {
+    /// Body axis `axis`' (0, 1, 2) mean and variance at the times `micros` (increasing,
+    /// each at or after the last call's for that axis), NaN where it has no sample.
+    fn at_times(&mut self, axis: usize, micros: &[i64]) -> IoResult<(Vec<f64>, Vec<f64>)>;
+}
+
+/// Fused accelerometers held whole, one per body axis.
+pub struct HeldAccelerations<'a> {
+    axes: &'a [FusedAcceleration; 3],
+    /// Per axis, the first sample not yet passed.
+    cursors: [usize; 3],
+}
+
+impl<'a> HeldAccelerations<'a> {
+    /// `axes` (x, y, z), asked for from their first sample.
+    pub fn new(axes: &'a [FusedAcceleration; 3]) -> Self {
+        HeldAccelerations { axes, cursors: [0; 3] }
+    }
+}
+
+impl Accelerations for HeldAccelerations<'_> {
+    fn at_times(&mut self, axis: usize, micros: &[i64]) -> IoResult<(Vec<f64>, Vec<f64>)> {
+        Ok(at_times(&self.axes[axis], micros, &mut self.cursors[axis]))
+    }
+}
+
 /// Writes the virtual IMU into `sinks` from the fused rows of each axis (x, y, z in order,
 /// [`fused_file`] or a table in memory), which hold the same model samples, and the fused
 /// accelerometers if any (matched to them by time). `label` names the rows in errors.
@@ -76,7 +104,7 @@ impl InStep<'_> {
 pub fn write_imu(
     label: &Path,
     axes: [AxisRows; 3],
-    acc: Option<&[FusedAcceleration; 3]>,
+    mut acc: Option<&mut dyn Accelerations>,
     sinks: ImuSinks,
 ) -> IoResult<Option<Table>> {
     let ImuSinks { table, mut bag } = sinks;
@@ -85,7 +113,6 @@ pub fn write_imu(
         Some((dest, meta)) => Some(ImuWriter::create(dest, acc.is_some(), meta)?),
         None => None,
     };
-    let mut cursors = [0usize; 3];
     while let Some(batches) = rows.next(label)? {
         let column = |b: &RecordBatch, name: &str| b.column_by_name(name).cloned().ok_or_else(|| mismatch(label, name));
         let ts = column(&batches[0], "timestamp")?;
@@ -98,7 +125,14 @@ pub fn write_imu(
         let variances =
             [column(&batches[0], "variance")?, column(&batches[1], "variance")?, column(&batches[2], "variance")?];
         let micros = ts.as_any().downcast_ref::<TimestampMicrosecondArray>().expect("fused tables' timestamps");
-        let acc = acc.map(|acc| std::array::from_fn(|a| at_times(&acc[a], micros.values(), &mut cursors[a])));
+        let acc = match acc.as_deref_mut() {
+            Some(acc) => Some([
+                acc.at_times(0, micros.values())?,
+                acc.at_times(1, micros.values())?,
+                acc.at_times(2, micros.values())?,
+            ]),
+            None => None,
+        };
         if let Some(bag) = bag.as_deref_mut() {
             let floats = |a: &arrow_array::ArrayRef| {
                 a.as_any()

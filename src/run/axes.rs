@@ -6,20 +6,23 @@
 //! the stem's page are assembled from the three, with the ROS 2 bag (`bag/`) when MCAP
 //! outputs are asked for.
 
+use std::ops::ControlFlow;
 use std::path::Path;
+use std::sync::Arc;
 
 use super::recording::{BodyAxis, Identity, MemoryRecording, Recording};
 use super::{compute_into, write_synced, Cancel, Job, JobFiles, JobOptions, OutputFormat, RunError, TableResult};
 use crate::calibrate::CalibrationFile;
 use crate::fusion::accelerometers::{self, FusedAcceleration};
+use crate::fusion::method::Method;
 use crate::ingest::axes::{Axis, ImuArray};
 use crate::ingest::ingest_axes;
-use crate::ingest::spilled::split_axes;
+use crate::ingest::spilled::{split_axes, SpilledRecording, SpilledRows, Split};
 use crate::ingest::IngestError;
 use crate::io::columns::{ChannelUnit, ColumnMap, GyroColumns};
 use crate::io::{self, ImuField, IoError, IoErrorKind};
 use crate::output::bag::{AxisFault, ImuBag, BAG_DIR};
-use crate::output::imu::{fused_file, write_imu, AxisRows, ImuSinks};
+use crate::output::imu::{fused_file, write_imu, Accelerations, AxisRows, HeldAccelerations, ImuSinks};
 use crate::output::tables::{Destination, Table};
 use crate::pipeline::{Pipeline, Truth};
 use crate::report;
@@ -96,13 +99,25 @@ pub(super) fn compute_axes(
             Ok(split_axes(reader, &both, calibration, tmp, &p.resample_options(), &stop)?)
         },
     );
-    let split = split.map_err(cancelled)?;
-    let series = split.accelerometers;
-    // (fused now: the axes' computations need not hold the accelerometers' series)
+    let Split { axes: gyro_axes, accelerometers } = split.map_err(cancelled)?;
     let mut acc_notes = Vec::new();
-    let acc = series.and_then(|s| fuse_accelerometers(s, p, &mut acc_notes));
+    let mut acc = match accelerometers.as_ref() {
+        Some(spills) if !spills.iter().any(|s| s.any_value()) => None,
+        // the average is of each sample alone: computed as the virtual IMU's rows ask
+        Some(spills) if p.fusion.accelerometers == Method::Average => {
+            Some(Acc::Streamed(StreamedAverage::new(spills)?))
+        }
+        // another method fuses the whole series: fused now, so that the axes' computations
+        // need not hold it
+        Some(spills) => {
+            let series = spills.each_ref().map(|s| s.ingest(&mut |_| ControlFlow::Continue(())).map(|i| i.series));
+            let [x, y, z] = series;
+            fuse_accelerometers([x?, y?, z?], p, &mut acc_notes).map(Acc::Held)
+        }
+        None => None,
+    };
     let identity = Identity { hash: hash?, size };
-    for (axis, spill) in Axis::ALL.into_iter().zip(split.axes) {
+    for (axis, spill) in Axis::ALL.into_iter().zip(gyro_axes) {
         let folder = format!("axis={}", axis.name());
         let dir = tmp.join(&folder);
         let mut axis_job = Job { meta: job.meta.clone(), opts: if tables { opts } else { &axis_opts }, ..*job };
@@ -165,7 +180,16 @@ pub(super) fn compute_axes(
     };
     let sinks = ImuSinks { table: tables.then_some((&dest, meta.as_slice())), bag: bag.as_mut() };
     let rows = [fused_file(&fused[0])?, fused_file(&fused[1])?, fused_file(&fused[2])?];
-    write_imu(input, rows, acc.as_ref(), sinks)?;
+    let mut held;
+    let acc: Option<&mut dyn Accelerations> = match acc {
+        Some(Acc::Streamed(ref mut a)) => Some(a),
+        Some(Acc::Held(ref fused)) => {
+            held = HeldAccelerations::new(fused);
+            Some(&mut held)
+        }
+        None => None,
+    };
+    write_imu(input, rows, acc, sinks)?;
     if tables {
         files.push("imu.parquet".into());
     } else {
@@ -191,6 +215,88 @@ pub(super) fn compute_axes(
     }
     done.files = files;
     Ok(done)
+}
+
+/// A file's fused accelerometers for the virtual IMU.
+enum Acc<'a> {
+    /// The default average, computed as the rows are written (nothing held).
+    Streamed(StreamedAverage<'a>),
+    /// Another method's fusion, held whole.
+    Held([FusedAcceleration; 3]),
+}
+
+/// The accelerometers' body axes averaged over the IMUs ([`accelerometers::average_row`])
+/// sample by sample as the virtual IMU's rows ask for them, from their model-rate series
+/// spilled by [`split_axes`]: the same numbers as [`accelerometers::average`] of the
+/// whole series, without holding it.
+struct StreamedAverage<'a> {
+    axes: [AxisAverage<'a>; 3],
+}
+
+/// One body axis of a [`StreamedAverage`].
+struct AxisAverage<'a> {
+    spill: &'a SpilledRecording,
+    rows: SpilledRows<'a>,
+    /// The piece read (rows of the series) and its values, a column per IMU.
+    piece: std::ops::Range<usize>,
+    values: Vec<Vec<f64>>,
+    /// The first row not yet passed.
+    at: usize,
+    work: Vec<f64>,
+}
+
+impl<'a> StreamedAverage<'a> {
+    fn new(spills: &'a [Arc<SpilledRecording>; 3]) -> Result<Self, RunError> {
+        let axis = |s: &'a Arc<SpilledRecording>| -> Result<AxisAverage<'a>, RunError> {
+            let n = s.series().gyros.len();
+            Ok(AxisAverage {
+                spill: s,
+                rows: s.rows()?,
+                piece: 0..0,
+                values: vec![Vec::new(); n],
+                at: 0,
+                work: Vec::new(),
+            })
+        };
+        Ok(StreamedAverage { axes: [axis(&spills[0])?, axis(&spills[1])?, axis(&spills[2])?] })
+    }
+}
+
+impl Accelerations for StreamedAverage<'_> {
+    fn at_times(&mut self, axis: usize, micros: &[i64]) -> Result<(Vec<f64>, Vec<f64>), IoError> {
+        let a = &mut self.axes[axis];
+        let times = &a.spill.series().timestamps;
+        let unreadable = |e: IngestError| match e {
+            IngestError::Io(e) => e,
+            e => IoError::new(&a.spill.header().path, IoErrorKind::Invalid(e.to_string())),
+        };
+        let (mut mean, mut variance) = (Vec::with_capacity(micros.len()), Vec::with_capacity(micros.len()));
+        for &t in micros {
+            // (as [`HeldAccelerations`]: past the samples before `t`, then `t`'s if it has one)
+            loop {
+                if a.at == a.piece.end {
+                    match a.rows.next_piece(&mut a.values).map_err(unreadable)? {
+                        Some(piece) => a.piece = piece,
+                        None => break,
+                    }
+                }
+                if times.at(a.at).div_euclid(1000) >= t {
+                    break;
+                }
+                a.at += 1;
+            }
+            let (m, v) = match a.at < a.piece.end && times.at(a.at).div_euclid(1000) == t {
+                true => {
+                    let i = a.at - a.piece.start;
+                    accelerometers::average_row(a.values.iter().map(|c| c[i]), &mut a.work)
+                }
+                false => (f64::NAN, f64::NAN),
+            };
+            mean.push(m);
+            variance.push(v);
+        }
+        Ok((mean, variance))
+    }
 }
 
 /// Where a three-axis recording's accelerometers are.
@@ -353,6 +459,94 @@ pub(super) fn fuse_imu_table(
     let rows = |a: usize| -> AxisRows { Box::new(axes[a].tables.fused.batches.clone().into_iter().map(Ok)) };
     // (no input_hash: each axis' tables hash that axis' samples, and none is the table's)
     let sinks = ImuSinks { table: Some((&Destination::Memory, meta.as_slice())), bag: None };
-    let imu = write_imu(label, [rows(0), rows(1), rows(2)], acc.as_ref(), sinks)?.expect("kept in memory");
+    let mut held = acc.as_ref().map(HeldAccelerations::new);
+    let acc = held.as_mut().map(|h| h as &mut dyn Accelerations);
+    let imu = write_imu(label, [rows(0), rows(1), rows(2)], acc, sinks)?.expect("kept in memory");
     Ok(ImuTableResult { axes, imu, notes })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::{Format, Header, IoResult, RecordingReader, SourceInfo};
+    use crate::resample::ResampleOptions;
+    use crate::series::{Batch, GyroInfo, Layout, Quantity};
+
+    /// Batches handed out one after the other.
+    struct Batches(Header, std::vec::IntoIter<Batch>);
+
+    impl RecordingReader for Batches {
+        fn header(&self) -> &Header {
+            &self.0
+        }
+        fn next_batch(&mut self) -> IoResult<Option<Batch>> {
+            Ok(self.1.next())
+        }
+    }
+
+    #[test]
+    fn the_streamed_average_is_the_whole_series_average() {
+        // three IMUs at 50 Hz with accelerometers, one of them missing now and then, in
+        // batches of 20,000 and 4,000 rows with a gap of 30 s between them
+        let imus = ["imu1", "imu2", "imu3"];
+        let channel =
+            |imu: &str, a: &str, quantity| GyroInfo { name: format!("{imu}_{a}"), quantity, has_temperature: false };
+        let mut gyros: Vec<GyroInfo> =
+            imus.iter().flat_map(|imu| ["x", "y", "z"].map(|a| channel(imu, a, Quantity::Rate))).collect();
+        gyros.extend(imus.iter().flat_map(|imu| ["x", "y", "z"].map(|a| channel(imu, a, Quantity::Acceleration))));
+        let header = Header {
+            path: "board.parquet".into(),
+            format: Format::Parquet,
+            layout: Layout { gyros },
+            info: SourceInfo::default(),
+        };
+        let batch = |start: usize, n: usize| Batch {
+            timestamps: (start..start + n).map(|t| t as i64 * 20_000_000).collect(),
+            values: (0..18)
+                .map(|k| {
+                    (start..start + n)
+                        .map(|t| match k {
+                            9 if t % 97 < 60 => f64::NAN,
+                            _ => ((t * 7 + k * 3) % 17) as f64 * 0.1 - 0.8 + if k % 3 == 2 { 9.8 } else { 0.0 },
+                        })
+                        .collect()
+                })
+                .collect(),
+            temperatures: vec![Vec::new(); 18],
+        };
+        let batches = vec![batch(0, 20_000), batch(21_500, 4_000)];
+        let array = ImuArray::of(&header.layout).unwrap().unwrap();
+        for rate in [1.0, 50.0] {
+            let resample = ResampleOptions { model_rate_hz: rate, ..Default::default() };
+            let reader = Box::new(Batches(header.clone(), batches.clone().into_iter()));
+            let split = split_axes(reader, &array, None, &std::env::temp_dir(), &resample, &|| false).unwrap();
+            let spills = split.accelerometers.expect("accelerometers");
+            let whole: Vec<FusedAcceleration> = spills
+                .iter()
+                .map(|s| accelerometers::average(&s.ingest(&mut |_| ControlFlow::Continue(())).unwrap().series))
+                .collect();
+            let whole: [FusedAcceleration; 3] = whole.try_into().unwrap();
+            let (mut streamed, mut held) = (StreamedAverage::new(&spills).unwrap(), HeldAccelerations::new(&whole));
+            // the gyros' model times in two calls, a time in the gap and one past the end
+            let times: Vec<i64> = split.axes[0].series().timestamps.iter().map(|t| t / 1000).collect();
+            let (first, second) = times.split_at(times.len() / 3);
+            let mut asked = vec![first.to_vec(), vec![first.last().unwrap() + 1, 410_000_000], second.to_vec()];
+            asked[1].retain(|t| *t > *first.last().unwrap() && *t < second[0]);
+            asked.push(vec![second.last().unwrap() + 1_000_000_000]);
+            let bits = |(m, v): (Vec<f64>, Vec<f64>)| {
+                (m.iter().map(|x| x.to_bits()).collect::<Vec<_>>(), v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+            };
+            for micros in &asked {
+                for axis in 0..3 {
+                    let got = bits(streamed.at_times(axis, micros).unwrap());
+                    assert_eq!(got, bits(held.at_times(axis, micros).unwrap()), "axis {axis} at {rate} Hz");
+                }
+            }
+            // (imu1's missing samples leave samples of its x axis missing, which the two
+            // others average over)
+            let x = spills[0].ingest(&mut |_| ControlFlow::Continue(())).unwrap().series;
+            assert!(x.rates[0][..].iter().any(|v| v.is_nan()));
+            assert!(whole[0].mean.iter().all(|m| m.is_finite()));
+        }
+    }
 }
