@@ -206,8 +206,31 @@ fn main() {
                 within += case.target.2.is_none_or(|t| delay <= t) as usize;
                 kinds[(f.kind == FaultKind::NoiseBurst) as usize] += 1;
             }
-            wrong += d.faults.iter().filter(|f| f.gyro != gyro && f.detected_at >= start).count();
-            early += d.faults.iter().filter(|f| f.detected_at < start).count();
+            for f in d.faults.iter().filter(|f| f.gyro != gyro && f.detected_at >= start) {
+                wrong += 1;
+                let found = hit.map(|h| h.detected_at);
+                eprintln!(
+                    "wrong gyro (case {}, seed {seed}, fault on gyro {} from {start} s, found at {found:?}): gyro {} {} \
+                     detected at {} s (cumulative {})",
+                    number + 1,
+                    gyro + 1,
+                    f.gyro + 1,
+                    f.kind.name(),
+                    f.detected_at,
+                    f.cumulative
+                );
+            }
+            for f in d.faults.iter().filter(|f| f.detected_at < start) {
+                early += 1;
+                eprintln!(
+                    "early alarm (case {}, seed {seed}): gyro {} {} detected at {} s (cumulative {})",
+                    number + 1,
+                    f.gyro + 1,
+                    f.kind.name(),
+                    f.detected_at,
+                    f.cumulative
+                );
+            }
         }
         println!(
             "| {} | {:.0} s | {found} of {seeds} | {within} ({}) | {:.0} / {:.0} s | drift {}, burst {} | {wrong} | {early} |",
@@ -234,10 +257,11 @@ fn main() {
             alarms += d.faults.len();
             for f in &d.faults {
                 eprintln!(
-                    "false alarm ({what}, day {day}): gyro {} {} detected at {} s",
+                    "false alarm ({what}, day {day}): gyro {} {} detected at {} s (cumulative {})",
                     f.gyro + 1,
                     f.kind.name(),
-                    f.detected_at
+                    f.detected_at,
+                    f.cumulative
                 );
             }
             peaks.extend(d.health.iter().map(|h| h.worst().1));

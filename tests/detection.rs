@@ -174,7 +174,7 @@ fn drifts_and_bursts_are_found_on_the_right_gyro() {
     check(&campaign(FaultKind::BiasDrift, 1..=200, drift(3e-4)), "3e-4 deg/s per s", 0.99);
     check(&campaign(FaultKind::NoiseBurst, 1..=200, burst(5.0)), "gain 5", 0.99);
     // weaker faults: the power curve (README), with floors that catch a regression
-    check(&campaign(FaultKind::BiasDrift, 201..=300, drift(1e-4)), "1e-4 deg/s per s", 0.3);
+    check(&campaign(FaultKind::BiasDrift, 201..=300, drift(1e-4)), "1e-4 deg/s per s", 0.6);
     check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(4.0)), "gain 4", 0.95);
     check(&campaign(FaultKind::NoiseBurst, 201..=300, burst(3.0)), "gain 3", 0.8);
 }
@@ -217,18 +217,20 @@ fn weak_faults_are_found_near_the_physical_limit() {
             o.cases
         );
         assert!(median < median_s, "{what}: median delay {median} s");
-        // some 9 array-days at 0.1 false alarms per day: at most one (measured: none)
-        assert!(o.misisolated + o.false_alarms <= 1, "{what}: {} other gyros flagged", o.misisolated + o.false_alarms);
+        // some 9 array-days at 0.1 false alarms per day, 0.9 expected: at most two (measured:
+        // 0-2, mostly one seed's healthy gyro whose own bias excursion meets the consensus
+        // share of the faulty gyro's drift, README)
+        assert!(o.misisolated + o.false_alarms <= 2, "{what}: {} other gyros flagged", o.misisolated + o.false_alarms);
     };
     let (burst, bias) = (FaultKind::NoiseBurst, FaultKind::BiasDrift);
     weak(burst, 1..=100, &|seed| injected(seed, &noise(2.0)), "noise x2", 10_800.0, 0.95, 360.0);
     weak(burst, 101..=200, &|seed| injected(seed, &ramp), "noise to x2.5 over 300 s + drift 6e-5", 600.0, 0.95, 600.0);
-    // the issue's 95 % within 1200 s and median under 400 s are not met yet (README)
-    weak(bias, 201..=300, &|seed| injected(seed, &drift(1e-4)), "drift 1e-4", 1200.0, 0.5, 1200.0);
-    weak(bias, 301..=400, &|seed| injected(seed, &drift(2e-4)), "drift 2e-4", 10_800.0, 0.99, 560.0);
-    // the issue asks 90 % within 2000 s: measured 2 of 100 (7 found at all, after the
-    // injection, median 2458 s; the window test forgets a drift this slow, README)
-    weak(bias, 401..=500, &|seed| injected(seed, &drift(5e-5)), "drift 5e-5", 2000.0, 0.01, 3600.0);
+    // (found by the CUSUM of the whitened level)
+    weak(bias, 201..=300, &|seed| injected(seed, &drift(1e-4)), "drift 1e-4", 1200.0, 0.95, 1200.0);
+    // the issue's median under 400 s is not met yet (README)
+    weak(bias, 301..=400, &|seed| injected(seed, &drift(2e-4)), "drift 2e-4", 10_800.0, 0.99, 520.0);
+    // the issue asks 90 % within 2000 s: not met yet (README)
+    weak(bias, 401..=500, &|seed| injected(seed, &drift(5e-5)), "drift 5e-5", 2000.0, 0.75, 2000.0);
 }
 
 /// At most the budget of 0.1 false alarms per array-day over 20 fault-free simulated days

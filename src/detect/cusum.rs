@@ -47,6 +47,55 @@ impl Cusum {
     }
 }
 
+/// Page's two-sided CUSUM (an upper and a lower one) with the change point of each side:
+/// the row after its last zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwoSided {
+    sides: [Cusum; 2],
+    zeros: [usize; 2],
+    pushed: bool,
+}
+
+impl TwoSided {
+    /// Both sides with allowance `k` over a statistic of `window` samples.
+    pub fn new(k: f64, window: usize) -> Self {
+        TwoSided { sides: [Cusum::new(k, window); 2], zeros: [0; 2], pushed: false }
+    }
+
+    /// Takes the statistic of row `t`; returns the larger side's evidence.
+    pub fn push(&mut self, t: usize, z: f64) -> f64 {
+        for (side, c) in self.sides.iter_mut().enumerate() {
+            if c.push(if side == 0 { z } else { -z }) == 0.0 {
+                self.zeros[side] = t + 1;
+            }
+        }
+        self.pushed = true;
+        self.sides[0].s.max(self.sides[1].s)
+    }
+
+    /// The larger side's evidence (`None` until a statistic came in since the reset).
+    pub fn value(&self) -> Option<f64> {
+        self.pushed.then(|| self.sides[0].s.max(self.sides[1].s))
+    }
+
+    /// The estimated change point of the larger side: the row after its last zero.
+    pub fn onset(&self) -> usize {
+        self.zeros[usize::from(self.sides[1].s > self.sides[0].s)]
+    }
+
+    /// Bounds both sides at `cap` ([`Cusum::cap`]).
+    pub fn cap(&mut self, cap: f64) {
+        self.sides.iter_mut().for_each(|c| c.cap(cap));
+    }
+
+    /// Forgets everything.
+    pub fn reset(&mut self) {
+        self.sides.iter_mut().for_each(Cusum::reset);
+        self.zeros = [0; 2];
+        self.pushed = false;
+    }
+}
+
 /// Samples until a healthy CUSUM with allowance `k` over a `window`-sample statistic
 /// first passes `h` (the Brownian approximation).
 pub fn run_length(h: f64, k: f64, window: usize) -> f64 {
@@ -116,5 +165,21 @@ mod tests {
         assert_eq!(c.push(1.0), 2.0);
         c.reset();
         assert_eq!(c.push(-1.0), 0.0);
+    }
+
+    #[test]
+    fn the_two_sided_cusum_dates_the_change_of_its_higher_side() {
+        let mut c = TwoSided::new(0.5, 1);
+        assert_eq!(c.value(), None);
+        // healthy, then a downward shift from row 5
+        for (t, z) in [0.2, -0.3, 0.6, 0.1, -0.2, -2.0, -1.5, -2.5].into_iter().enumerate() {
+            c.push(t, z);
+        }
+        assert_eq!(c.onset(), 5);
+        assert!((c.value().unwrap() - 4.5).abs() < 1e-12);
+        c.cap(1.0);
+        assert_eq!(c.value(), Some(1.0));
+        c.reset();
+        assert_eq!((c.value(), c.onset()), (None, 0));
     }
 }

@@ -7,7 +7,9 @@
 //! - `dropout`: missing samples;
 //! - `stuck` / `saturation`: an output that stops moving ([`stuck`]);
 //! - `bias_drift`: the parity deviation from the other healthy gyros moves away from its
-//!   reference ([`drift`]);
+//!   reference ([`drift`]), or its one-minute level, whitened against the gyro's own bias
+//!   wander, keeps moving away for long enough (the CUSUM of its innovations, [`wander`]:
+//!   slow drifts, whose evidence grows with time);
 //! - `noise_burst`: the deviation's noise scale rises far above its own history, or stays
 //!   above it for long enough (the CUSUM of a 90 s window's excess; [`burst`], [`cusum`]).
 //!
@@ -22,8 +24,9 @@
 //! array may raise on fault-free data (default 0.1: one false alarm per ten array-days, so
 //! that a fleet's night stays quiet). It is split evenly over the gyros and the two
 //! statistical tests ([`Thresholds::test_rate`]). An alarm is an upcrossing of the
-//! threshold by a standardised moving-window statistic, or by the CUSUM of one (the
-//! burst test's second statistic, which shares the burst rate); [`threshold`] turns the rate into a level: the normal law by Rice's formula
+//! threshold by a standardised moving-window statistic, or by a CUSUM (the burst test's
+//! second statistic and the drift test's, each with half its test's rate);
+//! [`threshold`] turns the rate into a level: the normal law by Rice's formula
 //! (for the CUSUM, its Brownian run length) as the prior, Student's correction for a
 //! spread estimated from few values, and the observed tail of the healthy statistic
 //! (peaks over a base, [`tail`]) once the recording has shown it. The variance collapse
@@ -40,15 +43,16 @@
 //!
 //! **Measured** (`tests/detection.rs`, 1 Hz, default settings): stuck, dropout and
 //! saturation found on the right gyro in 100 of 100 seeds each (delays 0-2 s); drifts of
-//! 3e-4 deg/s per s and bursts of gain 5 in 200 of 200 (median delays 325 s and 92 s),
-//! gains 4 and 3 in 100 of 100, drifts of 1e-4 (900 s) in 42 of 100; the weak faults of
-//! issue 21 (noise x2 in 100 of 100, median 322 s; drifts; README); the reference's
-//! faulty gyro 4 flagged `noise_burst` 277 s after its fault starts; bursts seen to end a
-//! median 141-151 s after they do; one false alarm in 40 simulated fault-free days of four
-//! kinds ([`crate::simulate::FAULT_FREE_DAYS`]; the bench's 20 and the tests' 20), none in
-//! 4 default days, 20 fault-free 10,000 s spans, the real ADIS16405 recordings or the
-//! injection campaigns. The budget is an upper bound: at `false_alarms_per_day = 1` the
-//! tests raise 0.3-0.4 per simulated day.
+//! 3e-4 deg/s per s and bursts of gain 5 in 200 of 200 (median delays 336 s and 92 s),
+//! gains 4 and 3 in 100 of 100, drifts of 1e-4 (900 s) in 73 of 100; the weak faults of
+//! issue 21 (noise x2 in 100 of 100, median 322 s; drift 1e-4 found within 1200 s in 98,
+//! 5e-5 within 2000 s in 90; README); the reference's faulty gyro 4 flagged `noise_burst`
+//! 277 s after its fault starts; bursts seen to end a median 141-151 s after they do; two
+//! false alarms in 40 simulated fault-free days of four kinds
+//! ([`crate::simulate::FAULT_FREE_DAYS`]; the bench's 20 and the tests' 20), none in 4
+//! default days, 20 fault-free 10,000 s spans or the real ADIS16405 recordings. The budget
+//! is an upper bound: at `false_alarms_per_day = 1` the bench's 20 fault-free days raise
+//! 0.85 per day.
 //!
 //! Flagged samples are excluded: the series given to the fusion has them set missing, so
 //! every method leaves the gyro out there and re-weights the rest (`stuck`, `dropout`,
@@ -70,17 +74,19 @@ pub mod running;
 pub mod stuck;
 pub mod tail;
 pub mod threshold;
+pub mod wander;
 
 use serde::{Deserialize, Serialize};
 
 use crate::model::pvalue::chi2_lower_quantile;
 use crate::series::ModelSeries;
 use burst::BurstTest;
-use cusum::Cusum;
+use cusum::{Cusum, TwoSided};
 use drift::DriftTest;
 use flags::RowFlags;
 use stuck::{Flat, FlatTest};
 use threshold::{normal_tail, upcrossing_level, AdaptiveThreshold, TailSummary};
+use wander::{pooled_model, WanderTest};
 
 /// Settings of the detection (`[detect]` in the pipeline).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -96,6 +102,13 @@ pub struct DetectOptions {
     pub false_alarms_per_day: f64,
     /// Samples of the recent mean of the drift test.
     pub drift_window: usize,
+    /// Samples per block of the drift test's accumulated statistic (the deviation's level
+    /// whitened against the gyro's own bias wander, [`wander`]).
+    pub drift_block: usize,
+    /// Blocks of that statistic's reference.
+    pub drift_trail: usize,
+    /// Its CUSUM's allowance, in standard deviations of a block's innovation.
+    pub drift_allowance: f64,
     /// Samples of the burst test's noise scale (the window test, quick on strong bursts).
     pub burst_window: usize,
     /// Samples of the noise scale whose CUSUM the burst test also follows (slow, for weak
@@ -131,6 +144,9 @@ impl Default for DetectOptions {
             drift_and_burst: true,
             false_alarms_per_day: 0.1,
             drift_window: 120,
+            drift_block: 60,
+            drift_trail: 60,
+            drift_allowance: 0.5,
             burst_window: 120,
             burst_cusum_window: 90,
             burst_allowance: 1.25,
@@ -154,6 +170,8 @@ impl DetectOptions {
         }
         for (k, v, min) in [
             ("drift_window", self.drift_window, 5),
+            ("drift_block", self.drift_block, 1),
+            ("drift_trail", self.drift_trail, 2),
             ("burst_window", self.burst_window, 5),
             ("burst_cusum_window", self.burst_cusum_window, 5),
             ("reference_window", self.reference_window, 20),
@@ -171,8 +189,10 @@ impl DetectOptions {
         if !(self.range_dps >= 0.0) {
             return Err(format!("detect.range_dps must not be negative, got {}", self.range_dps));
         }
-        if !(self.burst_allowance > 0.0 && self.burst_allowance.is_finite()) {
-            return Err(format!("detect.burst_allowance must be positive, got {}", self.burst_allowance));
+        for (k, v) in [("burst_allowance", self.burst_allowance), ("drift_allowance", self.drift_allowance)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("detect.{k} must be positive, got {v}"));
+            }
         }
         if !(self.exclude_score >= 0.0) {
             return Err(format!("detect.exclude_score must not be negative, got {}", self.exclude_score));
@@ -229,8 +249,10 @@ pub struct Detected {
     pub peak_z: f64,
     /// The threshold it was measured against (drift, burst; NaN for the exact tests).
     pub threshold: f64,
-    /// Whether `peak_z` and `threshold` are the burst test's CUSUM (its accumulated excess,
-    /// in standard deviations of its window statistic) rather than a window statistic.
+    /// Whether `peak_z` and `threshold` are a CUSUM rather than a window statistic: the
+    /// burst test's (its accumulated excess, in standard deviations of its window
+    /// statistic) or the drift test's (of its whitened level, in standard deviations of a
+    /// block's innovation).
     pub cumulative: bool,
     /// Whether the gyro was left out of the fusion (from `excluded_from` to the end).
     pub excluded: bool,
@@ -242,7 +264,8 @@ pub struct Detected {
 /// The thresholds in use, for the report.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Thresholds {
-    /// Tail probability of the drift threshold (one side).
+    /// Tail probability of the drift window test's threshold (one side; it has half the
+    /// drift test's rate, the CUSUM of the whitened level the other half).
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub alpha_drift: f64,
     /// Of the burst window test's threshold (it has half the burst test's rate, its CUSUM
@@ -262,9 +285,16 @@ pub struct Thresholds {
     /// Local / running variance ratio under which the output has collapsed.
     #[serde(deserialize_with = "crate::report::json::nan_if_null")]
     pub stuck_ratio: f64,
-    /// The drift test's threshold: what it was set for and where it ended.
+    /// The drift window test's threshold: what it was set for and where it ended.
     #[serde(default)]
     pub drift_tail: TailSummary,
+    /// The level of the drift test's two-sided CUSUM of whitened levels on normal
+    /// innovations (its Brownian approximation; `drift_cusum_tail` has the one in force).
+    #[serde(default = "f64_nan", deserialize_with = "crate::report::json::nan_if_null")]
+    pub drift_cusum_h: f64,
+    /// That CUSUM's threshold.
+    #[serde(default)]
+    pub drift_cusum_tail: TailSummary,
     /// The burst test's window threshold.
     #[serde(default)]
     pub burst_tail: TailSummary,
@@ -294,7 +324,8 @@ impl Thresholds {
         let rate = Self::test_rate(o, n, rate_hz);
         let df = (o.stuck_window - 1) as f64;
         let astuck = (rate * o.stuck_window as f64).min(0.5);
-        let drift_z = upcrossing_level(rate / 2.0, o.drift_window);
+        // (the drift window test has half the drift rate, two-sided)
+        let drift_z = upcrossing_level(rate / 4.0, o.drift_window);
         let burst_z = upcrossing_level(rate / 2.0, o.burst_window);
         Thresholds {
             alpha_drift: normal_tail(drift_z),
@@ -304,6 +335,8 @@ impl Thresholds {
             burst_z,
             stuck_ratio: o.stuck_variance_floor * chi2_lower_quantile(astuck, df) / df,
             drift_tail: TailSummary::default(),
+            drift_cusum_h: cusum::level(rate / 4.0, o.drift_allowance, o.drift_block),
+            drift_cusum_tail: TailSummary::default(),
             burst_tail: TailSummary::default(),
             burst_cusum_h: cusum::level(rate / 2.0, o.burst_allowance, o.burst_cusum_window),
             burst_cusum_tail: TailSummary::default(),
@@ -386,12 +419,21 @@ fn pooled(raws: &[Option<Raw>]) -> (Vec<Option<f64>>, usize) {
     if vars.is_empty() {
         return (vec![None; raws.len()], 0);
     }
-    vars.sort_by(f64::total_cmp);
-    let m = vars.len() / 2;
-    let var = if vars.len() % 2 == 1 { vars[m] } else { 0.5 * (vars[m - 1] + vars[m]) };
+    let var = median(&mut vars);
     // a median of k estimates is about as good as a mean of 2k/pi of them
     let samples = raws.iter().flatten().map(|r| r.samples).sum::<usize>() as f64 * 2.0 / std::f64::consts::PI;
     (raws.iter().map(|r| r.map(|r| r.value / var.sqrt())).collect(), samples as usize)
+}
+
+/// The median of non-empty `v` (reordered).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    }
 }
 
 /// What a test saw when it raised a fault.
@@ -403,7 +445,7 @@ struct Evidence {
     z: f64,
     /// The threshold it passed.
     threshold: f64,
-    /// `z` is the burst CUSUM.
+    /// `z` is a CUSUM (the burst's, or the drift's whitened level's).
     cumulative: bool,
 }
 
@@ -432,6 +474,10 @@ struct GyroState {
     burst_slow: BurstTest,
     /// Its accumulated excess.
     burst_cusum: Cusum,
+    /// The deviation's level, whitened against the gyro's bias wander.
+    wander: WanderTest,
+    /// Its CUSUMs, up and down, moved at the end of each block.
+    drift_cusum: TwoSided,
     open: Option<Open>,
     /// Relative bias against the array mean.
     bias: running::Running,
@@ -454,6 +500,8 @@ impl GyroState {
     fn forget_onset(&mut self) {
         self.calm = [None; 2];
         self.burst_cusum.reset();
+        self.wander.restart();
+        self.drift_cusum.reset();
     }
 }
 
@@ -561,6 +609,7 @@ pub struct Detector {
     excluded: Vec<RowFlags>,
     degraded_rows: usize,
     drift_threshold: AdaptiveThreshold,
+    drift_cusum_threshold: AdaptiveThreshold,
     burst_threshold: AdaptiveThreshold,
     burst_cusum_threshold: AdaptiveThreshold,
 }
@@ -576,6 +625,8 @@ impl Detector {
             burst: BurstTest::new(opts.burst_window, opts.reference_window, opts.guard),
             burst_slow: BurstTest::new(opts.burst_cusum_window, opts.reference_window, opts.guard),
             burst_cusum: Cusum::new(opts.burst_allowance, opts.burst_cusum_window),
+            wander: WanderTest::new(opts.drift_block, opts.drift_trail),
+            drift_cusum: TwoSided::new(opts.drift_allowance, 1),
             open: None,
             bias: running::Running::new(opts.reference_window),
             health: Health::default(),
@@ -591,7 +642,15 @@ impl Detector {
             faults: Vec::new(),
             excluded: vec![RowFlags::default(); n],
             degraded_rows: 0,
-            drift_threshold: AdaptiveThreshold::new(rate, opts.drift_window, n, true),
+            drift_threshold: AdaptiveThreshold::new(rate / 2.0, opts.drift_window, n, true),
+            drift_cusum_threshold: AdaptiveThreshold::cusum(
+                rate / 2.0,
+                opts.drift_block,
+                n,
+                opts.drift_allowance,
+                true,
+                wander::TAIL_BASE,
+            ),
             // (the burst test's rate split between its window test and its CUSUM)
             burst_threshold: AdaptiveThreshold::new(rate / 2.0, opts.burst_window, n, false),
             burst_cusum_threshold: AdaptiveThreshold::cusum(
@@ -599,6 +658,8 @@ impl Detector {
                 opts.burst_cusum_window,
                 n,
                 opts.burst_allowance,
+                false,
+                threshold::CUSUM_TAIL_BASE,
             ),
         }
     }
@@ -636,7 +697,7 @@ impl Detector {
                     g.burst.restart();
                     g.burst_cusum.reset();
                     g.burst_slow.restart();
-                    // (an onset is never dated back across a gap)
+                    // (an onset is never dated back across a gap; the whitening restarts)
                     g.forget_onset();
                 }
             }
@@ -656,6 +717,7 @@ impl Detector {
         self.faults.sort_by_key(|f| (f.start, f.gyro));
         let mut th = self.th;
         th.drift_tail = self.drift_threshold.summary();
+        th.drift_cusum_tail = self.drift_cusum_threshold.summary();
         th.burst_tail = self.burst_threshold.summary();
         th.burst_cusum_tail = self.burst_cusum_threshold.summary();
         let health = self.gyros.iter().map(|g| g.health).collect();
@@ -741,8 +803,10 @@ impl Detector {
             return;
         }
         // each gyro's relative bias, learned while the whole array is present and healthy,
-        // so that leaving a gyro out of the consensus does not shift the others' deviations
-        if healthy.len() == n {
+        // so that leaving a gyro out of the consensus does not shift the others' deviations,
+        // and while every drift test is quiet (a drift too slow to trip one yet would
+        // otherwise be learned as a bias and hidden from both)
+        if healthy.len() == n && self.gyros.iter().all(|g| g.last.0 < QUIET) {
             let mean = y.iter().sum::<f64>() / n as f64;
             for g in 0..n {
                 self.gyros[g].bias.push(y[g] - mean);
@@ -756,6 +820,7 @@ impl Detector {
         let mut raw_drift = vec![None; n];
         let mut raw_burst = vec![None; n];
         let mut raw_slow = vec![None; n];
+        let mut levels: Vec<Option<f64>> = vec![None; n];
         for g in 0..n {
             let flat = self.gyros[g]
                 .open
@@ -773,6 +838,20 @@ impl Detector {
             raw_drift[g] = st.drift.push(e, ok, quiet_drift);
             raw_burst[g] = st.burst.push(e, ok, quiet_burst);
             raw_slow[g] = st.burst_slow.push(e, ok, quiet_burst);
+            levels[g] = st.wander.push(t, e, ok, quiet_drift);
+        }
+        // at a block's end, the whitened levels move the drift CUSUMs (held until the next)
+        if levels.iter().any(Option::is_some) {
+            let model = pooled_model(self.gyros.iter().map(|g| &g.wander), self.opts.drift_block);
+            let cap = CUSUM_CAP * self.drift_cusum_threshold.level();
+            for g in 0..n {
+                let (Some(x), Some(model)) = (levels[g], model) else { continue };
+                let u = self.gyros[g].wander.innovation(x, &model);
+                let z = self.drift_cusum_threshold.standardise(u.value / u.var.sqrt(), u.samples);
+                let c = &mut self.gyros[g].drift_cusum;
+                c.push(t, z.clamp(-wander::CLIP, wander::CLIP));
+                c.cap(cap);
+            }
         }
         let (zd_all, nd) = pooled(&raw_drift);
         let (zb_all, nb) = pooled(&raw_burst);
@@ -780,9 +859,11 @@ impl Detector {
         // the levels from the healthy tails so far
         let (drift_level, burst_level) = (self.drift_threshold.level(), self.burst_threshold.level());
         let cusum_level = self.burst_cusum_threshold.level();
+        let wander_level = self.drift_cusum_threshold.level();
         let mut alarms: Vec<(usize, FaultKind, f64, f64, f64, bool)> = Vec::new();
         for g in 0..n {
-            if raw_drift[g].is_none() && raw_burst[g].is_none() && raw_slow[g].is_none() {
+            let wander = self.gyros[g].drift_cusum.value();
+            if raw_drift[g].is_none() && raw_burst[g].is_none() && raw_slow[g].is_none() && wander.is_none() {
                 continue;
             }
             let zd = zd_all[g].map(|z| self.drift_threshold.standardise(z, nd));
@@ -794,7 +875,14 @@ impl Detector {
                 c.cap(CUSUM_CAP * cusum_level);
                 s
             });
-            let sd = zd.map_or(0.0, |z| self.drift_threshold.ratio(z, drift_level));
+            // the drift test: its window statistic or the CUSUM of its whitened level
+            let sdw = zd.map_or(0.0, |z| self.drift_threshold.ratio(z, drift_level));
+            let sdc = wander.map_or(0.0, |s| self.drift_cusum_threshold.ratio(s, wander_level));
+            let drift_cumulative = sdc > sdw || zd.is_none();
+            let (sd, zd_ev, d_level) = match drift_cumulative {
+                true => (sdc, wander, wander_level),
+                false => (sdw, zd, drift_level),
+            };
             // the burst test: its window statistic or its CUSUM, whichever is nearer its alarm
             let sw = zw.map_or(0.0, |z| self.burst_threshold.ratio(z, burst_level));
             let sc = cusum.map_or(0.0, |s| self.burst_cusum_threshold.ratio(s, cusum_level));
@@ -803,9 +891,9 @@ impl Detector {
                 true => (sc, cusum, cusum_level),
                 false => (sw, zw, burst_level),
             };
-            self.gyros[g].health.see(t, zd.map(|_| sd), zb.map(|_| sb));
+            self.gyros[g].health.see(t, zd_ev.map(|_| sd), zb.map(|_| sb));
             self.gyros[g].last = (sd, sb);
-            for (k, ratio, z) in [(0, sd, zd), (1, sb, zb)] {
+            for (k, ratio, z) in [(0, sd, zd_ev), (1, sb, zb)] {
                 if z.is_some() && ratio < CALM {
                     let c = &mut self.gyros[g].calm[k];
                     *c = Some((c.map_or(t, |c| c.0), t));
@@ -814,7 +902,7 @@ impl Detector {
             match self.gyros[g].open.as_ref().map(|o| o.kind) {
                 Some(k @ (FaultKind::BiasDrift | FaultKind::NoiseBurst)) => {
                     let (ratio, ev) = match k {
-                        FaultKind::BiasDrift => (sd, (zd, drift_level, false)),
+                        FaultKind::BiasDrift => (sd, (zd_ev, d_level, drift_cumulative)),
                         // a burst lasts while its window is far above its history, or its
                         // CUSUM is high and its window still above half the allowance (half
                         // the threshold there), so that its end is seen soon after the noise
@@ -837,13 +925,17 @@ impl Detector {
                 None => {
                     let (drift_alarm, burst_alarm) = (sd >= 1.0, sb >= 1.0);
                     if drift_alarm && (sd >= sb || !burst_alarm) {
-                        alarms.push((g, FaultKind::BiasDrift, sd, zd.unwrap_or(0.0), drift_level, false));
+                        let z = zd_ev.unwrap_or(0.0);
+                        alarms.push((g, FaultKind::BiasDrift, sd, z, d_level, drift_cumulative));
                     } else if burst_alarm {
                         alarms.push((g, FaultKind::NoiseBurst, sb, zb.unwrap_or(0.0), b_level, cumulative));
                     }
                     // a healthy gyro's statistics teach the tails
                     if let Some(z) = zd {
                         self.drift_threshold.learn(g, z);
+                    }
+                    if let Some(s) = wander {
+                        self.drift_cusum_threshold.learn(g, s);
                     }
                     if let Some(z) = zw {
                         self.burst_threshold.learn(g, z);
@@ -865,13 +957,18 @@ impl Detector {
                 (true, true) => self.opts.burst_cusum_window / 2,
                 (true, false) => self.opts.burst_window / 2,
             };
-            let onset = self.gyros[g].calm[usize::from(burst)]
-                .map_or(t, |(first, last)| (last + 1).saturating_sub(lag).max(first).min(t));
+            let calm = self.gyros[g].calm[usize::from(burst)];
+            let onset = match (burst, cumulative) {
+                // (Page's change point: the row after the CUSUM's last zero)
+                (false, true) => calm.map_or(t, |(first, _)| self.gyros[g].drift_cusum.onset().max(first).min(t)),
+                _ => calm.map_or(t, |(first, last)| (last + 1).saturating_sub(lag).max(first).min(t)),
+            };
             self.open_fault(g, onset, t, kind, Evidence { score, z, threshold, cumulative }, exclude.then_some(t));
             // the others' statistics saw the faulty gyro in their consensus: their clusters
             // in progress are not healthy behaviour
             for k in 0..n {
                 self.drift_threshold.discard(k);
+                self.drift_cusum_threshold.discard(k);
                 self.burst_threshold.discard(k);
                 self.burst_cusum_threshold.discard(k);
             }
@@ -919,6 +1016,7 @@ impl Detector {
     /// excluding the gyro from row `exclude` if given (`since` or later).
     fn open_fault(&mut self, g: usize, since: usize, t: usize, kind: FaultKind, ev: Evidence, exclude: Option<usize>) {
         self.drift_threshold.discard(g);
+        self.drift_cusum_threshold.discard(g);
         self.burst_threshold.discard(g);
         self.burst_cusum_threshold.discard(g);
         if let Some(o) = &self.gyros[g].open {
@@ -931,6 +1029,7 @@ impl Detector {
             // a harder fault replaces a softer one (a drifting gyro that then sticks)
             self.close(g, since.max(o.start));
         }
+        self.consensus_changed(g);
         self.gyros[g].open = Some(Open {
             kind,
             start: since,
@@ -950,6 +1049,19 @@ impl Detector {
         }
     }
 
+    /// Gyro `g` leaves or rejoins the consensus of the others: their deviations' levels
+    /// step by its share of it (a drift it had gathered before its detection, a fifth of
+    /// it in the others' consensus, would otherwise appear in theirs as a step and be
+    /// accumulated as a drift), so their whitened levels start again.
+    fn consensus_changed(&mut self, g: usize) {
+        for (k, st) in self.gyros.iter_mut().enumerate() {
+            if k != g {
+                st.wander.forget_reference();
+                st.drift_cusum.reset();
+            }
+        }
+    }
+
     /// Marks row `t` excluded for a gyro whose open fault excludes it.
     fn mark(&mut self, g: usize, t: usize) {
         if self.is_excluding(g) {
@@ -964,6 +1076,7 @@ impl Detector {
         let Some(o) = self.gyros[g].open.take() else { return };
         // (a later fault's onset is not dated into this one)
         self.gyros[g].forget_onset();
+        self.consensus_changed(g);
         let end = if o.excluded {
             // the span covers every row it excluded
             let last = self.excluded[g].last_set_from(o.start);

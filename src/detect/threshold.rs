@@ -154,11 +154,16 @@ impl AdaptiveThreshold {
     }
 
     /// A threshold for `rate` alarms per gyro and sample of the CUSUM, with allowance `k`,
-    /// of a standardised statistic over `window` samples, for `gyros` gyros.
-    pub fn cusum(rate: f64, window: usize, gyros: usize, k: f64) -> Self {
-        let normal_level = cusum::level(rate, k, window);
-        let base = CUSUM_TAIL_BASE * normal_level;
-        let prior = Prior::through(PRIOR_PEAKS, base, 1.0 / cusum::run_length(base, k, window), normal_level, rate);
+    /// of a standardised statistic over `window` samples, for `gyros` gyros; `two_sided`:
+    /// of the larger of an upper and a lower CUSUM (each side has half the rate). Its tail
+    /// is learned above `tail_base` of the prior level ([`CUSUM_TAIL_BASE`] unless the
+    /// statistic's far tail is known to be heavier than its near one).
+    pub fn cusum(rate: f64, window: usize, gyros: usize, k: f64, two_sided: bool, tail_base: f64) -> Self {
+        let sides = if two_sided { 2.0 } else { 1.0 };
+        let normal_level = cusum::level(rate / sides, k, window);
+        let base = tail_base * normal_level;
+        let at_base = sides / cusum::run_length(base, k, window);
+        let prior = Prior::through(PRIOR_PEAKS, base, at_base, normal_level, rate);
         AdaptiveThreshold {
             rate,
             window,

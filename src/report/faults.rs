@@ -59,6 +59,12 @@ pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
                 FaultKind::Stuck => "output constant (repeated values or collapsed variance)".to_string(),
                 FaultKind::Saturation => "output pinned at the range limit".to_string(),
                 FaultKind::Dropout => format!("{} missing samples", f.end - f.start),
+                FaultKind::BiasDrift if f.cumulative => format!(
+                    "deviation from the other gyros moving away from its reference for long: the CUSUM of its level \
+                     whitened against the gyro's own bias wander reached {:.1} (threshold {:.1}; block innovation \
+                     standard deviations)",
+                    f.peak_z, f.threshold
+                ),
                 FaultKind::BiasDrift => format!(
                     "deviation from the other gyros {:.1} sigma from its reference (threshold {:.1})",
                     f.peak_z, f.threshold
