@@ -19,7 +19,7 @@
 //! comma-separated; default all).
 
 use gyrofuse::detect::threshold::upcrossing_level;
-use gyrofuse::detect::{DetectOptions, Detection, Detector, FaultKind, Thresholds};
+use gyrofuse::detect::{DetectOptions, Detected, Detection, Detector, FaultKind, Thresholds};
 use gyrofuse::series::ModelSeries;
 use gyrofuse::simulate::{Fault, FaultKind as SimFault, SimConfig, Simulation, FAULT_FREE_DAYS};
 
@@ -163,6 +163,12 @@ fn level_sd(seeds: u64) -> f64 {
     (d2.iter().sum::<f64>() / d2.len() as f64).sqrt()
 }
 
+/// One fault, for the bench's log of alarms it did not expect.
+fn alarm(f: &Detected) -> String {
+    let by = if f.cumulative { "its CUSUM" } else { "its window" };
+    format!("gyro {} {} detected at {} s by {by}", f.gyro + 1, f.kind.name(), f.detected_at)
+}
+
 fn main() {
     if std::env::args().any(|a| a == "--list" || a == "--test") {
         return;
@@ -210,26 +216,15 @@ fn main() {
                 wrong += 1;
                 let found = hit.map(|h| h.detected_at);
                 eprintln!(
-                    "wrong gyro (case {}, seed {seed}, fault on gyro {} from {start} s, found at {found:?}): gyro {} {} \
-                     detected at {} s (cumulative {})",
+                    "wrong gyro (case {}, seed {seed}, fault on gyro {} from {start} s, found at {found:?}): {}",
                     number + 1,
                     gyro + 1,
-                    f.gyro + 1,
-                    f.kind.name(),
-                    f.detected_at,
-                    f.cumulative
+                    alarm(f)
                 );
             }
             for f in d.faults.iter().filter(|f| f.detected_at < start) {
                 early += 1;
-                eprintln!(
-                    "early alarm (case {}, seed {seed}): gyro {} {} detected at {} s (cumulative {})",
-                    number + 1,
-                    f.gyro + 1,
-                    f.kind.name(),
-                    f.detected_at,
-                    f.cumulative
-                );
+                eprintln!("early alarm (case {}, seed {seed}): {}", number + 1, alarm(f));
             }
         }
         println!(
@@ -256,13 +251,7 @@ fn main() {
             let d = Detector::run(&opts, &series(cfg));
             alarms += d.faults.len();
             for f in &d.faults {
-                eprintln!(
-                    "false alarm ({what}, day {day}): gyro {} {} detected at {} s (cumulative {})",
-                    f.gyro + 1,
-                    f.kind.name(),
-                    f.detected_at,
-                    f.cumulative
-                );
+                eprintln!("false alarm ({what}, day {day}): {}", alarm(f));
             }
             peaks.extend(d.health.iter().map(|h| h.worst().1));
         }

@@ -6,8 +6,8 @@
 //! seen. Its evidence grows with time, so the test accumulates it; but a CUSUM's law holds
 //! only for independent steps, and a healthy gyro's level wanders (bias instability, rate
 //! random walk): its one-minute levels are strongly correlated, and their excursions,
-//! summed, are no Brownian motion (a CUSUM of the raw level raised 8 false alarms in 20
-//! days). So the level is whitened first:
+//! summed, are no Brownian motion (a CUSUM of the window test's statistic raised 8 false
+//! alarms in 20 days). So the level is whitened first:
 //!
 //! 1. `b_k`: the mean of the deviation over block `k` (`block` samples, aligned to rows, so
 //!    that every gyro's blocks end on the same row and can be pooled);
@@ -19,9 +19,10 @@
 //!    autocovariances of healthy quiet blocks at lags 0-2 (`phi = c2 / c1`), pooled over the
 //!    gyros (the median of each: the same sensor model, and one faulty gyro cannot move a
 //!    median); the white part is never taken below the variance the samples' own spread
-//!    within a block gives a block mean (no model can predict that). An AR(2) or AR(4)
-//!    whitening of the same levels, fitted by Yule-Walker, left their long excursions
-//!    (the slowest Gauss-Markov term) correlated: 4 false alarms in 20 days, 3 with this;
+//!    within a block gives a block mean (no model can predict that). An AR(4) whitening
+//!    of the same levels, fitted by Yule-Walker, left their long excursions (the slowest
+//!    Gauss-Markov term) correlated: 4 false alarms in 20 days, 3 with this filter (both
+//!    before the clipping and the tail base below, which brought it to 1);
 //! 4. Page's two-sided CUSUM of `u_k / sd`, each step clipped at [`CLIP`] (a robust
 //!    CUSUM: a drift moves many blocks by one or two standard deviations, while a block in
 //!    a burst of noise or a gyro's quick bias excursion moves one by many, and the clipped
