@@ -495,8 +495,9 @@ struct GyroState {
 
 impl GyroState {
     /// Forgets the last calm rows: a fault raised next is dated from its detection until
-    /// its statistic has been calm again ([`CALM`]); and the burst CUSUM's evidence, which
-    /// must not carry across a span the statistics did not see, nor past a fault's end.
+    /// its statistic has been calm again ([`CALM`]); and the CUSUMs' evidence (the burst's,
+    /// and the drift's with its whitening), which must not carry across a span the
+    /// statistics did not see, nor past a fault's end.
     fn forget_onset(&mut self) {
         self.calm = [None; 2];
         self.burst_cusum.reset();
@@ -1049,10 +1050,14 @@ impl Detector {
         }
     }
 
-    /// Gyro `g` leaves or rejoins the consensus of the others: their deviations' levels
-    /// step by its share of it (a drift it had gathered before its detection, a fifth of
-    /// it in the others' consensus, would otherwise appear in theirs as a step and be
-    /// accumulated as a drift), so their whitened levels start again.
+    /// Gyro `g` leaves or rejoins the consensus of the others (any fault opening or
+    /// closing): their deviations' levels step by its share of it (a drift it had gathered
+    /// before its detection, a fifth of it in the others' consensus, would otherwise appear
+    /// in theirs as a step and be accumulated as a drift), so their whitened levels start
+    /// again, their reference too (the CUSUM is blind for `drift_trail / 2` blocks), even
+    /// for a dropout's or for a gyro with a fault of its own open, whose drift CUSUM then
+    /// falls silent until its reference is rebuilt (a known limit: sparing those raised
+    /// the false alarms of healthy gyros' own excursions in the campaigns).
     fn consensus_changed(&mut self, g: usize) {
         for (k, st) in self.gyros.iter_mut().enumerate() {
             if k != g {

@@ -16,9 +16,9 @@
 //! 3. `u_k`: the innovation of `x` under a level-plus-noise model, `x = s + w` with `s` a
 //!    first-order Gauss-Markov wander (`s_k = phi s_(k-1) + eta`) and `w` white, by its
 //!    steady Kalman filter. `phi`, the wander's variance and the noise's come from the
-//!    autocovariances of healthy quiet blocks at lags 0-2 (`phi = c2 / c1`), pooled over the
-//!    gyros (the median of each: the same sensor model, and one faulty gyro cannot move a
-//!    median); the white part is never taken below the variance the samples' own spread
+//!    autocovariance at lag 0 and the autocorrelations at lags 1 and 2 of healthy quiet
+//!    blocks (`phi = r2 / r1`), pooled over the gyros (the median of each: the same sensor
+//!    model, and one faulty gyro cannot move a median); the white part is never taken below the variance the samples' own spread
 //!    within a block gives a block mean (no model can predict that). An AR(4) whitening
 //!    of the same levels, fitted by Yule-Walker, left their long excursions (the slowest
 //!    Gauss-Markov term) correlated: 4 false alarms in 20 days, 3 with this filter (both
@@ -32,7 +32,7 @@
 //!    ones).
 //!
 //! A drift `r` makes `x` grow by `r block` per block until the reference follows it,
-//! `r block trail / 2` behind: the innovations then carry a shift that does not fade
+//! `r block (trail + 1) / 2` behind: the innovations then carry a shift that does not fade
 //! (`x (1 - phi) / (1 - phi (1 - gain))` once the filter has settled), which the CUSUM adds
 //! up, where a window test compares each window alone with its threshold.
 
