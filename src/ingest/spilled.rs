@@ -329,20 +329,9 @@ mod tests {
     use super::super::ingest_from;
     use super::*;
     use crate::calibrate::mounting::ImuMounting;
-    use crate::io::{Format, IoResult, SourceInfo};
+    use crate::io::memory::Batches;
+    use crate::io::{Format, SourceInfo};
     use crate::series::{GyroInfo, Layout, Quantity};
-
-    /// Batches handed out one after the other.
-    struct Batches(Header, std::vec::IntoIter<Batch>);
-
-    impl RecordingReader for Batches {
-        fn header(&self) -> &Header {
-            &self.0
-        }
-        fn next_batch(&mut self) -> IoResult<Option<Batch>> {
-            Ok(self.1.next())
-        }
-    }
 
     /// Two IMUs at 200 Hz, imu1 with temperatures, in batches of 20,000 and 3,000 rows with
     /// a gap of 25 s between them.

@@ -17,6 +17,8 @@ pub mod csv;
 pub mod error;
 pub mod mcap;
 pub mod mcap_records;
+#[cfg(test)]
+pub mod memory;
 pub mod order;
 pub mod parquet;
 pub mod parquet_pages;

@@ -468,21 +468,10 @@ pub(super) fn fuse_imu_table(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::io::{Format, Header, IoResult, RecordingReader, SourceInfo};
+    use crate::io::memory::Batches;
+    use crate::io::{Format, Header, SourceInfo};
     use crate::resample::ResampleOptions;
     use crate::series::{Batch, GyroInfo, Layout, Quantity};
-
-    /// Batches handed out one after the other.
-    struct Batches(Header, std::vec::IntoIter<Batch>);
-
-    impl RecordingReader for Batches {
-        fn header(&self) -> &Header {
-            &self.0
-        }
-        fn next_batch(&mut self) -> IoResult<Option<Batch>> {
-            Ok(self.1.next())
-        }
-    }
 
     #[test]
     fn the_streamed_average_is_the_whole_series_average() {
