@@ -499,3 +499,42 @@ fn a_doubled_noise_is_annotated_as_found_by_the_cusum() {
     assert!(detail.contains("CUSUM reached"), "{detail}");
     assert!(d.faults.iter().all(|f| f.gyro == 2), "{:?}", d.faults);
 }
+
+/// Drifts already there while the tests learn what healthy is (from a random time in the
+/// first 1500 s of a 2 h recording), on arrays of six and four gyros: the healthy spread is
+/// the others' without the gyro that moves most (`detect::pool`), so the drift is found,
+/// on the right gyro, and the others are not flagged for its share in their consensus.
+/// Measured: all 160 found, 154 within the time asked here, none elsewhere. (Before, a
+/// drift in a small array was learned as the spread of all: of the four-gyro cases, 3 of
+/// 40 were found at 2e-4 and none at 2e-3.)
+#[test]
+fn drifts_from_the_first_minutes_are_found_on_the_right_gyro() {
+    let injected = |seed: u64, n_gyros: usize, rate: f64| {
+        let (gyro, start) = ((seed % n_gyros as u64) as usize, (seed * 37 % 1500) as usize);
+        let kind = SimFault::BiasDrift { rate_dps_per_s: rate };
+        let faults = vec![fault(gyro, kind, start as f64, None)];
+        let cfg = SimConfig { n_gyros, ..SimConfig::detection_array(seed, 7200.0, faults) };
+        Case { series: Simulation::new(cfg).unwrap().into_series(), gyro, start, end: 7200 }
+    };
+    for (n_gyros, rate, seeds, within_s) in [
+        (6, 2e-4, 1..=40, 2400.0),
+        (6, 1e-4, 41..=80, 3600.0),
+        (4, 2e-4, 81..=120, 2400.0),
+        (4, 2e-3, 121..=160, 2400.0),
+    ] {
+        let o = campaign(FaultKind::BiasDrift, seeds, |seed| injected(seed, n_gyros, rate));
+        let found_within = o.delays.iter().filter(|&&d| d <= within_s).count();
+        eprintln!(
+            "{n_gyros} gyros, drift {rate} from the start: found in {} of {}, {found_within} within {within_s} s, \
+             delay median {} s, max {} s; other gyros flagged {}",
+            o.found,
+            o.cases,
+            quantile(o.delays.clone(), 0.5),
+            quantile(o.delays.clone(), 1.0),
+            o.misisolated + o.false_alarms
+        );
+        assert_eq!(o.found, o.cases, "{n_gyros} gyros, drift {rate}");
+        assert!(found_within as f64 >= 0.8 * o.cases as f64, "{n_gyros} gyros, drift {rate}: {found_within} in time");
+        assert_eq!(o.misisolated + o.false_alarms, 0, "{n_gyros} gyros, drift {rate}: others flagged");
+    }
+}

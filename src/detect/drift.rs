@@ -29,6 +29,8 @@ pub struct DriftTest {
     window: usize,
     reference_len: usize,
     warmup: usize,
+    /// The `D` the scale learned from at the last sample, if it did.
+    taught: Option<f64>,
 }
 
 impl DriftTest {
@@ -44,6 +46,7 @@ impl DriftTest {
             window,
             reference_len: reference,
             warmup: reference / 2,
+            taught: None,
         }
     }
 
@@ -53,12 +56,20 @@ impl DriftTest {
         self.delay.clear();
     }
 
+    /// Forgets the level and the short-term state (the scale is kept): the deviations
+    /// change their meaning, and the test answers again once its reference is half full.
+    pub fn relearn_level(&mut self) {
+        self.restart();
+        self.reference = Running::new(self.reference_len);
+    }
+
     /// Takes the deviation of one sample; `healthy` says whether it may teach the
     /// reference, `quiet` whether the test is far enough from an alarm that what leaves
     /// the guard now may (so that a fault growing too slowly to trip the test yet does not
     /// drag its own reference along). Returns `D` with its healthy variance, once warmed
     /// up.
     pub fn push(&mut self, e: f64, healthy: bool, quiet: bool) -> Option<Raw> {
+        self.taught = None;
         if let Some(old) = self.recent.push(e) {
             if let Some(v) = self.delay.push(old, healthy) {
                 if quiet {
@@ -76,6 +87,7 @@ impl DriftTest {
         if self.scale.count() < self.warmup {
             if healthy {
                 self.scale.push(d * d);
+                self.taught = Some(d);
             }
             return None;
         }
@@ -88,7 +100,14 @@ impl DriftTest {
         };
         if healthy && quiet {
             self.scale.push(d * d);
+            self.taught = Some(d);
         }
         (d.is_finite() && raw.var > 0.0).then_some(raw)
+    }
+
+    /// The `D` the scale learned from at the last sample, if it did (what the array's
+    /// [`super::pool::LeaveOneOut`] learns from too).
+    pub fn taught(&self) -> Option<f64> {
+        self.taught
     }
 }

@@ -17,8 +17,14 @@
 //! the generalized likelihood ratio for a fault in one gyro is largest for the gyro with the
 //! largest standardised deviation, so when several gyros' statistics pass the threshold at
 //! once, only the largest is flagged; the others are re-tested against a consensus without
-//! it from the next sample on. Drift and burst need three healthy gyros to be isolated;
-//! with fewer, the array runs degraded on what is left and those two tests pause.
+//! it from the next sample on (and a drift found far above its threshold, whose share the
+//! others' levels learned, makes them learn their levels again without it). Drift and
+//! burst need three healthy gyros to be isolated; with fewer, the array runs degraded on
+//! what is left and those two tests pause.
+//!
+//! **Pooled spreads.** A statistic's healthy spread is pooled over the gyros ([`pool`]);
+//! the drift's is held under the spread the others have without the gyro that moves most,
+//! so that a drift already there while the spread is learned is not taken for it.
 //!
 //! **Thresholds from a false-alarm rate.** `false_alarms_per_day` is the rate the whole
 //! array may raise on fault-free data (default 0.1: one false alarm per ten array-days, so
@@ -47,7 +53,8 @@
 //! gains 4 and 3 in 100 of 100, drifts of 1e-4 (900 s) in 73 of 100; the weak faults of
 //! issue 21 (noise x2 in 100 of 100, median 322 s; drift 1e-4 found within 1200 s in 98,
 //! 5e-5 within 2000 s in 90; README); the reference's faulty gyro 4 flagged `noise_burst`
-//! 277 s after its fault starts; bursts seen to end a median 141-151 s after they do; two
+//! 277 s after its fault starts; drifts from the first minutes (before the tests speak)
+//! in 160 of 160, none on another gyro; bursts seen to end a median 141-151 s after they do; two
 //! false alarms in 40 simulated fault-free days of four kinds
 //! ([`crate::simulate::FAULT_FREE_DAYS`]; the bench's 20 and the tests' 20), none in 4
 //! default days, 20 fault-free 10,000 s spans or the real ADIS16405 recordings. The budget
@@ -70,6 +77,7 @@ pub mod burst;
 pub mod cusum;
 pub mod drift;
 pub mod flags;
+pub mod pool;
 pub mod running;
 pub mod stuck;
 pub mod tail;
@@ -84,6 +92,7 @@ use burst::BurstTest;
 use cusum::{Cusum, TwoSided};
 use drift::DriftTest;
 use flags::RowFlags;
+use pool::{pooled, LeaveOneOut, LEAVE_ONE_OUT_CAP};
 use stuck::{Flat, FlatTest};
 use threshold::{normal_tail, upcrossing_level, AdaptiveThreshold, TailSummary};
 use wander::{pooled_model, WanderTest};
@@ -408,34 +417,6 @@ pub struct Raw {
     pub samples: usize,
 }
 
-/// The gyros of an array are the same model: a statistic's healthy spread is pooled over
-/// them, which gives the estimate several times the independent values one gyro's history
-/// has. The pool is the median of their variances, so that one faulty gyro (the
-/// single-fault hypothesis of the isolation) cannot inflate it, even while its own
-/// history is still learning the fault. Returns `value / sd` per gyro and the pooled
-/// samples.
-fn pooled(raws: &[Option<Raw>]) -> (Vec<Option<f64>>, usize) {
-    let mut vars: Vec<f64> = raws.iter().flatten().map(|r| r.var).collect();
-    if vars.is_empty() {
-        return (vec![None; raws.len()], 0);
-    }
-    let var = median(&mut vars);
-    // a median of k estimates is about as good as a mean of 2k/pi of them
-    let samples = raws.iter().flatten().map(|r| r.samples).sum::<usize>() as f64 * 2.0 / std::f64::consts::PI;
-    (raws.iter().map(|r| r.map(|r| r.value / var.sqrt())).collect(), samples as usize)
-}
-
-/// The median of non-empty `v` (reordered).
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    }
-}
-
 /// What a test saw when it raised a fault.
 #[derive(Debug, Clone, Copy)]
 struct Evidence {
@@ -613,6 +594,8 @@ pub struct Detector {
     drift_cusum_threshold: AdaptiveThreshold,
     burst_threshold: AdaptiveThreshold,
     burst_cusum_threshold: AdaptiveThreshold,
+    /// The drift statistics' spread without the gyro that moves most.
+    drift_pool: LeaveOneOut,
 }
 
 impl Detector {
@@ -662,6 +645,7 @@ impl Detector {
                 false,
                 threshold::CUSUM_TAIL_BASE,
             ),
+            drift_pool: LeaveOneOut::new(n, 10 * opts.reference_window, opts.reference_window / 2),
         }
     }
 
@@ -854,14 +838,22 @@ impl Detector {
                 c.cap(cap);
             }
         }
-        let (zd_all, nd) = pooled(&raw_drift);
-        let (zb_all, nb) = pooled(&raw_burst);
-        let (zs_all, ns) = pooled(&raw_slow);
+        // the drift scales' moments, on the samples every gyro's scale learned from
+        if healthy.len() == n {
+            if let Some(x) = self.gyros.iter().map(|g| g.drift.taught()).collect::<Option<Vec<f64>>>() {
+                self.drift_pool.push(&x);
+            }
+        }
+        let drift_cap = self.drift_pool.spread().map(|(v, samples)| (LEAVE_ONE_OUT_CAP * v, samples));
+        let (zd_all, nd) = pooled(&raw_drift, drift_cap);
+        let (zb_all, nb) = pooled(&raw_burst, None);
+        let (zs_all, ns) = pooled(&raw_slow, None);
         // the levels from the healthy tails so far
         let (drift_level, burst_level) = (self.drift_threshold.level(), self.burst_threshold.level());
         let cusum_level = self.burst_cusum_threshold.level();
         let wander_level = self.drift_cusum_threshold.level();
         let mut alarms: Vec<(usize, FaultKind, f64, f64, f64, bool)> = Vec::new();
+        let mut seen: Vec<(Option<f64>, Option<f64>)> = vec![(None, None); n];
         for g in 0..n {
             let wander = self.gyros[g].drift_cusum.value();
             if raw_drift[g].is_none() && raw_burst[g].is_none() && raw_slow[g].is_none() && wander.is_none() {
@@ -892,7 +884,7 @@ impl Detector {
                 true => (sc, cusum, cusum_level),
                 false => (sw, zw, burst_level),
             };
-            self.gyros[g].health.see(t, zd_ev.map(|_| sd), zb.map(|_| sb));
+            seen[g] = (zd_ev.map(|_| sd), zb.map(|_| sb));
             self.gyros[g].last = (sd, sb);
             for (k, ratio, z) in [(0, sd, zd_ev), (1, sb, zb)] {
                 if z.is_some() && ratio < CALM {
@@ -948,6 +940,13 @@ impl Detector {
             }
         }
         // isolation: the largest standardised statistic is the faulty gyro
+        let flagged = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)).map(|a| a.0);
+        for (g, (drift, burst)) in seen.into_iter().enumerate() {
+            // (the others that passed with it did by its share in their consensus)
+            if flagged.is_none_or(|f| f == g) || !alarms.iter().any(|a| a.0 == g) {
+                self.gyros[g].health.see(t, drift, burst);
+            }
+        }
         if let Some(&(g, kind, ratio, z, threshold, cumulative)) = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)) {
             let score = (ratio / 2.0).min(1.0);
             let exclude = score >= self.opts.exclude_score;
@@ -965,6 +964,15 @@ impl Detector {
                 _ => calm.map_or(t, |(first, last)| (last + 1).saturating_sub(lag).max(first).min(t)),
             };
             self.open_fault(g, onset, t, kind, Evidence { score, z, threshold, cumulative }, exclude.then_some(t));
+            // a drift found far above its threshold (one the test was not yet answering
+            // for, [`pool`]) left a share of `-z / (n - 1)` in the others' levels, near an
+            // alarm itself: they learn their levels again against the consensus without it
+            if kind == FaultKind::BiasDrift && !cumulative && z.abs() / (n as f64 - 1.0) >= QUIET * threshold {
+                for k in (0..n).filter(|&k| k != g) {
+                    self.gyros[k].drift.relearn_level();
+                    self.gyros[k].forget_onset();
+                }
+            }
             // the others' statistics saw the faulty gyro in their consensus: their clusters
             // in progress are not healthy behaviour
             for k in 0..n {

@@ -36,8 +36,9 @@
 //! (`x (1 - phi) / (1 - phi (1 - gain))` once the filter has settled), which the CUSUM adds
 //! up, where a window test compares each window alone with its threshold.
 
+use super::pool::median;
 use super::running::Running;
-use super::{median, Raw};
+use super::Raw;
 use std::collections::VecDeque;
 
 /// Memory of the autocovariances, in blocks (about five hours of one-minute blocks).

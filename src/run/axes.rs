@@ -422,7 +422,7 @@ fn fuse_accelerometers(
     Some(fused.try_into().expect("three axes"))
 }
 
-/// What [`fuse_imu_table`] returns: each body axis' tables and report, and the virtual IMU.
+/// What a three-axis table run returns: each body axis' tables and report, and the virtual IMU.
 #[derive(Debug, Clone)]
 pub struct ImuTableResult {
     /// The axes x, y, z, each what [`super::fuse_table`] gives for a co-axial table.
