@@ -156,6 +156,11 @@ pub struct FusionConfig {
     pub max_weight: f64,
     /// Also apply the weights to the input-rate stream (`fused_input_rate.parquet`).
     pub input_rate_output: bool,
+    /// The rolling methods weigh each gyro's output less its relative bias (its window's
+    /// mean deviation from the others'), so that moving weights do not turn the gyros'
+    /// different biases into noise (false: the paper's `sum w_i y_i`; see
+    /// [`crate::fusion::rolling::RollingOptions::remove_relative_biases`]).
+    pub remove_relative_biases: bool,
     /// How a three-axis array's accelerometers are fused per body axis: the simple average
     /// (co-located IMUs, no model to fit), or any of the gyros' methods, fitted to the
     /// accelerometers' own errors. (Left out of the written pipeline at its default, so that
@@ -170,7 +175,13 @@ fn is_average(m: &Method) -> bool {
 
 impl Default for FusionConfig {
     fn default() -> Self {
-        FusionConfig { method: Method::Dcc, max_weight: 1.0, input_rate_output: false, accelerometers: Method::Average }
+        FusionConfig {
+            method: Method::Dcc,
+            max_weight: 1.0,
+            input_rate_output: false,
+            remove_relative_biases: true,
+            accelerometers: Method::Average,
+        }
     }
 }
 
@@ -499,6 +510,7 @@ impl Pipeline {
             max_weight: self.fusion.max_weight,
             correlation: if methods.contains(&Method::Dcc) { Correlation::Dynamic } else { Correlation::Constant },
             errors: self.model.errors,
+            remove_relative_biases: self.fusion.remove_relative_biases,
         }
     }
 

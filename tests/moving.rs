@@ -101,7 +101,9 @@ struct Outcome {
 
 fn run(case: &Case, errors: ErrorModel) -> Outcome {
     let (s, truth) = case.series();
-    let opts = RollingOptions { errors, ..RollingOptions::default() };
+    // (the outputs model as the paper has it: the outputs weighed as they are)
+    let paper = errors == ErrorModel::Outputs;
+    let opts = RollingOptions { errors, remove_relative_biases: !paper, ..RollingOptions::default() };
     let f: Fusion = run_rolling(&s, &opts);
     let from = opts.window;
     let n = s.gyros.len();

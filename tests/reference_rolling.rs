@@ -51,7 +51,7 @@ fn quantile(mut v: Vec<f64>, q: f64) -> f64 {
 
 /// The reference's method: the paper's, which models the outputs of its static recording.
 fn paper() -> RollingOptions {
-    RollingOptions { errors: ErrorModel::Outputs, ..RollingOptions::default() }
+    RollingOptions { errors: ErrorModel::Outputs, remove_relative_biases: false, ..RollingOptions::default() }
 }
 
 fn fused() -> Fusion {

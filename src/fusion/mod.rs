@@ -11,6 +11,7 @@ pub mod accelerometers;
 pub mod baseline;
 pub mod errors;
 pub mod fuser;
+pub mod level;
 pub mod method;
 pub mod rolling;
 pub mod weights;

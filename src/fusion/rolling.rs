@@ -31,6 +31,7 @@ use rayon::prelude::*;
 use crate::decimate::{Buckets, Decimated, Decimator};
 use crate::fusion::errors::{self, row_consensus, ErrorModel};
 use crate::fusion::fuser::{fuse_whole, Fuser};
+use crate::fusion::level::LevelWeights;
 use crate::fusion::method::Method;
 use crate::fusion::weights::{objective, solve_clarabel_tilted, ActiveSetSolver};
 use crate::model::dcc::{self, DccFitOptions, DccParams, DccRecursion, DccSpec, DccStart};
@@ -58,6 +59,11 @@ pub struct RollingOptions {
     /// What the models describe: the gyros' errors against the array's consensus, or
     /// (the paper, static recordings only) their outputs.
     pub errors: ErrorModel,
+    /// Weigh each gyro's output less its relative bias (its window's mean deviation from
+    /// the included gyros' mean), so that weights moving from row to row do not carry the
+    /// gyros' different biases into the fused rate as noise; the rate keeps the level of
+    /// slowly moving weights instead ([`LevelWeights`]). False: `sum w_i y_i`, the paper's.
+    pub remove_relative_biases: bool,
 }
 
 /// The correlation model of the rolling fusion.
@@ -91,6 +97,7 @@ impl Default for RollingOptions {
             max_weight: 1.0,
             correlation: Correlation::Dynamic,
             errors: ErrorModel::default(),
+            remove_relative_biases: true,
         }
     }
 }
@@ -193,6 +200,11 @@ pub struct Fusion {
     /// Weights, one column per gyro (see each method for their meaning). Empty unless
     /// [`Keep::All`].
     pub weights: Vec<Vec<f64>>,
+    /// Per sample, what the weights took out of the weighted outputs for the gyros'
+    /// relative biases, `sum (w_i - wbar_i) beta_i` ([`LevelWeights`]; 0 where nothing
+    /// was, see [`RollingOptions::remove_relative_biases`]): the rate is `sum w_i y_i`
+    /// less this. Empty unless [`Keep::All`].
+    pub bias_removed: Vec<f64>,
     /// Every window in time order whose covered rows end in this fusion's rows (empty for
     /// methods without windows, and unless the fusion keeps its figures, see [`Keep`]).
     pub windows: Vec<WindowRecord>,
@@ -244,8 +256,11 @@ impl Fusion {
     pub fn block(method: Method, n: usize, rows: std::ops::Range<usize>, keep: Keep) -> Fusion {
         assert!(rows.start <= rows.end, "rows {rows:?} run backwards");
         let len = rows.len();
-        let (weights, variance) =
-            if keep.weights() { (vec![vec![0.0; len]; n], vec![f64::NAN; len]) } else { (Vec::new(), Vec::new()) };
+        let (weights, variance, bias_removed) = if keep.weights() {
+            (vec![vec![0.0; len]; n], vec![f64::NAN; len], vec![0.0; len])
+        } else {
+            (Vec::new(), Vec::new(), Vec::new())
+        };
         Fusion {
             method,
             start: rows.start,
@@ -253,6 +268,7 @@ impl Fusion {
             variance,
             mode: vec![Mode::Warmup; len],
             weights,
+            bias_removed,
             windows: Vec::new(),
             conditional: None,
             usable: Vec::new(),
@@ -272,6 +288,7 @@ impl Fusion {
         assert_eq!((next.start, next.method), (self.end(), self.method), "blocks of one method, in order");
         self.rate.extend(next.rate);
         self.variance.extend(next.variance);
+        self.bias_removed.extend(next.bias_removed);
         self.mode.extend(next.mode);
         for (w, nw) in self.weights.iter_mut().zip(next.weights) {
             w.extend(nw);
@@ -285,6 +302,13 @@ impl Fusion {
         let i = t - self.start;
         if let Some(col) = self.weights.get_mut(g) {
             col[i] = w;
+        }
+    }
+
+    /// Sets what row `t`'s weights took out as relative biases (if weights are kept).
+    pub fn set_bias_removed(&mut self, t: usize, b: f64) {
+        if let Some(x) = self.bias_removed.get_mut(t - self.start) {
+            *x = b;
         }
     }
 
@@ -395,6 +419,8 @@ struct WindowModel {
     included: Vec<usize>,
     /// Relative scale-factor error of each included gyro (consensus errors; zeros else).
     scale: Vec<f64>,
+    /// Relative bias of each included gyro over the window ([`relative_biases`]).
+    bias: Vec<f64>,
     /// GARCH parameters and backcasts of the included gyros.
     garch: Vec<(GarchParams, f64)>,
     /// `Qbar` of the standardised residuals (absent with a single gyro).
@@ -424,6 +450,8 @@ impl WindowModel {
             start: self.start,
             included: keep.to_vec(),
             scale: pos.iter().map(|&i| self.scale[i]).collect(),
+            // (not centred again: the fused rate keeps its level when a gyro leaves)
+            bias: pos.iter().map(|&i| self.bias[i]).collect(),
             garch: pos.iter().map(|&i| self.garch[i].clone()).collect(),
             dcc: if qbar.is_some() { self.dcc } else { None },
             qbar,
@@ -526,12 +554,27 @@ impl WindowEstimate {
             start,
             included: (0..garch.len()).collect(),
             scale: vec![0.0; garch.len()],
+            bias: relative_biases(series, &(0..garch.len()).collect::<Vec<_>>(), start, end),
             garch: pairs,
             qbar: Some(qbar),
             dcc: Some(dcc),
         };
         Ok(WindowEstimate { record, model: Some(model), dcc_failure: None })
     }
+}
+
+/// Each gyro of `included` (all with every sample of rows `[s, e)`): its mean deviation
+/// over those rows from the mean of the included gyros. Only the differences of the
+/// gyros' biases can be seen in their outputs; these sum to zero.
+fn relative_biases(series: &ModelSeries, included: &[usize], s: usize, e: usize) -> Vec<f64> {
+    let mut sums = vec![0.0; included.len()];
+    for t in s..e {
+        let mean = included.iter().map(|&g| series.rates[g][t]).sum::<f64>() / included.len() as f64;
+        for (sum, &g) in sums.iter_mut().zip(included) {
+            *sum += series.rates[g][t] - mean;
+        }
+    }
+    sums.iter().map(|v| v / (e - s).max(1) as f64).collect()
 }
 
 /// What the models of rows `[s, e)` describe, per gyro: the outputs themselves, or their
@@ -888,6 +931,8 @@ pub struct RollingFuser {
     /// The figures' conditional standard deviations (one trace per gyro), then
     /// correlations (per pair), bucketed as the rows are fused.
     conditional: Option<Decimator>,
+    /// The level the fused rate keeps while its weights move ([`LevelWeights`]).
+    level: LevelWeights,
 }
 
 impl RollingFuser {
@@ -904,6 +949,7 @@ impl RollingFuser {
             done: 0,
             n,
             conditional: keep.figures().then(|| Decimator::new(n + n * n.saturating_sub(1) / 2)),
+            level: LevelWeights::new(n, opts.window),
         }
     }
 
@@ -992,6 +1038,7 @@ impl Fuser for RollingFuser {
                     Some(est) if est.record.end <= to => {
                         let est = self.estimates.pop_front().expect("checked above");
                         self.current = Some(self.begin(series, &est));
+                        self.level.hold();
                     }
                     _ => break,
                 }
@@ -999,7 +1046,7 @@ impl Fuser for RollingFuser {
             let (rec, filter) = self.current.as_mut().expect("set above");
             let rows = rec.end.max(from)..rec.cover_end.min(to);
             match filter {
-                Some(w) => w.run(series, rows, &self.opts, self.conditional.as_mut(), &mut f),
+                Some(w) => w.run(series, rows, &self.opts, self.conditional.as_mut(), &mut self.level, &mut f),
                 None => f.set_average_rows(series, rows, Mode::Fallback),
             }
             if rec.cover_end > to {
@@ -1176,7 +1223,8 @@ fn estimate(
             dcc_failure = Some("DCC not fitted (constant-correlation estimation)".into());
         }
     }
-    let model = WindowModel { window: w, start: offset + s, included, scale, garch, qbar, dcc: dcc_params };
+    let bias = relative_biases(series, &included, s, e);
+    let model = WindowModel { window: w, start: offset + s, included, scale, bias, garch, qbar, dcc: dcc_params };
     WindowEstimate { record: rec, model: Some(model), dcc_failure }
 }
 
@@ -1234,6 +1282,7 @@ impl WindowFilter {
         rows: std::ops::Range<usize>,
         opts: &RollingOptions,
         mut conditional: Option<&mut Decimator>,
+        level: &mut LevelWeights,
         f: &mut Fusion,
     ) {
         let m = &self.model;
@@ -1244,7 +1293,8 @@ impl WindowFilter {
             }
             if t >= rows.start {
                 let row = Row { t, h: &self.h, dcc: self.dcc.as_ref(), mode: self.mode, rate: self.last_centre };
-                let work = Work { cov: &mut self.cov, tilt: &mut self.tilt, solver: &mut self.solver };
+                let work =
+                    Work { cov: &mut self.cov, tilt: &mut self.tilt, solver: &mut self.solver, level: &mut *level };
                 weigh_row(series, m, row, work, opts, conditional.as_deref_mut(), f);
             }
             let centre = match opts.errors {
@@ -1282,6 +1332,7 @@ struct Work<'a> {
     cov: &'a mut [f64],
     tilt: &'a mut [f64],
     solver: &'a mut ActiveSetSolver,
+    level: &'a mut LevelWeights,
 }
 
 /// Weights of row `t` from the one-step-ahead covariance.
@@ -1295,7 +1346,7 @@ fn weigh_row(
     f: &mut Fusion,
 ) {
     let Row { t, h, dcc, mode, rate: last_rate } = row;
-    let Work { cov, tilt, solver } = work;
+    let Work { cov, tilt, solver, level } = work;
     let k = m.included.len();
     match dcc {
         Some(d) => d.covariance_into(h, cov),
@@ -1363,6 +1414,18 @@ fn weigh_row(
     for (i, &j) in present.iter().enumerate() {
         rate += w[i] * series.rates[m.included[j]][t];
     }
+    // the level of the slowly moving weights, not of these (`level`)
+    let mut bias = 0.0;
+    if let (true, Some(wbar)) = (opts.remove_relative_biases, level.held()) {
+        let mut wj = vec![0.0; k];
+        for (i, &j) in present.iter().enumerate() {
+            wj[j] = w[i];
+        }
+        bias = (0..k).map(|j| (wj[j] - wbar[m.included[j]]) * m.bias[j]).sum();
+    }
+    rate -= bias;
+    f.set_bias_removed(t, bias);
+    level.learn(present.iter().enumerate().map(|(i, &j)| (m.included[j], w[i])));
     // (the identified covariance of very unequal gyros, consensus errors, can give a
     // fused variance that is not positive: that variance is unknown, not zero)
     let variance = Some(objective(&sub, sub_tilt, &w)).filter(|v| *v > 0.0).unwrap_or(f64::NAN);

@@ -338,7 +338,9 @@ fn write_input_rate(
                             wsum += wg;
                         }
                     }
-                    rate.push(if wsum > 0.0 { sum / wsum } else { f64::NAN });
+                    // (the block's relative biases as its weights took them out)
+                    let bias = f.bias_removed.get(k).copied().unwrap_or(0.0);
+                    rate.push(if wsum > 0.0 { sum / wsum - bias } else { f64::NAN });
                     mode.push(f.mode_name(k));
                 }
                 Err(_) => {
