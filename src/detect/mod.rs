@@ -940,14 +940,14 @@ impl Detector {
             }
         }
         // isolation: the largest standardised statistic is the faulty gyro
-        let flagged = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)).map(|a| a.0);
+        let flagged = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)).copied();
         for (g, (drift, burst)) in seen.into_iter().enumerate() {
             // (the others that passed with it did by its share in their consensus)
-            if flagged.is_none_or(|f| f == g) || !alarms.iter().any(|a| a.0 == g) {
+            if flagged.is_none_or(|f| f.0 == g) || !alarms.iter().any(|a| a.0 == g) {
                 self.gyros[g].health.see(t, drift, burst);
             }
         }
-        if let Some(&(g, kind, ratio, z, threshold, cumulative)) = alarms.iter().max_by(|a, b| a.2.total_cmp(&b.2)) {
+        if let Some((g, kind, ratio, z, threshold, cumulative)) = flagged {
             let score = (ratio / 2.0).min(1.0);
             let exclude = score >= self.opts.exclude_score;
             // dated from its estimated onset, excluded from its detection (causally)

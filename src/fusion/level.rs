@@ -24,6 +24,8 @@ pub struct LevelWeights {
     count: usize,
     /// Running mean of the weights, one per gyro of the series.
     mean: Vec<f64>,
+    /// One row's weights (reused).
+    row: Vec<f64>,
     /// The level weights in force over the current window's rows (None before the first
     /// weighed row: those rows are not corrected).
     held: Option<Vec<f64>>,
@@ -32,7 +34,7 @@ pub struct LevelWeights {
 impl LevelWeights {
     /// For `n` gyros, following the weights with a memory of `memory` rows.
     pub fn new(n: usize, memory: usize) -> Self {
-        LevelWeights { memory: memory.max(1), count: 0, mean: vec![0.0; n], held: None }
+        LevelWeights { memory: memory.max(1), count: 0, mean: vec![0.0; n], row: vec![0.0; n], held: None }
     }
 
     /// A new window begins: its rows take the level of the weights so far.
@@ -51,11 +53,11 @@ impl LevelWeights {
     pub fn learn(&mut self, weights: impl Iterator<Item = (usize, f64)>) {
         self.count += 1;
         let a = 1.0 / self.count.min(self.memory) as f64;
-        let mut row = vec![0.0; self.mean.len()];
+        self.row.fill(0.0);
         for (g, w) in weights {
-            row[g] = w;
+            self.row[g] = w;
         }
-        for (m, w) in self.mean.iter_mut().zip(row) {
+        for (m, w) in self.mean.iter_mut().zip(&self.row) {
             *m += a * (w - *m);
         }
     }

@@ -1417,11 +1417,12 @@ fn weigh_row(
     // the level of the slowly moving weights, not of these (`level`)
     let mut bias = 0.0;
     if let (true, Some(wbar)) = (opts.remove_relative_biases, level.held()) {
-        let mut wj = vec![0.0; k];
-        for (i, &j) in present.iter().enumerate() {
-            wj[j] = w[i];
+        // (`present` is in order: a gyro of the model without a value weighs 0)
+        let mut next = present.iter().zip(&w).peekable();
+        for j in 0..k {
+            let wj = next.next_if(|(&p, _)| p == j).map_or(0.0, |(_, &wi)| wi);
+            bias += (wj - wbar[m.included[j]]) * m.bias[j];
         }
-        bias = (0..k).map(|j| (wj[j] - wbar[m.included[j]]) * m.bias[j]).sum();
     }
     rate -= bias;
     f.set_bias_removed(t, bias);
