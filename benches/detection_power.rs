@@ -239,11 +239,11 @@ fn main() {
         );
     }
     // fault-free days of several kinds
-    println!("\n| fault-free days | days | false alarms | per array-day | gyros' largest statistic (median / max, of the alarm level) |");
-    println!("|---|---|---|---|---|");
+    println!("\n| fault-free days | days | false alarms | per array-day | gyros' largest statistic (median / max, of the alarm level) | largest noise ratio to the peers (excess_noise's limit 2) |");
+    println!("|---|---|---|---|---|---|");
     for (number, (what, tweak)) in FAULT_FREE_DAYS.into_iter().enumerate() {
         let mut alarms = 0;
-        let mut peaks = Vec::new();
+        let (mut peaks, mut peer) = (Vec::new(), 0.0f64);
         for day in 0..days {
             // (independent days: each kind its own seeds)
             let mut cfg = SimConfig::detection_array(5000 + 1000 * number as u64 + day, 86_400.0, Vec::new());
@@ -254,9 +254,12 @@ fn main() {
                 eprintln!("false alarm ({what}, day {day}): {}", alarm(f));
             }
             peaks.extend(d.health.iter().map(|h| h.worst().1));
+            // (health holds (r - 1) / (limit - 1))
+            let limit = opts.peer_noise_ratio;
+            peer = peer.max(d.health.iter().map(|h| 1.0 + h.peer * (limit - 1.0)).fold(0.0, f64::max));
         }
         println!(
-            "| {what} | {days} | {alarms} | {:.2} | {:.2} / {:.2} |",
+            "| {what} | {days} | {alarms} | {:.2} | {:.2} / {:.2} | {peer:.2} |",
             alarms as f64 / days as f64,
             quantile(peaks.clone(), 0.5),
             quantile(peaks, 1.0)

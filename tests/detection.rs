@@ -538,3 +538,43 @@ fn drifts_from_the_first_minutes_are_found_on_the_right_gyro() {
         assert_eq!(o.misisolated + o.false_alarms, 0, "{n_gyros} gyros, drift {rate}: others flagged");
     }
 }
+
+#[test]
+fn a_gyro_noisy_from_its_first_sample_is_found_against_its_peers() {
+    // (the burst test cannot see it: the gyro's own history is noisy from the start)
+    let injected = |seed: u64, n_gyros: usize, gain: f64| {
+        let gyro = (seed % n_gyros as u64) as usize;
+        let faults = vec![fault(gyro, SimFault::NoiseBurst { gain }, 0.0, None)];
+        let cfg = SimConfig { n_gyros, ..SimConfig::detection_array(seed, 3600.0, faults) };
+        Case { series: Simulation::new(cfg).unwrap().into_series(), gyro, start: 0, end: 3600 }
+    };
+    for (n_gyros, gain, seeds) in [(6, 3.0, 1..=30), (4, 3.0, 31..=60), (3, 3.0, 61..=80), (6, 2.5, 81..=110)] {
+        let o = campaign(FaultKind::ExcessNoise, seeds, |seed| injected(seed, n_gyros, gain));
+        eprintln!(
+            "{n_gyros} gyros, gyro noise x{gain} from the start: found in {} of {}, delay median {} s, max {} s; \
+             other gyros flagged {}",
+            o.found,
+            o.cases,
+            quantile(o.delays.clone(), 0.5),
+            quantile(o.delays.clone(), 1.0),
+            o.misisolated + o.false_alarms
+        );
+        assert_eq!(o.found, o.cases, "{n_gyros} gyros, x{gain}");
+        // found once the test speaks, its window full (1800 samples)
+        assert!(quantile(o.delays.clone(), 1.0) <= 1900.0, "{n_gyros} gyros, x{gain}: {:?}", o.delays);
+        assert_eq!(o.misisolated + o.false_alarms, 0, "{n_gyros} gyros, x{gain}: others flagged");
+    }
+}
+
+#[test]
+fn healthy_gyros_of_unequal_noise_are_not_flagged_against_their_peers() {
+    // units of one model differ: here by 0.7x to 1.4x the median's noise, for whole days
+    for seed in 1..=4 {
+        let gains = [0.7, 1.0, 1.4, 0.85, 1.2, 1.0];
+        let faults = (0..6).map(|g| fault(g, SimFault::NoiseBurst { gain: gains[(g + seed as usize) % 6] }, 0.0, None));
+        let s = simulate(300 + seed, 86_400.0, Profile::Static, faults.collect());
+        let d = Detector::run(&DetectOptions::default(), &s);
+        let peers: Vec<_> = d.faults.iter().filter(|f| f.kind == FaultKind::ExcessNoise).collect();
+        assert!(peers.is_empty(), "day {seed}: {peers:?}");
+    }
+}

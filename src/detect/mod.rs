@@ -11,7 +11,10 @@
 //!   wander, keeps moving away for long enough (the CUSUM of its innovations, [`wander`]:
 //!   slow drifts, whose evidence grows with time);
 //! - `noise_burst`: the deviation's noise scale rises far above its own history, or stays
-//!   above it for long enough (the CUSUM of a 90 s window's excess; [`burst`], [`cusum`]).
+//!   above it for long enough (the CUSUM of a 90 s window's excess; [`burst`], [`cusum`]);
+//! - `excess_noise`: the gyro's own white noise, told from the others' by the N-cornered
+//!   hat, is more than `peer_noise_ratio` times the median gyro's ([`peers`]): a gyro
+//!   noisy from its first sample, which its own history cannot show.
 //!
 //! **Isolation.** For a co-axial array the parity vector is the deviation from the mean;
 //! the generalized likelihood ratio for a fault in one gyro is largest for the gyro with the
@@ -54,7 +57,9 @@
 //! issue 21 (noise x2 in 100 of 100, median 322 s; drift 1e-4 found within 1200 s in 98,
 //! 5e-5 within 2000 s in 90; README); the reference's faulty gyro 4 flagged `noise_burst`
 //! 277 s after its fault starts; drifts from the first minutes (before the tests speak)
-//! in 160 of 160, none on another gyro; bursts seen to end a median 141-151 s after they do; two
+//! in 160 of 160, none on another gyro; a gyro noisy (x2.5, x3) from its first sample flagged
+//! `excess_noise` in 110 of 110 once the peer test speaks; bursts seen to end a median
+//! 141-151 s after they do; two
 //! false alarms in 40 simulated fault-free days of four kinds
 //! ([`crate::simulate::FAULT_FREE_DAYS`]; the bench's 20 and the tests' 20), none in 4
 //! default days, 20 fault-free 10,000 s spans or the real ADIS16405 recordings. The budget
@@ -77,6 +82,7 @@ pub mod burst;
 pub mod cusum;
 pub mod drift;
 pub mod flags;
+pub mod peers;
 pub mod pool;
 pub mod running;
 pub mod stuck;
@@ -92,6 +98,7 @@ use burst::BurstTest;
 use cusum::{Cusum, TwoSided};
 use drift::DriftTest;
 use flags::RowFlags;
+use peers::PeerNoise;
 use pool::{pooled, LeaveOneOut, LEAVE_ONE_OUT_CAP};
 use stuck::{Flat, FlatTest};
 use threshold::{normal_tail, upcrossing_level, AdaptiveThreshold, TailSummary};
@@ -144,6 +151,12 @@ pub struct DetectOptions {
     pub exclude_score: f64,
     /// Samples a statistic must stay below half its threshold to end a fault.
     pub recovery: usize,
+    /// `excess_noise`: a gyro whose own noise scale is this many times the median gyro's
+    /// ([`peers`]; 0 switches the test off). A physical limit, not a false-alarm rate.
+    pub peer_noise_ratio: f64,
+    /// Samples over which that noise is compared (in 15 blocks, each pair's figure the
+    /// median of its blocks'): the test speaks once they are full.
+    pub peer_noise_window: usize,
 }
 
 impl Default for DetectOptions {
@@ -167,6 +180,8 @@ impl Default for DetectOptions {
             range_dps: 0.0,
             exclude_score: 0.5,
             recovery: 60,
+            peer_noise_ratio: 2.0,
+            peer_noise_window: 1800,
         }
     }
 }
@@ -187,6 +202,7 @@ impl DetectOptions {
             ("stuck_window", self.stuck_window, 3),
             ("stuck_repeats", self.stuck_repeats, 2),
             ("recovery", self.recovery, 1),
+            ("peer_noise_window", self.peer_noise_window, PEER_BLOCKS * 2),
         ] {
             if v < min {
                 return Err(format!("detect.{k} must be at least {min}, got {v}"));
@@ -202,6 +218,9 @@ impl DetectOptions {
             if !(v > 0.0 && v.is_finite()) {
                 return Err(format!("detect.{k} must be positive, got {v}"));
             }
+        }
+        if !(self.peer_noise_ratio == 0.0 || (self.peer_noise_ratio > 1.0 && self.peer_noise_ratio.is_finite())) {
+            return Err(format!("detect.peer_noise_ratio must be above 1 (or 0: off), got {}", self.peer_noise_ratio));
         }
         if !(self.exclude_score >= 0.0) {
             return Err(format!("detect.exclude_score must not be negative, got {}", self.exclude_score));
@@ -224,7 +243,16 @@ pub enum FaultKind {
     Dropout,
     /// Output at the range limit.
     Saturation,
+    /// Own noise far above the other gyros' ([`peers`]).
+    ExcessNoise,
 }
+
+/// Blocks in the peer-noise test's window (`detect.peer_noise_window`).
+pub const PEER_BLOCKS: usize = 15;
+
+/// An `excess_noise` fault ends once the gyro's noise ratio is back below this share of
+/// `peer_noise_ratio` (hysteresis: its spans' medians wander about the limit).
+pub const PEER_RECOVERED: f64 = 0.75;
 
 impl FaultKind {
     /// The `kind` written in `faults.parquet`.
@@ -235,6 +263,7 @@ impl FaultKind {
             FaultKind::NoiseBurst => "noise_burst",
             FaultKind::Dropout => "dropout",
             FaultKind::Saturation => "saturation",
+            FaultKind::ExcessNoise => "excess_noise",
         }
     }
 }
@@ -520,6 +549,11 @@ pub struct Health {
     pub burst: f64,
     /// Its row.
     pub burst_row: Option<usize>,
+    /// `excess_noise`'s: how far the gyro's noise ratio to its peers' has gone from 1 (its
+    /// peers' level) towards `peer_noise_ratio` (1).
+    pub peer: f64,
+    /// Its row.
+    pub peer_row: Option<usize>,
 }
 
 impl Health {
@@ -534,10 +568,12 @@ impl Health {
 
     /// The test closer to its alarm, and its ratio.
     pub fn worst(&self) -> (FaultKind, f64) {
-        match self.burst > self.drift {
-            true => (FaultKind::NoiseBurst, self.burst),
-            false => (FaultKind::BiasDrift, self.drift),
-        }
+        let tests = [
+            (FaultKind::BiasDrift, self.drift),
+            (FaultKind::NoiseBurst, self.burst),
+            (FaultKind::ExcessNoise, self.peer),
+        ];
+        tests.into_iter().fold(tests[0], |w, x| if x.1 > w.1 { x } else { w })
     }
 }
 
@@ -596,6 +632,11 @@ pub struct Detector {
     burst_cusum_threshold: AdaptiveThreshold,
     /// The drift statistics' spread without the gyro that moves most.
     drift_pool: LeaveOneOut,
+    /// Each gyro's noise against its peers' (`None`: the test is off).
+    peers: Option<PeerNoise>,
+    /// Per gyro, the first row from which the peer test answers for it: a full window
+    /// after its last fault ended (the window would still hold a burst's noise).
+    peer_from: Vec<usize>,
 }
 
 impl Detector {
@@ -646,6 +687,9 @@ impl Detector {
                 threshold::CUSUM_TAIL_BASE,
             ),
             drift_pool: LeaveOneOut::new(n, 10 * opts.reference_window, opts.reference_window / 2),
+            peers: (opts.drift_and_burst && opts.peer_noise_ratio > 0.0)
+                .then(|| PeerNoise::new(n, opts.peer_noise_window / PEER_BLOCKS, PEER_BLOCKS)),
+            peer_from: vec![0; n],
         }
     }
 
@@ -768,6 +812,7 @@ impl Detector {
                 }
             }
         }
+        self.peer_noise(t, y);
         let healthy: Vec<usize> = (0..n).filter(|&g| y[g].is_finite() && self.gyros[g].open.is_none()).collect();
         if healthy.len() < 3 {
             self.degraded_rows += 1;
@@ -987,6 +1032,54 @@ impl Detector {
         }
     }
 
+    /// The peer-noise test on row `t`: at a block's end, opens an `excess_noise` fault for
+    /// a healthy gyro whose noise passes `peer_noise_ratio` times its peers' (any number at
+    /// once: the N-cornered hat isolates each), and ends one whose noise is back.
+    fn peer_noise(&mut self, t: usize, y: &[f64]) {
+        let Some(peers) = self.peers.as_mut() else { return };
+        let flat = |o: &Option<Open>| {
+            o.as_ref().is_some_and(|o| matches!(o.kind, FaultKind::Stuck | FaultKind::Saturation | FaultKind::Dropout))
+        };
+        let usable: Vec<f64> =
+            y.iter().zip(&self.gyros).map(|(&v, st)| if flat(&st.open) { f64::NAN } else { v }).collect();
+        let Some(ratios) = peers.push(&usable) else { return };
+        let span = peers.span();
+        let limit = self.opts.peer_noise_ratio;
+        let healthy = (0..y.len()).filter(|&g| y[g].is_finite() && self.gyros[g].open.is_none()).count();
+        for (g, r) in ratios.into_iter().enumerate() {
+            let Some(r) = r.filter(|_| t >= self.peer_from[g]) else { continue };
+            let ratio = r / limit;
+            let ev = Evidence { score: (ratio / 2.0).min(1.0), z: r, threshold: limit, cumulative: false };
+            match self.gyros[g].open.as_ref().map(|o| o.kind) {
+                Some(FaultKind::ExcessNoise) if ratio < PEER_RECOVERED => self.close(g, t),
+                Some(FaultKind::ExcessNoise) => {
+                    let o = self.gyros[g].open.as_mut().expect("open");
+                    if ev.score > o.score {
+                        (o.score, o.peak_z) = (ev.score, ev.z);
+                    }
+                    if !o.excluded && o.score >= self.opts.exclude_score {
+                        (o.excluded, o.excluded_from) = (true, Some(t));
+                    }
+                }
+                Some(_) => {}
+                None => {
+                    // (its health: the way from its peers' noise, ratio 1, to the alarm)
+                    let near = ((r - 1.0) / (limit - 1.0)).max(0.0);
+                    let h = &mut self.gyros[g].health;
+                    if near > h.peer {
+                        (h.peer, h.peer_row) = (near, Some(t));
+                    }
+                    if ratio >= 1.0 && healthy >= 3 {
+                        // (its noise was there over the whole window, as far as it shows)
+                        let onset = (t + 1).saturating_sub(span).max(self.peer_from[g]);
+                        let exclude = ev.score >= self.opts.exclude_score;
+                        self.open_fault(g, onset, t, FaultKind::ExcessNoise, ev, exclude.then_some(t));
+                    }
+                }
+            }
+        }
+    }
+
     /// Updates an open drift or burst fault with its statistic `ratio` (in thresholds) and
     /// what it is (`ev`).
     fn follow(&mut self, g: usize, t: usize, ratio: f64, ev: Evidence) {
@@ -1097,6 +1190,9 @@ impl Detector {
     /// rows before [`Detector::final_rows`] never change.
     fn close(&mut self, g: usize, end: usize) {
         let Some(o) = self.gyros[g].open.take() else { return };
+        if let Some(p) = &self.peers {
+            self.peer_from[g] = end + p.span();
+        }
         // (a later fault's onset is not dated into this one)
         self.forget_onset(g);
         self.consensus_changed(g);

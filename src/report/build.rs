@@ -239,6 +239,8 @@ fn health(series: &ModelSeries, d: &Detection) -> Vec<GyroHealth> {
             bias_drift_at: at(h.drift_row),
             noise_burst: h.burst,
             noise_burst_at: at(h.burst_row),
+            excess_noise: h.peer,
+            excess_noise_at: at(h.peer_row),
             status: GyroHealth::status_of(h.worst().1).into(),
         })
         .collect()

@@ -1,7 +1,7 @@
 //! Fault annotations: intervals in which a gyro (or the whole array model) was not usable.
 //!
 //! Two sources: the fault detection ([`crate::detect`]: `stuck`, `bias_drift`,
-//! `noise_burst`, `dropout`, `saturation`), and the estimation itself (`fit_failure`: a
+//! `noise_burst`, `excess_noise`, `dropout`, `saturation`), and the estimation itself (`fit_failure`: a
 //! gyro's GARCH fit that did not converge; `window_fallback`: a window whose model was not
 //! used; `scale_factor`: under consensus errors, a gyro whose scale factor the window's
 //! motion shows off by [`SCALE_FACTOR_LIMIT`] or more against the array's median gyro; the
@@ -77,6 +77,11 @@ pub fn from_detection(series: &ModelSeries, d: &Detection) -> Vec<Fault> {
                 FaultKind::NoiseBurst => {
                     format!("noise scale {:.1} sigma above its history (threshold {:.1})", f.peak_z, f.threshold)
                 }
+                FaultKind::ExcessNoise => format!(
+                    "own noise scale {:.2} times the median gyro's (limit {:.2}; the N-cornered hat of the gyros' \
+                     differences)",
+                    f.peak_z, f.threshold
+                ),
             };
             let action = match f.excluded_from {
                 Some(r) if r > f.start => format!(

@@ -437,17 +437,20 @@ fn faults(o: &mut String, r: &Report) {
 fn health(o: &mut String, r: &Report) {
     let Some(h) = &r.health else { return };
     o.push_str(
-        "<p>Health: each gyro's largest statistic of the drift and burst tests over the recording, in % of the \
-         alarm level (100 %: a fault was raised; 80 % and more: near).</p>",
+        "<p>Health: each gyro's largest statistic of the drift, burst and peer-noise tests over the recording, in % \
+         of the alarm level (100 %: a fault was raised; 80 % and more: near).</p>",
     );
-    o.push_str("<table><tr><th>gyro</th><th>bias_drift</th><th>noise_burst</th><th>status</th></tr>");
+    o.push_str(
+        "<table><tr><th>gyro</th><th>bias_drift</th><th>noise_burst</th><th>excess_noise</th><th>status</th></tr>",
+    );
     for g in h {
         let _ = write!(
             o,
-            "<tr><td>{}</td><td>{:.0} %</td><td>{:.0} %</td><td>{}</td></tr>",
+            "<tr><td>{}</td><td>{:.0} %</td><td>{:.0} %</td><td>{:.0} %</td><td>{}</td></tr>",
             esc(&g.gyro),
             100.0 * g.bias_drift,
             100.0 * g.noise_burst,
+            100.0 * g.excess_noise,
             esc(&g.status)
         );
     }

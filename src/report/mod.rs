@@ -104,7 +104,7 @@ pub struct Report {
 }
 
 /// How close one gyro came to an alarm of the statistical tests (`bias_drift`,
-/// `noise_burst`): each test's largest statistic over the recording relative to the
+/// `noise_burst`, `excess_noise`): each test's largest statistic over the recording relative to the
 /// threshold then in force, so that a gyro at 80 % of its alarm level shows before it
 /// trips.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -122,6 +122,14 @@ pub struct GyroHealth {
     pub noise_burst: f64,
     /// When it was reached.
     pub noise_burst_at: Option<String>,
+    /// `excess_noise`'s: how far the gyro's noise scale over its peers' median has gone
+    /// from 1 towards `detect.peer_noise_ratio` (`(r - 1) / (limit - 1)`; 0 where the test
+    /// never ran).
+    #[serde(default, deserialize_with = "crate::report::json::nan_if_null")]
+    pub excess_noise: f64,
+    /// When it was reached.
+    #[serde(default)]
+    pub excess_noise_at: Option<String>,
     /// `ok` (below 0.8 of the alarm level), `near` (0.8 to 1) or `alarm` (reached it: a
     /// fault was raised, unless the gyro had another fault open then, or another gyro's
     /// larger statistic took the alarm).

@@ -103,7 +103,7 @@ pub fn summary(r: &Report) -> String {
         let cells: Vec<String> = h
             .iter()
             .map(|g| {
-                let worst = g.bias_drift.max(g.noise_burst);
+                let worst = g.bias_drift.max(g.noise_burst).max(g.excess_noise);
                 let flag = if g.status == "ok" { String::new() } else { format!(" ({})", g.status) };
                 match g.bias_drift_at.is_none() && g.noise_burst_at.is_none() {
                     // (a recording shorter than the tests' warm-up: nothing was tested)
@@ -112,7 +112,11 @@ pub fn summary(r: &Report) -> String {
                 }
             })
             .collect();
-        let _ = writeln!(out, "Health (largest drift/burst statistic, % of the alarm level): {}", cells.join(", "));
+        let _ = writeln!(
+            out,
+            "Health (largest drift/burst/peer-noise statistic, % of the alarm level): {}",
+            cells.join(", ")
+        );
     }
     if !r.faults.is_empty() {
         let _ = writeln!(out, "{} fault intervals:", r.faults.len());

@@ -237,7 +237,8 @@ pub(super) fn compute(
     }
     if p.detect.enabled && p.detect.drift_and_burst && series.gyros.len() < 3 {
         notes.push(format!(
-            "only {} gyros: the bias_drift and noise_burst tests need three to isolate a fault and did not run",
+            "only {} gyros: the bias_drift and noise_burst tests need three to isolate a fault and did not run \
+             (nor did excess_noise)",
             series.gyros.len()
         ));
     }
