@@ -85,7 +85,7 @@ fn campaign(kind: FaultKind, seeds: std::ops::RangeInclusive<u64>, make: impl Fn
             o.end_errors.push(f.end as f64 - c.end as f64);
             // dated from its onset, excluded causally: from its detection on
             assert!(f.start <= f.detected_at, "{f:?}");
-            if matches!(kind, FaultKind::BiasDrift | FaultKind::NoiseBurst) && f.excluded {
+            if matches!(kind, FaultKind::BiasDrift | FaultKind::NoiseBurst | FaultKind::ExcessNoise) && f.excluded {
                 assert_eq!(f.excluded_from, Some(f.detected_at), "{f:?}");
             }
         }
@@ -577,4 +577,21 @@ fn healthy_gyros_of_unequal_noise_are_not_flagged_against_their_peers() {
         let peers: Vec<_> = d.faults.iter().filter(|f| f.kind == FaultKind::ExcessNoise).collect();
         assert!(peers.is_empty(), "day {seed}: {peers:?}");
     }
+}
+
+#[test]
+fn a_noisy_gyro_stays_flagged_across_its_dropouts() {
+    // a missing sample ends nothing but the dropout: the excess noise resumes with it
+    let faults = vec![fault(2, SimFault::NoiseBurst { gain: 3.0 }, 0.0, None)];
+    let mut s = simulate(77, 7200.0, Profile::Static, faults);
+    for t in (2500..7200).step_by(1000) {
+        s.rates[2][t] = f64::NAN;
+    }
+    let d = Detector::run(&DetectOptions::default(), &s);
+    let kinds: Vec<(usize, FaultKind)> = d.faults.iter().map(|f| (f.gyro, f.kind)).collect();
+    assert!(kinds.iter().all(|&(g, k)| g == 2 && matches!(k, FaultKind::ExcessNoise | FaultKind::Dropout)), "{kinds:?}");
+    let first = d.faults.iter().find(|f| f.kind == FaultKind::ExcessNoise).expect("found").detected_at;
+    assert!(first < 1900, "{:?}", d.faults);
+    let kept: Vec<usize> = (first..s.len()).filter(|&t| !d.excluded[2].get(t)).collect();
+    assert!(kept.is_empty(), "gyro 2 back in the fusion at {kept:?}");
 }

@@ -68,15 +68,20 @@
 //!
 //! Flagged samples are excluded: the series given to the fusion has them set missing, so
 //! every method leaves the gyro out there and re-weights the rest (`stuck`, `dropout`,
-//! `saturation` always; `bias_drift` and `noise_burst` when their score reaches
-//! `exclude_score`).
+//! `saturation` always; `bias_drift`, `noise_burst` and `excess_noise` when their score
+//! reaches `exclude_score`).
 //!
 //! **Onset and detection.** A `bias_drift` or `noise_burst` fault is dated from its
 //! estimated onset, the row after its statistic was last below [`CALM`] of its threshold
 //! (a burst half its window earlier: a median moves once half its window is in the fault),
 //! and excluded from its detection on (a decision is never taken back: the rows before it
 //! may already be fused); a stuck run is dated back to its first flat sample and excluded
-//! from there (within the rows not yet final, [`Detector::final_rows`]).
+//! from there (within the rows not yet final, [`Detector::final_rows`]). An `excess_noise`
+//! fault found as soon as its gyro is tested is dated from its window's first row (the
+//! noise was there as far back as the data show), one found later from the lag of the
+//! blocks' median before ([`peers::PeerNoise::onset_lag`]), never across a gap; it ends
+//! once the ratio is back under [`PEER_RECOVERED`] of the limit, a block or more after
+//! the noise is (the median's lag again).
 
 pub mod burst;
 pub mod cusum;
@@ -110,9 +115,9 @@ use wander::{pooled_model, WanderTest};
 pub struct DetectOptions {
     /// Run the detection at all.
     pub enabled: bool,
-    /// Run the statistical `bias_drift` and `noise_burst` tests (off: the exact tests
-    /// only, and the GARCH-DCC weights alone deal with a drifting or noisy gyro, as in
-    /// the paper).
+    /// Run the statistical `bias_drift`, `noise_burst` and `excess_noise` tests (off: the
+    /// exact tests only, and the GARCH-DCC weights alone deal with a drifting or noisy
+    /// gyro, as in the paper).
     pub drift_and_burst: bool,
     /// False alarms the whole array may raise per 24 h of fault-free data.
     pub false_alarms_per_day: f64,
@@ -154,8 +159,9 @@ pub struct DetectOptions {
     /// `excess_noise`: a gyro whose own noise scale is this many times the median gyro's
     /// ([`peers`]; 0 switches the test off). A physical limit, not a false-alarm rate.
     pub peer_noise_ratio: f64,
-    /// Samples over which that noise is compared (in 15 blocks, each pair's figure the
-    /// median of its blocks'): the test speaks once they are full.
+    /// Samples over which that noise is compared (in 15 blocks, rounded down to a multiple
+    /// of 15; each pair's figure the median of its blocks'): the test speaks once they
+    /// are full.
     pub peer_noise_window: usize,
 }
 
@@ -202,7 +208,7 @@ impl DetectOptions {
             ("stuck_window", self.stuck_window, 3),
             ("stuck_repeats", self.stuck_repeats, 2),
             ("recovery", self.recovery, 1),
-            ("peer_noise_window", self.peer_noise_window, PEER_BLOCKS * 2),
+            ("peer_noise_window", self.peer_noise_window, PEER_BLOCKS * 10),
         ] {
             if v < min {
                 return Err(format!("detect.{k} must be at least {min}, got {v}"));
@@ -391,7 +397,7 @@ pub struct Detection {
     pub excluded: Vec<RowFlags>,
     /// The thresholds.
     pub thresholds: Thresholds,
-    /// Rows where fewer than three gyros were healthy (drift and burst paused).
+    /// Rows where fewer than three gyros were healthy (the statistical tests paused).
     pub degraded_rows: usize,
     /// Per gyro, how close its statistics came to an alarm.
     pub health: Vec<Health>,
@@ -538,7 +544,8 @@ pub const QUIET: f64 = 0.7;
 /// How close a gyro came to an alarm: the largest value of each statistical test's
 /// statistic relative to the threshold in force (1 = the alarm level), over every sample
 /// the test ran on, and where it was reached. A gyro at 0.8 has not tripped, but is worth
-/// a look before it does; a gyro with a drift or burst fault has reached 1 or more.
+/// a look before it does; a gyro with a drift, burst or excess-noise fault has reached 1
+/// or more.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Health {
     /// `bias_drift`'s largest ratio (0 until the test has run).
@@ -634,9 +641,19 @@ pub struct Detector {
     drift_pool: LeaveOneOut,
     /// Each gyro's noise against its peers' (`None`: the test is off).
     peers: Option<PeerNoise>,
-    /// Per gyro, the first row from which the peer test answers for it: a full window
-    /// after its last fault ended (the window would still hold a burst's noise).
+    /// Per gyro, the first row from which the peer test may flag it: a full window after
+    /// its last burst or excess noise ended (the window would still hold that noise).
     peer_from: Vec<usize>,
+    /// Per gyro, its excess noise is in force (its last ratio above the recovery level
+    /// since it was flagged): a fault that cut it short (a dropout, a stuck run) hands
+    /// back to it, with its last ratio.
+    peer_noisy: Vec<Option<f64>>,
+    /// Per gyro, the peer test has seen it below the limit (an excess found later began
+    /// at most [`PeerNoise::onset_lag`] before; found at once, it was there from the
+    /// window's start).
+    peer_calm: Vec<bool>,
+    /// The first row of the segment being read (no onset is dated before it).
+    segment_start: usize,
 }
 
 impl Detector {
@@ -687,9 +704,12 @@ impl Detector {
                 threshold::CUSUM_TAIL_BASE,
             ),
             drift_pool: LeaveOneOut::new(n, 10 * opts.reference_window, opts.reference_window / 2),
-            peers: (opts.drift_and_burst && opts.peer_noise_ratio > 0.0)
+            peers: (opts.drift_and_burst && opts.peer_noise_ratio > 1.0)
                 .then(|| PeerNoise::new(n, opts.peer_noise_window / PEER_BLOCKS, PEER_BLOCKS)),
             peer_from: vec![0; n],
+            peer_noisy: vec![None; n],
+            peer_calm: vec![false; n],
+            segment_start: 0,
         }
     }
 
@@ -720,6 +740,10 @@ impl Detector {
             let t = self.done;
             if series.segments.get(self.next_segment).is_some_and(|s| s.start == t) {
                 self.next_segment += 1;
+                self.segment_start = t;
+                if let Some(p) = self.peers.as_mut() {
+                    p.restart();
+                }
                 for g in 0..self.gyros.len() {
                     let st = &mut self.gyros[g];
                     st.flat.restart();
@@ -1034,7 +1058,8 @@ impl Detector {
 
     /// The peer-noise test on row `t`: at a block's end, opens an `excess_noise` fault for
     /// a healthy gyro whose noise passes `peer_noise_ratio` times its peers' (any number at
-    /// once: the N-cornered hat isolates each), and ends one whose noise is back.
+    /// once: the N-cornered hat isolates each), and ends one whose noise is back; on any
+    /// row, resumes one that another fault cut short.
     fn peer_noise(&mut self, t: usize, y: &[f64]) {
         let Some(peers) = self.peers.as_mut() else { return };
         let flat = |o: &Option<Open>| {
@@ -1042,17 +1067,33 @@ impl Detector {
         };
         let usable: Vec<f64> =
             y.iter().zip(&self.gyros).map(|(&v, st)| if flat(&st.open) { f64::NAN } else { v }).collect();
-        let Some(ratios) = peers.push(&usable) else { return };
-        let span = peers.span();
+        let ratios = peers.push(&usable);
+        let (span, lag) = (peers.span(), peers.onset_lag());
         let limit = self.opts.peer_noise_ratio;
+        let evidence = |r: f64| {
+            let ratio = r / limit;
+            Evidence { score: (ratio / 2.0).min(1.0), z: r, threshold: limit, cumulative: false }
+        };
+        for g in 0..y.len() {
+            if let (None, Some(r)) = (&self.gyros[g].open, self.peer_noisy[g]) {
+                let ev = evidence(r);
+                let exclude = ev.score >= self.opts.exclude_score;
+                self.open_fault(g, t, t, FaultKind::ExcessNoise, ev, exclude.then_some(t));
+            }
+        }
+        let Some(ratios) = ratios else { return };
         let healthy = (0..y.len()).filter(|&g| y[g].is_finite() && self.gyros[g].open.is_none()).count();
         for (g, r) in ratios.into_iter().enumerate() {
-            let Some(r) = r.filter(|_| t >= self.peer_from[g]) else { continue };
+            let Some(r) = r else { continue };
+            let ev = evidence(r);
             let ratio = r / limit;
-            let ev = Evidence { score: (ratio / 2.0).min(1.0), z: r, threshold: limit, cumulative: false };
             match self.gyros[g].open.as_ref().map(|o| o.kind) {
-                Some(FaultKind::ExcessNoise) if ratio < PEER_RECOVERED => self.close(g, t),
+                Some(FaultKind::ExcessNoise) if ratio < PEER_RECOVERED => {
+                    self.peer_noisy[g] = None;
+                    self.close(g, t);
+                }
                 Some(FaultKind::ExcessNoise) => {
+                    self.peer_noisy[g] = Some(r);
                     let o = self.gyros[g].open.as_mut().expect("open");
                     if ev.score > o.score {
                         (o.score, o.peak_z) = (ev.score, ev.z);
@@ -1061,21 +1102,32 @@ impl Detector {
                         (o.excluded, o.excluded_from) = (true, Some(t));
                     }
                 }
-                Some(_) => {}
-                None => {
-                    // (its health: the way from its peers' noise, ratio 1, to the alarm)
-                    let near = ((r - 1.0) / (limit - 1.0)).max(0.0);
-                    let h = &mut self.gyros[g].health;
-                    if near > h.peer {
-                        (h.peer, h.peer_row) = (near, Some(t));
-                    }
-                    if ratio >= 1.0 && healthy >= 3 {
-                        // (its noise was there over the whole window, as far as it shows)
-                        let onset = (t + 1).saturating_sub(span).max(self.peer_from[g]);
-                        let exclude = ev.score >= self.opts.exclude_score;
-                        self.open_fault(g, onset, t, FaultKind::ExcessNoise, ev, exclude.then_some(t));
+                Some(_) => {
+                    if ratio < PEER_RECOVERED {
+                        self.peer_noisy[g] = None;
                     }
                 }
+                // (only where it could raise an alarm: a gyro of its own, three healthy)
+                None if t >= self.peer_from[g] && healthy >= 3 => {
+                    // its health: the way from its peers' noise (ratio 1) to the alarm
+                    let near = ((r - 1.0) / (limit - 1.0)).max(0.0);
+                    let h = &mut self.gyros[g].health;
+                    if near > h.peer || h.peer_row.is_none() {
+                        (h.peer, h.peer_row) = (near, Some(t));
+                    }
+                    if ratio < 1.0 {
+                        self.peer_calm[g] = true;
+                        continue;
+                    }
+                    // found at once, as far back as the window shows; found later, at most
+                    // the lag of the blocks' median
+                    let back = if self.peer_calm[g] { lag } else { span };
+                    let onset = (t + 1).saturating_sub(back).max(self.segment_start).max(self.peer_from[g]);
+                    let exclude = ev.score >= self.opts.exclude_score;
+                    self.open_fault(g, onset, t, FaultKind::ExcessNoise, ev, exclude.then_some(t));
+                    self.peer_noisy[g] = Some(r);
+                }
+                None => {}
             }
         }
     }
@@ -1190,7 +1242,7 @@ impl Detector {
     /// rows before [`Detector::final_rows`] never change.
     fn close(&mut self, g: usize, end: usize) {
         let Some(o) = self.gyros[g].open.take() else { return };
-        if let Some(p) = &self.peers {
+        if let (Some(p), FaultKind::NoiseBurst | FaultKind::ExcessNoise) = (&self.peers, o.kind) {
             self.peer_from[g] = end + p.span();
         }
         // (a later fault's onset is not dated into this one)

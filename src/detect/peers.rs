@@ -14,9 +14,10 @@
 //! mean explain: on a moving array, a scale-factor difference turns the motion into
 //! apparent noise, and the regression takes it out. One value per `block` samples; the
 //! pair's figure is the median of its last `blocks` values, so that a burst or a volatility
-//! cluster shorter than half the span does not move it. The test speaks once every pair of
-//! a gyro has a full span, and then answers for the ratio of the gyro's noise scale to the
-//! median of its peers' (`sqrt(s_i / median s_j)`): a physical limit
+//! cluster that touches fewer than half the blocks (up to about 6 blocks long) does not
+//! move it. The test speaks for a gyro once it and two peers have full spans, and answers
+//! for the ratio of the gyro's noise scale to the median of its peers'
+//! (`sqrt(s_i / median s_j)`): a physical limit
 //! (`detect.peer_noise_ratio`, 2: twice the noise of the median gyro), not a false-alarm
 //! rate: with a span of a thousand samples or more, a statistical level would flag the
 //! small spread of healthy units (the six real ADIS16405 recordings: 0.90-1.09 over the
@@ -54,6 +55,9 @@ pub struct PeerNoise {
     sums: Vec<Sums>,
     /// Per pair, its last `blocks` block variances, oldest first.
     spans: Vec<std::collections::VecDeque<f64>>,
+    /// Per pair, whether the last block gave it a value (a span that stopped growing is
+    /// not the pair's noise now).
+    fresh: Vec<bool>,
     /// Scratch: the first differences of a row.
     diff: Vec<f64>,
 }
@@ -70,8 +74,23 @@ impl PeerNoise {
             last: vec![f64::NAN; n],
             sums: vec![Sums::default(); pairs],
             spans: vec![std::collections::VecDeque::with_capacity(blocks + 1); pairs],
+            fresh: vec![false; pairs],
             diff: vec![f64::NAN; n],
         }
+    }
+
+    /// Starts again after a gap: no first difference spans it, and the block in progress
+    /// is dropped (the spans keep the gyros' noise from before: it is the units').
+    pub fn restart(&mut self) {
+        self.last.fill(f64::NAN);
+        self.sums.fill(Sums::default());
+        self.in_block = 0;
+    }
+
+    /// How far back a noise that has just passed the limit began, at most: the median of
+    /// the blocks moves once more than half of them hold it.
+    pub fn onset_lag(&self) -> usize {
+        (self.blocks / 2 + 1) * self.block
     }
 
     /// Samples each gyro's figure covers once its pairs' spans are full.
@@ -81,7 +100,8 @@ impl PeerNoise {
 
     /// Pushes one row: `y[g]` where gyro `g` is usable (finite and not flat), NaN
     /// elsewhere. At the end of a block returns, per gyro, its noise scale over the median
-    /// of its peers' (`None` until its pairs' spans are full, or without two peers).
+    /// of its peers' (`None` unless some two peers and it have full spans that this block
+    /// added to, and two peers have figures of their own).
     pub fn push(&mut self, y: &[f64]) -> Option<Vec<Option<f64>>> {
         let n = self.n;
         let mut total = 0.0;
@@ -121,9 +141,10 @@ impl PeerNoise {
             return None;
         }
         self.in_block = 0;
-        for (s, span) in self.sums.iter_mut().zip(&mut self.spans) {
+        for ((s, span), fresh) in self.sums.iter_mut().zip(&mut self.spans).zip(&mut self.fresh) {
             // a block mostly missing says little: it is skipped, not counted
-            if 2 * s.count >= self.block {
+            *fresh = 2 * s.count >= self.block;
+            if *fresh {
                 // (the variance of d less what the regression on c explains)
                 let explained = if s.cc > 0.0 { s.dc * s.dc / s.cc } else { 0.0 };
                 span.push_back(((s.dd - explained) / s.count as f64).max(0.0));
@@ -139,8 +160,12 @@ impl PeerNoise {
     /// Per gyro, its noise scale over the median of its peers'.
     fn ratios(&self) -> Vec<Option<f64>> {
         let n = self.n;
-        let medians: Vec<Option<f64>> =
-            self.spans.iter().map(|s| (s.len() == self.blocks).then(|| median(s.iter().copied().collect()))).collect();
+        let medians: Vec<Option<f64>> = self
+            .spans
+            .iter()
+            .zip(&self.fresh)
+            .map(|(s, &fresh)| (fresh && s.len() == self.blocks).then(|| median(s.iter().copied().collect())))
+            .collect();
         let v = |i: usize, j: usize| medians[pair(n, i.min(j), i.max(j))];
         let own: Vec<Option<f64>> = (0..n)
             .map(|i| {
@@ -251,6 +276,26 @@ mod tests {
         // gyro 2 joins at 100 (the array of three with it): the spans are full four blocks later
         for (t, r) in &answers {
             assert_eq!(r.iter().all(Option::is_some), *t >= 139, "row {t}: {r:?}");
+        }
+        // two gyros never speak
+        let mut p = PeerNoise::new(2, 10, 4);
+        for t in 0..200 {
+            if let Some(r) = p.push(&[noise[0][t], noise[1][t]]) {
+                assert!(r.iter().all(Option::is_none), "{r:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_span_that_stopped_growing_does_not_answer() {
+        let noise: Vec<Vec<f64>> = (0..3).map(|g| normals(g + 11, 300)).collect();
+        let mut p = PeerNoise::new(3, 10, 4);
+        for t in 0..300 {
+            // gyro 1 missing from 150 on: of three, none can be told from the others
+            let y = [noise[0][t], if t < 150 { noise[1][t] } else { f64::NAN }, noise[2][t]];
+            if let Some(r) = p.push(&y) {
+                assert_eq!(r.iter().all(Option::is_some), (39..150).contains(&t), "row {t}: {r:?}");
+            }
         }
     }
 }

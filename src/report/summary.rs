@@ -105,7 +105,7 @@ pub fn summary(r: &Report) -> String {
             .map(|g| {
                 let worst = g.bias_drift.max(g.noise_burst).max(g.excess_noise);
                 let flag = if g.status == "ok" { String::new() } else { format!(" ({})", g.status) };
-                match g.bias_drift_at.is_none() && g.noise_burst_at.is_none() {
+                match g.bias_drift_at.is_none() && g.noise_burst_at.is_none() && g.excess_noise_at.is_none() {
                     // (a recording shorter than the tests' warm-up: nothing was tested)
                     true => format!("{} not tested", g.gyro),
                     false => format!("{} {:.0} %{flag}", g.gyro, 100.0 * worst),
