@@ -589,7 +589,10 @@ fn a_noisy_gyro_stays_flagged_across_its_dropouts() {
     }
     let d = Detector::run(&DetectOptions::default(), &s);
     let kinds: Vec<(usize, FaultKind)> = d.faults.iter().map(|f| (f.gyro, f.kind)).collect();
-    assert!(kinds.iter().all(|&(g, k)| g == 2 && matches!(k, FaultKind::ExcessNoise | FaultKind::Dropout)), "{kinds:?}");
+    assert!(
+        kinds.iter().all(|&(g, k)| g == 2 && matches!(k, FaultKind::ExcessNoise | FaultKind::Dropout)),
+        "{kinds:?}"
+    );
     let first = d.faults.iter().find(|f| f.kind == FaultKind::ExcessNoise).expect("found").detected_at;
     assert!(first < 1900, "{:?}", d.faults);
     let kept: Vec<usize> = (first..s.len()).filter(|&t| !d.excluded[2].get(t)).collect();

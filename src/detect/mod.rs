@@ -644,9 +644,9 @@ pub struct Detector {
     /// Per gyro, the first row from which the peer test may flag it: a full window after
     /// its last burst or excess noise ended (the window would still hold that noise).
     peer_from: Vec<usize>,
-    /// Per gyro, its excess noise is in force (its last ratio above the recovery level
-    /// since it was flagged): a fault that cut it short (a dropout, a stuck run) hands
-    /// back to it, with its last ratio.
+    /// Per gyro, its excess noise is in force (its ratio above the recovery level since it
+    /// was flagged): a fault that cut it short (a dropout, a stuck run) hands back to it,
+    /// with its peak ratio (and so its exclusion).
     peer_noisy: Vec<Option<f64>>,
     /// Per gyro, the peer test has seen it below the limit (an excess found later began
     /// at most [`PeerNoise::onset_lag`] before; found at once, it was there from the
@@ -1093,7 +1093,6 @@ impl Detector {
                     self.close(g, t);
                 }
                 Some(FaultKind::ExcessNoise) => {
-                    self.peer_noisy[g] = Some(r);
                     let o = self.gyros[g].open.as_mut().expect("open");
                     if ev.score > o.score {
                         (o.score, o.peak_z) = (ev.score, ev.z);
@@ -1101,6 +1100,8 @@ impl Detector {
                     if !o.excluded && o.score >= self.opts.exclude_score {
                         (o.excluded, o.excluded_from) = (true, Some(t));
                     }
+                    // (resumed with its peak: excluded as it was)
+                    self.peer_noisy[g] = Some(o.peak_z);
                 }
                 Some(_) => {
                     if ratio < PEER_RECOVERED {
