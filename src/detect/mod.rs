@@ -507,6 +507,17 @@ struct GyroState {
     /// half its window earlier: its median moves once half the window is in the fault),
     /// never before the first.
     calm: [Option<(usize, usize)>; 2],
+    /// The first row from which the peer test may flag it: a full window after its last
+    /// burst or excess noise ended (the window would still hold that noise).
+    peer_from: usize,
+    /// Its excess noise is in force (its ratio above the recovery level since it was
+    /// flagged): a fault that cut it short (a dropout, a stuck run) hands back to it, with
+    /// its peak ratio (and so its exclusion).
+    peer_noisy: Option<f64>,
+    /// The peer test has seen it below the limit (an excess found later began at most
+    /// [`PeerNoise::onset_lag`] before; found at once, it was there from the window's
+    /// start).
+    peer_calm: bool,
 }
 
 impl GyroState {
@@ -641,17 +652,8 @@ pub struct Detector {
     drift_pool: LeaveOneOut,
     /// Each gyro's noise against its peers' (`None`: the test is off).
     peers: Option<PeerNoise>,
-    /// Per gyro, the first row from which the peer test may flag it: a full window after
-    /// its last burst or excess noise ended (the window would still hold that noise).
-    peer_from: Vec<usize>,
-    /// Per gyro, its excess noise is in force (its ratio above the recovery level since it
-    /// was flagged): a fault that cut it short (a dropout, a stuck run) hands back to it,
-    /// with its peak ratio (and so its exclusion).
-    peer_noisy: Vec<Option<f64>>,
-    /// Per gyro, the peer test has seen it below the limit (an excess found later began
-    /// at most [`PeerNoise::onset_lag`] before; found at once, it was there from the
-    /// window's start).
-    peer_calm: Vec<bool>,
+    /// The rows of the gyros' input to the peer test (reused: the test runs every row).
+    peer_input: Vec<f64>,
     /// The first row of the segment being read (no onset is dated before it).
     segment_start: usize,
 }
@@ -674,6 +676,9 @@ impl Detector {
             health: Health::default(),
             last: (0.0, 0.0),
             calm: [None; 2],
+            peer_from: 0,
+            peer_noisy: None,
+            peer_calm: false,
         };
         Detector {
             opts: opts.clone(),
@@ -706,9 +711,7 @@ impl Detector {
             drift_pool: LeaveOneOut::new(n, 10 * opts.reference_window, opts.reference_window / 2),
             peers: (opts.drift_and_burst && opts.peer_noise_ratio > 1.0)
                 .then(|| PeerNoise::new(n, opts.peer_noise_window / PEER_BLOCKS, PEER_BLOCKS)),
-            peer_from: vec![0; n],
-            peer_noisy: vec![None; n],
-            peer_calm: vec![false; n],
+            peer_input: vec![f64::NAN; n],
             segment_start: 0,
         }
     }
@@ -1065,9 +1068,10 @@ impl Detector {
         let flat = |o: &Option<Open>| {
             o.as_ref().is_some_and(|o| matches!(o.kind, FaultKind::Stuck | FaultKind::Saturation | FaultKind::Dropout))
         };
-        let usable: Vec<f64> =
-            y.iter().zip(&self.gyros).map(|(&v, st)| if flat(&st.open) { f64::NAN } else { v }).collect();
-        let ratios = peers.push(&usable);
+        for ((u, &v), st) in self.peer_input.iter_mut().zip(y).zip(&self.gyros) {
+            *u = if flat(&st.open) { f64::NAN } else { v };
+        }
+        let ratios = peers.push(&self.peer_input);
         let (span, lag) = (peers.span(), peers.onset_lag());
         let limit = self.opts.peer_noise_ratio;
         let evidence = |r: f64| {
@@ -1075,7 +1079,7 @@ impl Detector {
             Evidence { score: (ratio / 2.0).min(1.0), z: r, threshold: limit, cumulative: false }
         };
         for g in 0..y.len() {
-            if let (None, Some(r)) = (&self.gyros[g].open, self.peer_noisy[g]) {
+            if let (None, Some(r)) = (&self.gyros[g].open, self.gyros[g].peer_noisy) {
                 let ev = evidence(r);
                 let exclude = ev.score >= self.opts.exclude_score;
                 self.open_fault(g, t, t, FaultKind::ExcessNoise, ev, exclude.then_some(t));
@@ -1089,7 +1093,7 @@ impl Detector {
             let ratio = r / limit;
             match self.gyros[g].open.as_ref().map(|o| o.kind) {
                 Some(FaultKind::ExcessNoise) if ratio < PEER_RECOVERED => {
-                    self.peer_noisy[g] = None;
+                    self.gyros[g].peer_noisy = None;
                     self.close(g, t);
                 }
                 Some(FaultKind::ExcessNoise) => {
@@ -1101,15 +1105,15 @@ impl Detector {
                         (o.excluded, o.excluded_from) = (true, Some(t));
                     }
                     // (resumed with its peak: excluded as it was)
-                    self.peer_noisy[g] = Some(o.peak_z);
+                    self.gyros[g].peer_noisy = Some(o.peak_z);
                 }
                 Some(_) => {
                     if ratio < PEER_RECOVERED {
-                        self.peer_noisy[g] = None;
+                        self.gyros[g].peer_noisy = None;
                     }
                 }
                 // (only where it could raise an alarm: a gyro of its own, three healthy)
-                None if t >= self.peer_from[g] && healthy >= 3 => {
+                None if t >= self.gyros[g].peer_from && healthy >= 3 => {
                     // its health: the way from its peers' noise (ratio 1) to the alarm
                     let near = ((r - 1.0) / (limit - 1.0)).max(0.0);
                     let h = &mut self.gyros[g].health;
@@ -1117,16 +1121,16 @@ impl Detector {
                         (h.peer, h.peer_row) = (near, Some(t));
                     }
                     if ratio < 1.0 {
-                        self.peer_calm[g] = true;
+                        self.gyros[g].peer_calm = true;
                         continue;
                     }
                     // found at once, as far back as the window shows; found later, at most
                     // the lag of the blocks' median
-                    let back = if self.peer_calm[g] { lag } else { span };
-                    let onset = (t + 1).saturating_sub(back).max(self.segment_start).max(self.peer_from[g]);
+                    let back = if self.gyros[g].peer_calm { lag } else { span };
+                    let onset = (t + 1).saturating_sub(back).max(self.segment_start).max(self.gyros[g].peer_from);
                     let exclude = ev.score >= self.opts.exclude_score;
                     self.open_fault(g, onset, t, FaultKind::ExcessNoise, ev, exclude.then_some(t));
-                    self.peer_noisy[g] = Some(r);
+                    self.gyros[g].peer_noisy = Some(r);
                 }
                 None => {}
             }
@@ -1244,7 +1248,7 @@ impl Detector {
     fn close(&mut self, g: usize, end: usize) {
         let Some(o) = self.gyros[g].open.take() else { return };
         if let (Some(p), FaultKind::NoiseBurst | FaultKind::ExcessNoise) = (&self.peers, o.kind) {
-            self.peer_from[g] = end + p.span();
+            self.gyros[g].peer_from = end + p.span();
         }
         // (a later fault's onset is not dated into this one)
         self.forget_onset(g);

@@ -26,6 +26,8 @@
 //! 1800 samples (1.58 at 900; a median absolute deviation per block instead of the
 //! variance did no better: 1.42 and 1.61), so the limit of 2 keeps a wide margin.
 
+use super::pool::median;
+
 /// Pair index of `(i, j)`, `i < j`, among `n` gyros.
 fn pair(n: usize, i: usize, j: usize) -> usize {
     debug_assert!(i < j && j < n);
@@ -164,7 +166,9 @@ impl PeerNoise {
             .spans
             .iter()
             .zip(&self.fresh)
-            .map(|(s, &fresh)| (fresh && s.len() == self.blocks).then(|| median(s.iter().copied().collect())))
+            .map(|(s, &fresh)| {
+                (fresh && s.len() == self.blocks).then(|| median(&mut s.iter().copied().collect::<Vec<f64>>()))
+            })
             .collect();
         let v = |i: usize, j: usize| medians[pair(n, i.min(j), i.max(j))];
         let own: Vec<Option<f64>> = (0..n)
@@ -177,30 +181,20 @@ impl PeerNoise {
                         }
                     }
                 }
-                (!est.is_empty()).then(|| median(est).max(0.0))
+                (!est.is_empty()).then(|| median(&mut est).max(0.0))
             })
             .collect();
         (0..n)
             .map(|i| {
                 let si = own[i]?;
-                let peers: Vec<f64> = (0..n).filter(|&j| j != i).filter_map(|j| own[j]).collect();
+                let mut peers: Vec<f64> = (0..n).filter(|&j| j != i).filter_map(|j| own[j]).collect();
                 if peers.len() < 2 {
                     return None;
                 }
-                let m = median(peers);
+                let m = median(&mut peers);
                 (m > 0.0).then(|| (si / m).sqrt())
             })
             .collect()
-    }
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_unstable_by(f64::total_cmp);
-    let m = v.len() / 2;
-    if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
     }
 }
 
